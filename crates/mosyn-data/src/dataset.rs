@@ -1,0 +1,209 @@
+//! Datasets for training: a collection turned into model-space takes (downsampled, in a representation,
+//! constant columns dropped, normalised on training takes only) with train / validation / test split by take,
+//! and fixed-length windows over them.
+
+use std::collections::BTreeMap;
+
+use ndarray::{Array2, ArrayView2, s};
+
+use crate::collection::{Collection, split_by_take};
+use crate::error::{Error, Result};
+use crate::features::FeatureSpace;
+use crate::repr::{Representation, decode, encode, feature_names};
+use crate::take::{Layout, Take};
+
+/// How a collection becomes a dataset.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DatasetConfig {
+    /// Keep every n-th frame (1: all).
+    pub downsample: usize,
+    /// Rotation representation.
+    pub representation: Representation,
+    /// Window length in frames.
+    pub window: usize,
+    /// Frames between window starts.
+    pub stride: usize,
+    /// Normalise every modelled dimension to zero mean and unit variance (training statistics).
+    pub normalize: bool,
+    /// A column whose range on the training takes is at most this is dropped (and put back on output).
+    pub constant_tolerance: f64,
+    /// Fraction of training takes held out for validation (by whole take).
+    pub valid_fraction: f64,
+    /// Fraction of takes held out for testing when the collection has no test split.
+    pub test_fraction: f64,
+    /// Seed of the take-level splits.
+    pub split_seed: u64,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        DatasetConfig {
+            downsample: 1,
+            representation: Representation::Euler,
+            window: 64,
+            stride: 16,
+            normalize: true,
+            constant_tolerance: 1e-8,
+            valid_fraction: 0.1,
+            test_fraction: 0.2,
+            split_seed: 0,
+        }
+    }
+}
+
+impl DatasetConfig {
+    /// Checks the values before any data is touched.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: &str| Err(Error::usage(format!("dataset config: {m}")));
+        if self.downsample == 0 {
+            return bad("downsample must be at least 1");
+        }
+        if self.window == 0 || self.stride == 0 {
+            return bad("window and stride must be at least 1");
+        }
+        if !(0.0..1.0).contains(&self.valid_fraction) || !(0.0..1.0).contains(&self.test_fraction) {
+            return bad("valid_fraction and test_fraction must be in [0, 1)");
+        }
+        if self.constant_tolerance.is_nan() || self.constant_tolerance < 0.0 {
+            return bad("constant_tolerance must be >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// A take in model space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelTake {
+    /// The take's name.
+    pub name: String,
+    /// Its labels.
+    pub labels: BTreeMap<String, String>,
+    /// Frames per second after downsampling.
+    pub fps: f64,
+    /// frames x model dimensions.
+    pub x: Array2<f64>,
+}
+
+/// Which part of a dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Split {
+    /// Training takes.
+    Train,
+    /// Validation takes (held out of training by take).
+    Valid,
+    /// Test takes.
+    Test,
+}
+
+/// A window: `window` frames of take `take` from frame `start`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WindowRef {
+    /// Index of the take in its split.
+    pub take: usize,
+    /// First frame.
+    pub start: usize,
+}
+
+/// A dataset ready for training.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    /// How it was made.
+    pub config: DatasetConfig,
+    /// The stored layout of every take (for writing results back as files).
+    pub layout: Layout,
+    /// The fitted feature space.
+    pub space: FeatureSpace,
+    /// Training takes.
+    pub train: Vec<ModelTake>,
+    /// Validation takes.
+    pub valid: Vec<ModelTake>,
+    /// Test takes.
+    pub test: Vec<ModelTake>,
+}
+
+impl Dataset {
+    /// Builds a dataset. The split is by whole take: the collection's test split if it has one (else
+    /// `test_fraction` of its takes), and `valid_fraction` of the remaining training takes.
+    pub fn build(collection: Collection, config: DatasetConfig) -> Result<Dataset> {
+        config.validate()?;
+        let Collection { train, test, root } = collection;
+        let layout = train
+            .first()
+            .or(test.first())
+            .map(|t| t.layout.clone())
+            .ok_or_else(|| Error::invalid(&root, "no takes"))?;
+        let (train, test) = if test.is_empty() {
+            split_by_take(train, config.test_fraction, config.split_seed)
+        } else {
+            (train, test)
+        };
+        let (train, valid) = split_by_take(train, config.valid_fraction, config.split_seed.wrapping_add(1));
+        if train.is_empty() {
+            return Err(Error::invalid(&root, "no training takes"));
+        }
+        let repr = config.representation;
+        let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
+            takes
+                .into_iter()
+                .map(|t| {
+                    let t = t.downsample(config.downsample)?;
+                    let f = encode(&t.layout, t.values.view(), repr)?;
+                    Ok((t, f))
+                })
+                .collect()
+        };
+        let (train, valid, test) = (prepare(train)?, prepare(valid)?, prepare(test)?);
+        let names = feature_names(&layout, repr)?;
+        let views: Vec<ArrayView2<'_, f64>> = train.iter().map(|(_, f)| f.view()).collect();
+        let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
+        let to_model = |v: Vec<(Take, Array2<f64>)>| -> Result<Vec<ModelTake>> {
+            v.into_iter()
+                .map(|(t, f)| {
+                    Ok(ModelTake { x: space.to_model(f.view())?, name: t.name, labels: t.labels, fps: t.fps })
+                })
+                .collect()
+        };
+        let (train, valid, test) = (to_model(train)?, to_model(valid)?, to_model(test)?);
+        Ok(Dataset { config, layout, space, train, valid, test })
+    }
+
+    /// The takes of one split.
+    pub fn split(&self, split: Split) -> &[ModelTake] {
+        match split {
+            Split::Train => &self.train,
+            Split::Valid => &self.valid,
+            Split::Test => &self.test,
+        }
+    }
+
+    /// Every window of the configured length and stride in a split; takes shorter than a window give none.
+    pub fn windows(&self, split: Split) -> Vec<WindowRef> {
+        window_starts(self.split(split), self.config.window, self.config.stride)
+    }
+
+    /// The frames of one window (window x dims).
+    pub fn window(&self, split: Split, w: WindowRef) -> ArrayView2<'_, f64> {
+        self.split(split)[w.take].x.slice(s![w.start..w.start + self.config.window, ..])
+    }
+
+    /// Model-space frames back to a take in the stored layout (dropped columns restored, de-normalised).
+    pub fn to_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
+        let features = self.space.from_model(x)?;
+        let values = decode(&self.layout, features.view(), self.space.representation)?;
+        Ok(Take { name: name.to_string(), labels: BTreeMap::new(), fps, layout: self.layout.clone(), values })
+    }
+}
+
+/// Starts of all windows of `len` frames, `stride` apart, in each take.
+pub fn window_starts(takes: &[ModelTake], len: usize, stride: usize) -> Vec<WindowRef> {
+    let mut out = Vec::new();
+    for (i, t) in takes.iter().enumerate() {
+        let n = t.x.nrows();
+        let mut start = 0;
+        while start + len <= n {
+            out.push(WindowRef { take: i, start });
+            start += stride.max(1);
+        }
+    }
+    out
+}

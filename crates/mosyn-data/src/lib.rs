@@ -1,0 +1,47 @@
+//! `mosyn-data`: motion-capture files, rotations, forward kinematics and datasets.
+//!
+//! - [`bvh`]: BVH read/write ([`Skeleton`] + [`Motion`]); [`expmap_text`]: the benchmarks' expmap rows.
+//! - [`rotation`]: Euler (six orders), matrices, quaternions, exponential maps, the benchmark's conventions.
+//! - [`continuity`]: unwrapping angle, quaternion and expmap sequences over time.
+//! - [`fk`]: world joint positions.
+//! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back.
+//!
+//! This crate knows files and motion; it knows nothing of tensors or models.
+
+mod atomic;
+pub mod bvh;
+mod collection;
+pub mod continuity;
+mod dataset;
+mod error;
+mod expmap_bvh;
+mod expmap_skeleton;
+pub mod expmap_text;
+mod features;
+pub mod fk;
+mod manifest;
+mod npy;
+pub mod paths;
+mod repr;
+pub mod rotation;
+mod skeleton;
+mod table;
+mod take;
+mod text;
+
+pub use atomic::{write_atomic, write_bytes_atomic};
+pub use bvh::{Bvh, Motion, Precision, parse_bvh, read_bvh, write_bvh};
+pub use collection::{Collection, load_collection, split_by_take};
+pub use dataset::{Dataset, DatasetConfig, ModelTake, Split, WindowRef, window_starts};
+pub use error::{Error, Location, ParseError, Result};
+pub use expmap_bvh::{EXPMAP_BVH_ORDER, expmap_to_bvh};
+pub use expmap_skeleton::ExpmapSkeleton;
+pub use expmap_text::{format_expmap_text, parse_expmap_text, read_expmap_text};
+pub use features::FeatureSpace;
+pub use manifest::Manifest;
+pub use npy::{read_matrix, write_array3, write_matrix};
+pub use repr::{Representation, decode, encode, feature_names, feature_width};
+pub use skeleton::{Channel, Joint, Skeleton};
+pub use table::write_csv;
+pub use take::{Layout, Take};
+pub use text::{read_bytes, read_text};
