@@ -1,0 +1,5 @@
+//! The subcommands.
+
+pub mod convert;
+pub mod decompose;
+pub mod inspect;

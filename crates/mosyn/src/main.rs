@@ -1,0 +1,76 @@
+//! `mosyn`: the command line of the mosyn workspace — inspect, decompose and convert motion capture.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+mod cmd;
+mod input;
+mod plot;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Generative models of human motion built on motion decomposition.
+#[derive(Parser, Debug)]
+#[command(name = "mosyn", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Show a motion file's format, frames, frame rate, joints, channels and value ranges.
+    Inspect(cmd::inspect::Args),
+    /// Split a motion into k bands (base + textures) and save them as a (K, T, D) float64 .npy.
+    Decompose(cmd::decompose::Args),
+    /// Convert a motion file to BVH, Euler angles, exponential maps, quaternions or joint positions.
+    Convert(cmd::convert::Args),
+}
+
+/// Writes `text` to stdout; a closed pipe (`mosyn inspect F | head`) ends output quietly.
+pub fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout.write_all(text.as_bytes()).and_then(|()| stdout.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::anyhow!("writing to stdout: {e}"))
+        }
+        _ => Ok(()),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                e.exit();
+            }
+            // One line: clap's first line names the option and the value.
+            let text = e.render().to_string();
+            eprintln!(
+                "mosyn: {}",
+                text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ")
+            );
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        Command::Inspect(a) => cmd::inspect::run(&a),
+        Command::Decompose(a) => cmd::decompose::run(&a),
+        Command::Convert(a) => cmd::convert::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("mosyn: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! PNG figures drawn with plotters: the band decomposition of chosen channels (original on top, then every band).
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Context, Result, bail};
+use ndarray::{ArrayView2, ArrayView3};
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+/// The bundled font (DejaVu Sans Mono; its licence is in `assets/`), so figures need no system fonts.
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
+
+fn ensure_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The bundled font is a valid TTF; if registration ever failed, text would be missing, not wrong.
+        let _ = register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Band names in the documented order: base first, then textures coarse to fine.
+pub fn band_title(i: usize, k: usize) -> String {
+    match (i, k) {
+        (_, 1) => "band 0 (the signal itself, k = 1)".to_string(),
+        (0, _) => "band 0: base X^s = U_k".to_string(),
+        (i, _) => format!("band {i}: texture X^{i} = U_{} - U_{}", k - i, k - i + 1),
+    }
+}
+
+/// Draws `original` (T x D) and each band of `bands` (K, T, D) for `channels`, one panel each, into a PNG at
+/// `path` (written to a temporary file first, then renamed).
+pub fn plot_bands(
+    path: &Path,
+    title: &str,
+    fps: f64,
+    original: ArrayView2<'_, f64>,
+    bands: ArrayView3<'_, f64>,
+    channels: &[usize],
+    names: &[String],
+) -> Result<()> {
+    ensure_font();
+    let (k, frames, dims) = bands.dim();
+    if let Some(&c) = channels.iter().find(|&&c| c >= dims) {
+        bail!("channel {c} does not exist: the signal has {dims} channels (0..{})", dims - 1);
+    }
+    let tmp = path.with_file_name(format!(
+        ".{}.tmp-{}.png",
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        std::process::id()
+    ));
+    let result = draw(&tmp, title, fps, original, bands, channels, names, k, frames);
+    match result.and_then(|()| {
+        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
+    }) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw(
+    file: &Path,
+    title: &str,
+    fps: f64,
+    original: ArrayView2<'_, f64>,
+    bands: ArrayView3<'_, f64>,
+    channels: &[usize],
+    names: &[String],
+    k: usize,
+    frames: usize,
+) -> Result<()> {
+    let panel_h = 220u32;
+    let height = 60 + panel_h * u32::try_from(k + 1).unwrap_or(1);
+    let root = BitMapBackend::new(file, (1200, height)).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing {}: {e}", file.display());
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let panels = root.split_evenly((k + 1, 1));
+    let t_end = (frames.max(2) - 1) as f64 / fps;
+    for (p, area) in panels.iter().enumerate() {
+        let (caption, data): (String, Box<dyn Fn(usize, usize) -> f64>) = if p == 0 {
+            ("original".to_string(), Box::new(|t, c| original[[t, c]]))
+        } else {
+            let b = p - 1;
+            (band_title(b, k), Box::new(move |t, c| bands[[b, t, c]]))
+        };
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for &c in channels {
+            for t in 0..frames {
+                let v = data(t, c);
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+            lo -= 1.0;
+            hi += 1.0;
+        }
+        let pad = 0.05 * (hi - lo);
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart.configure_mesh().x_desc("seconds").light_line_style(WHITE.mix(0.0)).draw().map_err(err)?;
+        for (i, &c) in channels.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            let series = chart
+                .draw_series(LineSeries::new(
+                    (0..frames).map(|t| (t as f64 / fps, data(t, c))),
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?;
+            if p == 0 {
+                let label = names.get(c).cloned().unwrap_or_else(|| format!("channel {c}"));
+                series.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+            }
+        }
+        if p == 0 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK.mix(0.3))
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
