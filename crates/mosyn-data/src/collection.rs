@@ -125,7 +125,7 @@ fn check_same_layout(c: &Collection) -> Result<()> {
         return Err(Error::invalid(&c.root, "no motion files found"));
     };
     for t in all {
-        if t.layout != first.layout {
+        if !t.layout.same_structure(&first.layout) {
             return Err(Error::invalid(
                 &c.root,
                 format!(

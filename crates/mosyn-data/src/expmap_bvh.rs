@@ -6,7 +6,7 @@ use crate::bvh::{Bvh, Motion};
 use crate::continuity::unwrap_euler;
 use crate::error::{Error, Result};
 use crate::expmap_skeleton::ExpmapSkeleton;
-use crate::rotation::{Axis, EulerOrder, expmap2rotmat, matrix_to_euler, transpose};
+use crate::rotation::{Axis, EulerOrder, expmap_to_matrix, matrix_to_euler, transpose};
 use crate::skeleton::{Channel, Joint, Skeleton};
 
 /// The BVH rotation order used for converted expmap skeletons (the CMU BVH files' order).
@@ -17,7 +17,7 @@ pub const EXPMAP_BVH_ORDER: EulerOrder = EulerOrder::Zyx;
 /// The root gets 6 channels (positions `offset_0 + row[0..3]`, then `Zrotation Yrotation Xrotation`), every
 /// other joint 3 rotation channels. A leaf joint that is its parent's only child and whose rotation is constant
 /// in the data (the `*_end` joints of CMU) becomes that parent's `End Site`: its rotation moves nothing. Local
-/// rotations are the benchmark's `expmap2rotmat(r)^T` (see [`crate::fk::expmap_positions`]), as Euler angles in
+/// rotations are `Rodrigues(r)^T` (see [`crate::fk::expmap_positions`]), as Euler angles in
 /// degrees made continuous over time.
 pub fn expmap_to_bvh(skel: &ExpmapSkeleton, values: ArrayView2<'_, f64>, fps: f64) -> Result<Bvh> {
     let offsets = skel.offsets.as_ref().ok_or_else(|| {
@@ -75,7 +75,7 @@ pub fn expmap_to_bvh(skel: &ExpmapSkeleton, values: ArrayView2<'_, f64>, fps: f6
     let mut eulers = vec![vec![[0.0f64; 3]; frames]; n];
     for (f, row) in values.rows().into_iter().enumerate() {
         for &j in &kept {
-            let local = transpose(&expmap2rotmat([row[3 + 3 * j], row[4 + 3 * j], row[5 + 3 * j]]));
+            let local = transpose(&expmap_to_matrix([row[3 + 3 * j], row[4 + 3 * j], row[5 + 3 * j]]));
             eulers[j][f] = matrix_to_euler(EXPMAP_BVH_ORDER, &local);
         }
     }

@@ -4,7 +4,7 @@ use ndarray::{Array3, ArrayView2};
 
 use crate::error::{Error, Result};
 use crate::expmap_skeleton::ExpmapSkeleton;
-use crate::rotation::{Mat3, Vec3, axis_rotation, expmap2rotmat, identity, mat_mul, mat_vec, transpose};
+use crate::rotation::{Mat3, Vec3, axis_rotation, expmap_to_matrix, identity, mat_mul, mat_vec, transpose};
 use crate::skeleton::{Channel, Skeleton};
 
 /// World positions of one frame: `pos_j = R_parent pos_local_j + pos_parent`, `R_j = R_parent L_j`.
@@ -76,10 +76,14 @@ pub fn bvh_positions(skeleton: &Skeleton, values: ArrayView2<'_, f64>) -> Array3
     out
 }
 
-/// World positions `(frames, joints, 3)` of expmap rows, exactly as the benchmark's `fkl` computes them:
-/// the root at `offset_0 + row[0..3]`, and with `R_i = expmap2rotmat(r_i)` used on row vectors
-/// (`xyz_i = offset_i R_parent + xyz_parent`, `R_i <- R_i R_parent`). That equals column-vector kinematics with
-/// local rotations `R_i^T`, which is what is computed here.
+/// World positions `(frames, joints, 3)` of expmap rows, in the benchmark's `fkl` convention: the root at
+/// `offset_0 + row[0..3]`, and `R_i = Rodrigues(r_i)` used on row vectors (`xyz_i = offset_i R_parent +
+/// xyz_parent`, `R_i <- R_i R_parent`). That equals column-vector kinematics with local rotations `R_i^T`, which
+/// is what is computed here.
+///
+/// The published `expmap2rotmat` adds float32's epsilon to the angle, which makes its matrices slightly
+/// non-orthogonal (bones change length by ~1e-7 relative); the exact Rodrigues matrix is used here so that bone
+/// lengths are kept exactly. Positions differ from the published code's by that ~1e-7 relative.
 pub fn expmap_positions(skeleton: &ExpmapSkeleton, values: ArrayView2<'_, f64>) -> Result<Array3<f64>> {
     let offsets = skeleton.offsets.as_ref().ok_or_else(|| {
         Error::usage(format!(
@@ -104,7 +108,7 @@ pub fn expmap_positions(skeleton: &ExpmapSkeleton, values: ArrayView2<'_, f64>) 
     for (f, row) in values.rows().into_iter().enumerate() {
         for j in 0..n {
             let r = [row[3 + 3 * j], row[4 + 3 * j], row[5 + 3 * j]];
-            local_r[j] = transpose(&expmap2rotmat(r));
+            local_r[j] = transpose(&expmap_to_matrix(r));
         }
         local_t[0] = [offsets[0][0] + row[0], offsets[0][1] + row[1], offsets[0][2] + row[2]];
         chain(&skeleton.parents, &local_r, &local_t, &mut world_r, &mut pos);

@@ -13,8 +13,8 @@ use ndarray::{Array2, ArrayView2};
 use crate::continuity::{unflip_quats, unwrap_angles, unwrap_euler, unwrap_expmaps};
 use crate::error::{Error, Result};
 use crate::rotation::{
-    EulerOrder, Mat3, Quat, benchmark_euler_to_matrix, benchmark_expmap_to_euler, euler_to_matrix,
-    expmap_to_matrix, expmap_to_quat, matrix_to_euler, matrix_to_expmap, quat_to_expmap,
+    EulerOrder, Mat3, Quat, benchmark_euler_to_matrix, euler_to_matrix, expmap_to_matrix, expmap_to_quat,
+    matrix_to_euler, matrix_to_expmap, quat_to_expmap, rotmat2euler,
 };
 use crate::take::Layout;
 
@@ -25,7 +25,7 @@ pub enum Representation {
     /// The stored values, untouched (BVH degrees, or expmap).
     Stored,
     /// Euler angles in radians, unwrapped over time: BVH joints keep their channel order; expmap joints use the
-    /// benchmark's convention (`rotmat2euler(expmap2rotmat(r))`), with the flips that convention makes removed.
+    /// benchmark's angle convention (`rotmat2euler` of the rotation matrix), with the flips it makes removed.
     Euler,
     /// Exponential maps (3 per joint), continuous over time.
     Expmap,
@@ -210,8 +210,11 @@ pub fn encode(layout: &Layout, values: ArrayView2<'_, f64>, repr: Representation
             }
             Block::Expmap { cols, .. } => match repr {
                 Representation::Euler => {
-                    let mut e: Vec<[f64; 3]> =
-                        (0..frames).map(|f| benchmark_expmap_to_euler(triple(&values, f, cols))).collect();
+                    // The benchmark's angle convention on the exact Rodrigues matrix (the published expmap2rotmat
+                    // is off by float32's epsilon, which would make the round trip inexact).
+                    let mut e: Vec<[f64; 3]> = (0..frames)
+                        .map(|f| rotmat2euler(&expmap_to_matrix(triple(&values, f, cols))))
+                        .collect();
                     unwrap_euler(&mut e);
                     push_columns(&mut cols_out, &e);
                 }

@@ -55,6 +55,24 @@ impl Layout {
         }
     }
 
+    /// True when takes in `self` and `other` can share one model: the same columns with the same meaning (for
+    /// BVH: the same joints, parents, channels and End Sites). Offsets may differ — performers differ in bone
+    /// length, and a model sees only channel values; results are written with one take's skeleton.
+    pub fn same_structure(&self, other: &Layout) -> bool {
+        match (self, other) {
+            (Layout::Bvh(a), Layout::Bvh(b)) => {
+                a.len() == b.len()
+                    && a.joints.iter().zip(&b.joints).all(|(x, y)| {
+                        x.name == y.name
+                            && x.parent == y.parent
+                            && x.channels == y.channels
+                            && x.end_site.is_some() == y.end_site.is_some()
+                    })
+            }
+            (a, b) => a == b,
+        }
+    }
+
     /// A short description: `bvh (31 joints)`, `expmap cmu (38 joints)`, `plain`.
     pub fn describe(&self) -> String {
         match self {

@@ -1,0 +1,127 @@
+//! Datasets on the embedded CMU set and on BVH folders: whole-take splits, constant dimensions dropped and put
+//! back, statistics from training takes only, windows, and the way back to stored values.
+
+mod common;
+
+use mosyn_data::{Dataset, DatasetConfig, Layout, Representation, Split, load_collection, split_by_take};
+
+fn cmu_dataset(repr: Representation) -> Dataset {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    Dataset::build(
+        c,
+        DatasetConfig { representation: repr, window: 50, stride: 25, ..DatasetConfig::default() },
+    )
+    .unwrap()
+}
+
+#[test]
+fn splits_are_by_whole_take_and_deterministic() {
+    let a = cmu_dataset(Representation::Euler);
+    let b = cmu_dataset(Representation::Euler);
+    let names = |d: &Dataset, s: Split| d.split(s).iter().map(|t| t.name.clone()).collect::<Vec<_>>();
+    for s in [Split::Train, Split::Valid, Split::Test] {
+        assert_eq!(names(&a, s), names(&b, s));
+    }
+    let train = names(&a, Split::Train);
+    let valid = names(&a, Split::Valid);
+    assert!(!valid.is_empty() && valid.iter().all(|v| !train.contains(v)));
+    assert_eq!(train.len() + valid.len(), 72);
+    assert_eq!(a.test.len(), 18 + 6);
+    // Independent of input order.
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let mut reversed = c.train.clone();
+    reversed.reverse();
+    let (_, held1) = split_by_take(c.train, 0.1, 9);
+    let (_, held2) = split_by_take(reversed, 0.1, 9);
+    let mut n1: Vec<_> = held1.iter().map(|t| &t.name).collect();
+    let mut n2: Vec<_> = held2.iter().map(|t| &t.name).collect();
+    n1.sort();
+    n2.sort();
+    assert_eq!(n1, n2);
+}
+
+#[test]
+fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
+    let d = cmu_dataset(Representation::Expmap);
+    let space = &d.space;
+    assert_eq!(space.names.len(), 117);
+    // The joints the skeleton file lists as constant in all training frames are dropped.
+    for j in [1usize, 6, 7, 12, 19, 20, 26, 28, 29, 35, 37] {
+        for k in 0..3 {
+            assert!(!space.kept.contains(&(3 + 3 * j + k)), "joint {j} should be constant");
+        }
+    }
+    let frames: usize = d.train.iter().map(|t| t.x.nrows()).sum();
+    for k in 0..space.dims() {
+        let mean: f64 = d.train.iter().flat_map(|t| t.x.column(k).to_vec()).sum::<f64>() / frames as f64;
+        let var: f64 =
+            d.train.iter().flat_map(|t| t.x.column(k).to_vec()).map(|v| (v - mean).powi(2)).sum::<f64>()
+                / frames as f64;
+        assert!(mean.abs() < 1e-9, "dim {k}: mean {mean}");
+        if space.std[k] > 1e-6 {
+            assert!((var - 1.0).abs() < 1e-9, "dim {k}: var {var}");
+        } else {
+            // Recording noise (~1e-7 rad) on a 1-DOF joint: the std floor keeps it from being blown up.
+            assert!(var < 1.0, "dim {k}: var {var}");
+        }
+    }
+    // Validation and test takes are not part of the fit: their statistics differ.
+    let test_frames: usize = d.test.iter().map(|t| t.x.nrows()).sum();
+    let test_mean: f64 = d.test.iter().flat_map(|t| t.x.column(0).to_vec()).sum::<f64>() / test_frames as f64;
+    assert!(test_mean.abs() > 1e-6);
+}
+
+#[test]
+fn windows_and_the_way_back() {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let original = c.test.iter().find(|t| t.name == "walking/walking_1").unwrap().clone();
+    let d = cmu_dataset(Representation::Euler);
+    let w = d.windows(Split::Train);
+    let expect: usize =
+        d.train.iter().map(|t| if t.x.nrows() >= 50 { (t.x.nrows() - 50) / 25 + 1 } else { 0 }).sum();
+    assert_eq!(w.len(), expect);
+    assert_eq!(d.window(Split::Train, w[3]).dim(), (50, d.space.dims()));
+    // Model space -> stored expmap: the same world positions (constant joints put back).
+    let i = d.test.iter().position(|t| t.name == "walking/walking_1").unwrap();
+    let back = d.to_take("w", 60.0, d.test[i].x.view()).unwrap();
+    assert!(matches!(back.layout, Layout::Expmap(_)));
+    let (pa, pb) = (original.positions().unwrap(), back.positions().unwrap());
+    let err = (&pa - &pb).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(err < 1e-6, "positions moved by {err}");
+}
+
+#[test]
+fn bvh_folders_with_labels() {
+    let c = load_collection(&common::fixtures().join("bvh")).unwrap_err();
+    // Two different skeletons in one folder are refused with both names.
+    assert!(c.to_string().contains("bandai_walk") || c.to_string().contains("cmu_02"), "{c}");
+    let Some(dir) = common::shared("bandai-namco-1") else { return };
+    let c = load_collection(&dir).unwrap();
+    assert_eq!(c.train.len(), 174);
+    let bow = c.train.iter().find(|t| t.name == "dataset-1_bow_active_001").unwrap();
+    assert_eq!(bow.labels["content"], "bow");
+    assert_eq!(bow.labels["style"], "active");
+    let d = Dataset::build(
+        c,
+        DatasetConfig { downsample: 2, window: 32, stride: 16, ..DatasetConfig::default() },
+    )
+    .unwrap();
+    assert!((d.train[0].fps - 15.0).abs() < 1e-4, "{}", d.train[0].fps);
+    assert_eq!(d.train.len() + d.valid.len() + d.test.len(), 174);
+    // Non-root position channels equal the constant OFFSET: dropped as constant.
+    assert!(d.space.dims() < 132);
+    assert!(!d.windows(Split::Test).is_empty());
+}
+
+#[test]
+fn config_is_validated_before_use() {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    for bad in [
+        DatasetConfig { downsample: 0, ..DatasetConfig::default() },
+        DatasetConfig { window: 0, ..DatasetConfig::default() },
+        DatasetConfig { valid_fraction: 1.5, ..DatasetConfig::default() },
+        DatasetConfig { constant_tolerance: f64::NAN, ..DatasetConfig::default() },
+    ] {
+        assert!(Dataset::build(c.clone(), bad).is_err());
+    }
+}

@@ -1,0 +1,119 @@
+//! Representations on real takes: Euler unwrapping removes every jump > π, expmaps and quaternions are
+//! continuous, and encode -> decode gives back the same rotations (same world positions).
+
+mod common;
+
+use std::path::PathBuf;
+
+use mosyn_data::{Layout, Representation, Take, decode, encode, feature_names};
+use ndarray::Array2;
+
+fn takes() -> Vec<Take> {
+    let mut paths: Vec<PathBuf> = common::files(&common::fixtures().join("bvh"), ".bvh");
+    paths.push(common::fixtures().join("cmu/test/walking/walking_1.txt.gz"));
+    paths.push(common::fixtures().join("cmu/test/washwindow/washwindow_1.txt.gz"));
+    if let Some(d) = common::shared("bandai-namco-1/data") {
+        // Takes whose angles cross ±180 degrees.
+        for name in [
+            "dataset-1_dash_angry_001.bvh",
+            "dataset-1_kick_normal_001.bvh",
+            "dataset-1_walk-back_giant_001.bvh",
+        ] {
+            paths.push(d.join(name));
+        }
+    }
+    paths.iter().map(|p| Take::read(p, None).unwrap()).collect()
+}
+
+fn max_step(x: &Array2<f64>, cols: &[usize]) -> f64 {
+    let mut worst = 0.0f64;
+    for &c in cols {
+        for f in 1..x.nrows() {
+            worst = worst.max((x[[f, c]] - x[[f - 1, c]]).abs());
+        }
+    }
+    worst
+}
+
+fn max_position_error(a: &Take, values: Array2<f64>) -> f64 {
+    let b = Take { values, ..a.clone() };
+    let (pa, pb) = (a.positions().unwrap(), b.positions().unwrap());
+    (&pa - &pb).iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+#[test]
+fn euler_has_no_jump_over_pi_and_decodes_to_the_same_rotations() {
+    let mut raw_jumps = 0;
+    for take in takes() {
+        let x = encode(&take.layout, take.values.view(), Representation::Euler).unwrap();
+        let names = feature_names(&take.layout, Representation::Euler).unwrap();
+        let rot: Vec<usize> = (0..names.len())
+            .filter(|&c| {
+                names[c].contains("rotation") || names[c].contains(".euler_") || names[c].contains("expmap")
+            })
+            .collect();
+        assert!(!rot.is_empty());
+        assert!(max_step(&x, &rot) <= std::f64::consts::PI, "{}: jump {}", take.name, max_step(&x, &rot));
+        if matches!(take.layout, Layout::Bvh(_)) {
+            let stored_rad = take.values.mapv(f64::to_radians);
+            let stored_rot: Vec<usize> =
+                (0..names.len()).filter(|&c| take.layout.column_names()[c].contains("rotation")).collect();
+            if max_step(&stored_rad, &stored_rot) > std::f64::consts::PI {
+                raw_jumps += 1;
+            }
+        }
+        let back = decode(&take.layout, x.view(), Representation::Euler).unwrap();
+        let err = max_position_error(&take, back);
+        assert!(err < 1e-6, "{}: positions moved by {err}", take.name);
+    }
+    if common::shared("bandai-namco-1/data").is_some() {
+        assert!(raw_jumps >= 1, "the chosen Bandai takes wrap at ±180 degrees as stored");
+    }
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Each frame's expmap is the one of its equivalents `u (θ + 2πn)` nearest the previous frame.
+fn assert_nearest_expmaps(name: &str, x: &Array2<f64>, first: usize) {
+    for f in 1..x.nrows() {
+        let r: Vec<f64> = (0..3).map(|k| x[[f, first + k]]).collect();
+        let prev: Vec<f64> = (0..3).map(|k| x[[f - 1, first + k]]).collect();
+        let theta = dist(&r, &[0.0; 3]);
+        if theta < 1e-9 {
+            continue;
+        }
+        for n in [-2.0, -1.0, 1.0, 2.0] {
+            let alt: Vec<f64> = r.iter().map(|v| v / theta * (theta + n * std::f64::consts::TAU)).collect();
+            assert!(dist(&r, &prev) <= dist(&alt, &prev) + 1e-12, "{name}: frame {f} columns {first}..");
+        }
+    }
+}
+
+#[test]
+fn expmap_and_quaternion_are_continuous_and_invertible() {
+    for take in takes() {
+        for repr in [Representation::Expmap, Representation::Quaternion] {
+            let x = encode(&take.layout, take.values.view(), repr).unwrap();
+            let names = feature_names(&take.layout, repr).unwrap();
+            assert_eq!(names.len(), x.ncols());
+            for (c, n) in names.iter().enumerate() {
+                if n.ends_with(".expmap_x") {
+                    assert_nearest_expmaps(&take.name, &x, c);
+                }
+                if n.ends_with(".quat_w") {
+                    for f in 1..x.nrows() {
+                        let dot: f64 = (0..4).map(|k| x[[f, c + k]] * x[[f - 1, c + k]]).sum();
+                        assert!(dot >= 0.0, "{}: quaternion sign flips at frame {f}", take.name);
+                    }
+                }
+            }
+            let back = decode(&take.layout, x.view(), repr).unwrap();
+            let err = max_position_error(&take, back);
+            assert!(err < 1e-6, "{} {repr}: positions moved by {err}", take.name);
+        }
+        let stored = encode(&take.layout, take.values.view(), Representation::Stored).unwrap();
+        assert_eq!(stored, take.values);
+    }
+}
