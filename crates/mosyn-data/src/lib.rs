@@ -44,4 +44,4 @@ pub use repr::{Representation, decode, encode, feature_names, feature_width};
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use table::write_csv;
 pub use take::{Layout, Take};
-pub use text::{read_bytes, read_text};
+pub use text::{read_bytes, read_text, text_from_bytes};
