@@ -43,7 +43,11 @@ fn step(name: &str, mut cmd: Command) -> Result<(), String> {
     eprintln!("==> {name}: {shown}");
     let t = Instant::now();
     let status = cmd.status().map_err(|e| format!("{name}: cannot start: {e}"))?;
-    eprintln!("    {name}: {} in {:.1} s", if status.success() { "ok" } else { "FAILED" }, t.elapsed().as_secs_f64());
+    eprintln!(
+        "    {name}: {} in {:.1} s",
+        if status.success() { "ok" } else { "FAILED" },
+        t.elapsed().as_secs_f64()
+    );
     if status.success() { Ok(()) } else { Err(format!("{name} failed ({status})")) }
 }
 

@@ -20,17 +20,7 @@ pub const EXPMAP_BVH_ORDER: EulerOrder = EulerOrder::Zyx;
 /// rotations are `Rodrigues(r)^T` (see [`crate::fk::expmap_positions`]), as Euler angles in
 /// degrees made continuous over time.
 pub fn expmap_to_bvh(skel: &ExpmapSkeleton, values: ArrayView2<'_, f64>, fps: f64) -> Result<Bvh> {
-    let offsets = skel.offsets.as_ref().ok_or_else(|| {
-        Error::usage(format!("the {} layout has no bone offsets: it cannot be written as BVH", skel.name))
-    })?;
-    if values.ncols() != skel.width() {
-        return Err(Error::usage(format!(
-            "rows have {} values, the {} skeleton needs {}",
-            values.ncols(),
-            skel.name,
-            skel.width()
-        )));
-    }
+    let offsets = skel.offsets_for(values.ncols(), "writing BVH")?;
     let n = skel.len();
     let mut child_count = vec![0usize; n];
     for p in skel.parents.iter().flatten() {

@@ -123,4 +123,20 @@ impl ExpmapSkeleton {
     pub fn width(&self) -> usize {
         3 + 3 * self.len()
     }
+
+    /// The bone offsets, checking that rows of `width` values belong to this skeleton; `purpose` says what
+    /// needs them, for the error ("forward kinematics", "BVH").
+    pub fn offsets_for(&self, width: usize, purpose: &str) -> Result<&[[f64; 3]]> {
+        let offsets = self.offsets.as_deref().ok_or_else(|| {
+            Error::usage(format!("the {} layout has no bone offsets: {purpose} is not possible", self.name))
+        })?;
+        if width != self.width() {
+            return Err(Error::usage(format!(
+                "rows have {width} values, the {} skeleton needs {}",
+                self.name,
+                self.width()
+            )));
+        }
+        Ok(offsets)
+    }
 }

@@ -2,7 +2,7 @@
 
 use ndarray::{Array3, ArrayView2};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::expmap_skeleton::ExpmapSkeleton;
 use crate::rotation::{Mat3, Vec3, axis_rotation, expmap_to_matrix, identity, mat_mul, mat_vec, transpose};
 use crate::skeleton::{Channel, Skeleton};
@@ -85,24 +85,11 @@ pub fn bvh_positions(skeleton: &Skeleton, values: ArrayView2<'_, f64>) -> Array3
 /// non-orthogonal (bones change length by ~1e-7 relative); the exact Rodrigues matrix is used here so that bone
 /// lengths are kept exactly. Positions differ from the published code's by that ~1e-7 relative.
 pub fn expmap_positions(skeleton: &ExpmapSkeleton, values: ArrayView2<'_, f64>) -> Result<Array3<f64>> {
-    let offsets = skeleton.offsets.as_ref().ok_or_else(|| {
-        Error::usage(format!(
-            "the {} layout has no bone offsets: forward kinematics is not possible",
-            skeleton.name
-        ))
-    })?;
-    if values.ncols() != skeleton.width() {
-        return Err(Error::usage(format!(
-            "rows have {} values, the {} skeleton needs {}",
-            values.ncols(),
-            skeleton.name,
-            skeleton.width()
-        )));
-    }
+    let offsets = skeleton.offsets_for(values.ncols(), "forward kinematics")?;
     let n = skeleton.len();
     let mut out = Array3::zeros((values.nrows(), n, 3));
     let mut local_r = vec![identity(); n];
-    let mut local_t = offsets.clone();
+    let mut local_t = offsets.to_vec();
     let mut world_r = vec![identity(); n];
     let mut pos = vec![[0.0; 3]; n];
     for (f, row) in values.rows().into_iter().enumerate() {

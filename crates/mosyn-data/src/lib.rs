@@ -39,7 +39,7 @@ pub use expmap_skeleton::ExpmapSkeleton;
 pub use expmap_text::{format_expmap_text, parse_expmap_text, read_expmap_text};
 pub use features::FeatureSpace;
 pub use manifest::Manifest;
-pub use npy::{read_matrix, write_array3, write_matrix};
+pub use npy::{read_array3, read_matrix, write_array3, write_matrix};
 pub use repr::{Representation, decode, encode, feature_names, feature_width};
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use table::write_csv;

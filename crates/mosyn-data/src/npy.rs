@@ -32,6 +32,14 @@ pub fn read_matrix(path: &Path) -> Result<Array2<f64>> {
     Ok(m)
 }
 
+/// Reads a 3-d float array (such as the `(K, T, D)` bands `mosyn decompose` writes).
+pub fn read_array3(path: &Path) -> Result<Array3<f64>> {
+    let a = read_any(path)?;
+    let shape = a.shape().to_vec();
+    a.into_dimensionality::<ndarray::Ix3>()
+        .map_err(|_| Error::invalid(path, format!("expected a 3-d array, found shape {shape:?}")))
+}
+
 /// Writes a float64 2-d array atomically.
 pub fn write_matrix(path: &Path, a: &Array2<f64>) -> Result<()> {
     write_atomic(path, |w| a.write_npy(w).map_err(std::io::Error::other))

@@ -70,6 +70,13 @@ fn quaternion_and_expmap_round_trips() {
         assert!(max_diff(&m, &q2.to_matrix()) < 1e-9);
         let r2 = quat_to_expmap(q2);
         assert!(r.iter().zip(r2).all(|(a, b)| (a - b).abs() < 1e-9));
+        for order in EulerOrder::ALL {
+            let e = quat_to_euler(order, q);
+            assert!(max_diff(&m, &euler_to_quat(order, e).to_matrix()) < 1e-9);
+            assert!(
+                max_diff(&m, &expmap_to_matrix(euler_to_expmap(order, expmap_to_euler(order, r)))) < 1e-9
+            );
+        }
     }
     // Tiny and near-π angles.
     for &t in &[0.0, 1e-12, 1e-6, 1e-4, 0.5, std::f64::consts::PI - 1e-9] {

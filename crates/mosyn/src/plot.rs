@@ -37,20 +37,28 @@ pub fn band_title(i: usize, k: usize) -> String {
     }
 }
 
-/// Draws `original` (T x D) and each band of `bands` (K, T, D) for `channels`, one panel each, into a PNG at
-/// `path` (written to a temporary file first, then renamed).
-pub fn plot_bands(
-    path: &Path,
-    title: &str,
-    fps: f64,
-    original: ArrayView2<'_, f64>,
-    bands: ArrayView3<'_, f64>,
-    channels: &[usize],
-    names: &[String],
-) -> Result<()> {
+/// A band figure: the original signal and its bands for chosen channels.
+pub struct BandFigure<'a> {
+    /// Title on top.
+    pub title: String,
+    /// Frames per second (x axis in seconds).
+    pub fps: f64,
+    /// The signal, T x D.
+    pub original: ArrayView2<'a, f64>,
+    /// Its bands, (K, T, D).
+    pub bands: ArrayView3<'a, f64>,
+    /// Columns to draw.
+    pub channels: &'a [usize],
+    /// A name for every column (legend).
+    pub names: &'a [String],
+}
+
+/// Draws `fig` (original on top, then one panel per band) into a PNG at `path`, written to a temporary file
+/// first and then renamed.
+pub fn plot_bands(path: &Path, fig: &BandFigure<'_>) -> Result<()> {
     ensure_font();
-    let (k, frames, dims) = bands.dim();
-    if let Some(&c) = channels.iter().find(|&&c| c >= dims) {
+    let dims = fig.bands.dim().2;
+    if let Some(&c) = fig.channels.iter().find(|&&c| c >= dims) {
         bail!("channel {c} does not exist: the signal has {dims} channels (0..{})", dims - 1);
     }
     let tmp = path.with_file_name(format!(
@@ -58,7 +66,7 @@ pub fn plot_bands(
         path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
         std::process::id()
     ));
-    let result = draw(&tmp, title, fps, original, bands, channels, names, k, frames);
+    let result = draw(&tmp, fig);
     match result.and_then(|()| {
         std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
     }) {
@@ -70,24 +78,15 @@ pub fn plot_bands(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn draw(
-    file: &Path,
-    title: &str,
-    fps: f64,
-    original: ArrayView2<'_, f64>,
-    bands: ArrayView3<'_, f64>,
-    channels: &[usize],
-    names: &[String],
-    k: usize,
-    frames: usize,
-) -> Result<()> {
+fn draw(file: &Path, fig: &BandFigure<'_>) -> Result<()> {
+    let (k, frames, _) = fig.bands.dim();
+    let (fps, original, bands) = (fig.fps, fig.original, fig.bands);
     let panel_h = 220u32;
     let height = 60 + panel_h * u32::try_from(k + 1).unwrap_or(1);
     let root = BitMapBackend::new(file, (1200, height)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing {}: {e}", file.display());
     root.fill(&WHITE).map_err(err)?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let root = root.titled(&fig.title, ("sans-serif", 22)).map_err(err)?;
     let panels = root.split_evenly((k + 1, 1));
     let t_end = (frames.max(2) - 1) as f64 / fps;
     for (p, area) in panels.iter().enumerate() {
@@ -99,7 +98,7 @@ fn draw(
         };
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
-        for &c in channels {
+        for &c in fig.channels {
             for t in 0..frames {
                 let v = data(t, c);
                 lo = lo.min(v);
@@ -119,7 +118,7 @@ fn draw(
             .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
             .map_err(err)?;
         chart.configure_mesh().x_desc("seconds").light_line_style(WHITE.mix(0.0)).draw().map_err(err)?;
-        for (i, &c) in channels.iter().enumerate() {
+        for (i, &c) in fig.channels.iter().enumerate() {
             let colour = COLOURS[i % COLOURS.len()];
             let series = chart
                 .draw_series(LineSeries::new(
@@ -128,7 +127,7 @@ fn draw(
                 ))
                 .map_err(err)?;
             if p == 0 {
-                let label = names.get(c).cloned().unwrap_or_else(|| format!("channel {c}"));
+                let label = fig.names.get(c).cloned().unwrap_or_else(|| format!("channel {c}"));
                 series.label(label).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
                 });

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use super::Bvh;
 use crate::skeleton::Skeleton;
 
-/// How numbers are printed.
+/// How motion values are printed (offsets are always written exactly, in the shortest form).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Precision {
     /// The shortest text that reads back to the same `f64` (lossless).
@@ -29,17 +29,17 @@ fn indent(out: &mut String, depth: usize) {
     out.extend(std::iter::repeat_n('\t', depth));
 }
 
-fn offset_line(out: &mut String, depth: usize, v: &[f64; 3], p: Precision) {
+fn offset_line(out: &mut String, depth: usize, v: &[f64; 3]) {
     indent(out, depth);
     out.push_str("OFFSET");
     for &x in v {
         out.push(' ');
-        num(out, x, p);
+        num(out, x, Precision::Shortest);
     }
     out.push('\n');
 }
 
-fn open_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize, p: Precision) {
+fn open_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize) {
     let joint = &s.joints[j];
     indent(out, depth);
     out.push_str(if joint.parent.is_none() { "ROOT " } else { "JOINT " });
@@ -47,7 +47,7 @@ fn open_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize, p: Precisi
     out.push('\n');
     indent(out, depth);
     out.push_str("{\n");
-    offset_line(out, depth + 1, &joint.offset, p);
+    offset_line(out, depth + 1, &joint.offset);
     indent(out, depth + 1);
     write!(out, "CHANNELS {}", joint.channels.len()).expect("String");
     for c in &joint.channels {
@@ -56,13 +56,13 @@ fn open_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize, p: Precisi
     out.push('\n');
 }
 
-fn close_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize, p: Precision) {
+fn close_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize) {
     if let Some(end) = &s.joints[j].end_site {
         indent(out, depth + 1);
         out.push_str("End Site\n");
         indent(out, depth + 1);
         out.push_str("{\n");
-        offset_line(out, depth + 2, end, p);
+        offset_line(out, depth + 2, end);
         indent(out, depth + 1);
         out.push_str("}\n");
     }
@@ -71,7 +71,7 @@ fn close_joint(out: &mut String, s: &Skeleton, j: usize, depth: usize, p: Precis
 }
 
 /// Writes the hierarchy depth-first (an explicit stack: no recursion limit) and returns the joint order used.
-fn write_hierarchy(out: &mut String, s: &Skeleton, p: Precision) -> Vec<usize> {
+fn write_hierarchy(out: &mut String, s: &Skeleton) -> Vec<usize> {
     let n = s.len();
     let mut children = vec![Vec::new(); n];
     for (j, joint) in s.joints.iter().enumerate() {
@@ -83,18 +83,18 @@ fn write_hierarchy(out: &mut String, s: &Skeleton, p: Precision) -> Vec<usize> {
     // (joint, index of the next child to visit)
     let mut stack: Vec<(usize, usize)> = Vec::new();
     for root in (0..n).filter(|&j| s.joints[j].parent.is_none()) {
-        open_joint(out, s, root, 0, p);
+        open_joint(out, s, root, 0);
         order.push(root);
         stack.push((root, 0));
         while let Some(&mut (j, ref mut next)) = stack.last_mut() {
             if let Some(&c) = children[j].get(*next) {
                 *next += 1;
-                open_joint(out, s, c, stack.len(), p);
+                open_joint(out, s, c, stack.len());
                 order.push(c);
                 stack.push((c, 0));
             } else {
                 stack.pop();
-                close_joint(out, s, j, stack.len(), p);
+                close_joint(out, s, j, stack.len());
             }
         }
     }
@@ -110,7 +110,7 @@ pub fn write_bvh(bvh: &Bvh, precision: Precision) -> String {
     let m = &bvh.motion;
     let mut out = String::with_capacity(1024 + m.values.len() * 10);
     out.push_str("HIERARCHY\n");
-    let order = write_hierarchy(&mut out, s, precision);
+    let order = write_hierarchy(&mut out, s);
     let starts = s.channel_starts();
     let columns: Vec<usize> =
         order.iter().flat_map(|&j| starts[j]..starts[j] + s.joints[j].channels.len()).collect();

@@ -7,9 +7,6 @@ pub type Vec3<F> = [F; 3];
 /// A row-major 3x3 matrix; `m[r][c]`.
 pub type Mat3<F> = [[F; 3]; 3];
 
-/// The identity in f64.
-pub const IDENTITY: Mat3<f64> = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
 /// The identity matrix.
 pub fn identity<F: Real>() -> Mat3<F> {
     let (o, z) = (F::one(), F::zero());

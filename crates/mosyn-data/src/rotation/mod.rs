@@ -6,15 +6,17 @@
 //! order `ZXY` with angles `[a, b, c]` is `Rz(a) * Rx(b) * Ry(c)`. Angles are radians everywhere in this module.
 
 mod benchmark;
+mod convert;
 mod euler;
 mod expmap;
 mod matrix;
 mod quat;
 
 pub use benchmark::{benchmark_euler_to_matrix, benchmark_expmap_to_euler, expmap2rotmat, rotmat2euler};
+pub use convert::{euler_to_expmap, euler_to_quat, expmap_to_euler, quat_to_euler};
 pub use euler::{Axis, EulerOrder, euler_to_matrix, matrix_to_euler};
 pub use expmap::{expmap_to_matrix, expmap_to_quat, matrix_to_expmap, quat_to_expmap};
-pub use matrix::{IDENTITY, Mat3, Vec3, axis_rotation, identity, mat_mul, mat_vec, transpose};
+pub use matrix::{Mat3, Vec3, axis_rotation, identity, mat_mul, mat_vec, transpose};
 pub use quat::Quat;
 
 /// The float types rotations work in (`f32` and `f64`).
