@@ -52,6 +52,24 @@ fn box3_reflect(bencher: divan::Bencher<'_, '_>, bands: usize) {
     run(bencher, BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Reflect });
 }
 
+/// The same work into arrays allocated once (what a training loop that reuses buffers sees): the difference to
+/// `box3_reflect` is the cost of fresh output memory (page faults and zeroing).
+#[divan::bench(args = [4], sample_count = 20)]
+fn box3_reflect_into(bencher: divan::Bencher<'_, '_>, bands: usize) {
+    let (_, takes) = training_set();
+    let spec = BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Reflect };
+    let frames: usize = takes.iter().map(Array2::nrows).sum();
+    let bytes = takes.iter().map(|t| t.len() * 8).sum::<usize>();
+    let mut outs: Vec<ndarray::Array3<f64>> =
+        takes.iter().map(|t| ndarray::Array3::zeros((bands, t.nrows(), t.ncols()))).collect();
+    bencher.counter(ItemsCount::new(frames)).counter(BytesCount::new(bytes)).bench_local(|| {
+        use rayon::prelude::*;
+        outs.par_iter_mut()
+            .zip(takes.par_iter())
+            .for_each(|(o, t)| spec.decompose_into(t.view(), o).unwrap());
+    });
+}
+
 #[divan::bench(args = [4], sample_count = 20)]
 fn box3_zero(bencher: divan::Bencher<'_, '_>, bands: usize) {
     run(bencher, BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Zero });

@@ -1,89 +1,150 @@
-//! One smoothing pass `U_i = f * U_(i-1)` along time, vectorised over dimensions and parallel over time blocks.
+//! The decomposition kernel: all `k - 1` smoothings of a block of frames in one pass over cache-sized scratch
+//! rows, writing every band element exactly once.
+//!
+//! A block of output rows `[r0, r1)` needs level `U_i` on `[r0 - (k-i) h, r1 + (k-i) h)` (clipped to the signal),
+//! `h` the filter's half-width. Each level is computed from the one before into a small scratch buffer, and the
+//! texture `U_(i-1) - U_i` is written to its band while both rows are hot in cache. Blocks are independent, so a
+//! long take is split into blocks that run in parallel; a take shorter than two blocks is one block (then the
+//! boundary rules may look anywhere in the signal, as reflection of a very short signal must).
 
 use ndarray::NdFloat;
 use rayon::prelude::*;
 
 use crate::boundary::Boundary;
 
-/// Rows (frames) per parallel task; below two blocks the pass runs on the calling thread.
-const BLOCK_ROWS: usize = 2048;
+/// Output rows per block (at least; grown for wide filters so that the overlap stays small).
+const BLOCK_ROWS: usize = 512;
 
-/// `dst = taps * src` along time. `src` and `dst` are row-major `frames x dims` slices; `taps` are symmetric
-/// with odd length.
-pub(crate) fn smooth<F: NdFloat>(
+/// Fills `out` (`k` bands of `frames x dims`, band-major, contiguous) with the bands of `x` (`frames x dims`).
+pub(crate) fn decompose_into<F: NdFloat>(
     taps: &[F],
     boundary: Boundary,
-    src: &[F],
-    dst: &mut [F],
+    k: usize,
+    x: &[F],
     frames: usize,
     dims: usize,
+    out: &mut [F],
 ) {
-    debug_assert_eq!(src.len(), frames * dims);
-    debug_assert_eq!(dst.len(), frames * dims);
-    if frames <= BLOCK_ROWS || dims == 0 {
-        smooth_rows(taps, boundary, src, dst, frames, dims, 0);
-    } else {
-        dst.par_chunks_mut(BLOCK_ROWS * dims).enumerate().for_each(|(b, chunk)| {
-            smooth_rows(taps, boundary, src, chunk, frames, dims, b * BLOCK_ROWS);
-        });
+    debug_assert_eq!(x.len(), frames * dims);
+    debug_assert_eq!(out.len(), k * frames * dims);
+    if k == 1 {
+        out.copy_from_slice(x);
+        return;
     }
+    let h = taps.len() / 2;
+    let block = BLOCK_ROWS.max(8 * (k - 1) * h);
+    let band_len = frames * dims;
+    if frames < 2 * block || dims == 0 {
+        let mut bands: Vec<&mut [F]> = out.chunks_mut(band_len.max(1)).collect();
+        run_block(taps, boundary, k, x, frames, dims, 0, frames, &mut bands);
+        return;
+    }
+    // Per block, its rows of every band.
+    let n_blocks = frames.div_ceil(block);
+    let mut per_block: Vec<Vec<&mut [F]>> = (0..n_blocks).map(|_| Vec::with_capacity(k)).collect();
+    for band in out.chunks_mut(band_len) {
+        for (b, rows) in band.chunks_mut(block * dims).enumerate() {
+            per_block[b].push(rows);
+        }
+    }
+    per_block.into_par_iter().enumerate().for_each(|(b, mut bands)| {
+        let r0 = b * block;
+        let r1 = (r0 + block).min(frames);
+        run_block(taps, boundary, k, x, frames, dims, r0, r1, &mut bands);
+    });
 }
 
-/// `out[i] = w * row[i]`.
+/// `out[i] = w * a[i]`.
 #[inline]
-fn scale_into<F: NdFloat>(out: &mut [F], row: &[F], w: F) {
-    for (o, &r) in out.iter_mut().zip(row) {
-        *o = w * r;
+fn scale_into<F: NdFloat>(out: &mut [F], a: &[F], w: F) {
+    for (o, &v) in out.iter_mut().zip(a) {
+        *o = w * v;
     }
 }
 
 /// `out[i] += w * (a[i] + b[i])`.
 #[inline]
 fn add_pair<F: NdFloat>(out: &mut [F], a: &[F], b: &[F], w: F) {
-    for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
-        *o += w * (x + y);
+    for ((o, &u), &v) in out.iter_mut().zip(a).zip(b) {
+        *o += w * (u + v);
     }
 }
 
 /// `out[i] += w * a[i]`.
 #[inline]
 fn add_one<F: NdFloat>(out: &mut [F], a: &[F], w: F) {
-    for (o, &x) in out.iter_mut().zip(a) {
-        *o += w * x;
+    for (o, &v) in out.iter_mut().zip(a) {
+        *o += w * v;
     }
 }
 
-/// Computes output rows `first .. first + out.len() / dims`.
-fn smooth_rows<F: NdFloat>(
+/// `out[i] = a[i] - b[i]`.
+#[inline]
+fn difference<F: NdFloat>(out: &mut [F], a: &[F], b: &[F]) {
+    for ((o, &u), &v) in out.iter_mut().zip(a).zip(b) {
+        *o = u - v;
+    }
+}
+
+/// Computes the band rows `[r0, r1)`; `bands[j]` holds band `j`'s rows `r0..r1`.
+#[allow(clippy::too_many_arguments)]
+fn run_block<F: NdFloat>(
     taps: &[F],
     boundary: Boundary,
-    src: &[F],
-    out: &mut [F],
+    k: usize,
+    x: &[F],
     frames: usize,
     dims: usize,
-    first: usize,
+    r0: usize,
+    r1: usize,
+    bands: &mut [&mut [F]],
 ) {
     let h = taps.len() / 2;
     let centre = taps[h];
-    let row = |t: usize| &src[t * dims..(t + 1) * dims];
-    for (k, out_row) in out.chunks_exact_mut(dims).enumerate() {
-        let t = first + k;
-        scale_into(out_row, row(t), centre);
-        if t >= h && t + h < frames {
-            // Interior: every tap in range; pair the symmetric taps.
-            for (i, &w) in taps[h + 1..].iter().enumerate() {
-                add_pair(out_row, row(t - i - 1), row(t + i + 1), w);
-            }
-        } else {
-            let ti = isize::try_from(t).unwrap_or(isize::MAX);
-            for (i, &w) in taps[h + 1..].iter().enumerate() {
-                let d = isize::try_from(i + 1).unwrap_or(isize::MAX);
-                for s in [ti - d, ti + d] {
-                    if let Some(s) = boundary.source(s, frames) {
-                        add_one(out_row, row(s), w);
+    let side = &taps[h + 1..];
+    // The previous level: X itself (all rows) at first, then a scratch buffer holding rows [prev_a, prev_b).
+    let mut prev_buf: Vec<F> = Vec::new();
+    let mut cur_buf: Vec<F> = Vec::new();
+    let mut prev_a = 0usize;
+    for level in 2..=k {
+        let reach = (k - level) * h;
+        let a = r0.saturating_sub(reach);
+        let b = (r1 + reach).min(frames);
+        cur_buf.clear();
+        cur_buf.resize((b - a) * dims, F::zero());
+        let prev: &[F] = if level == 2 { x } else { &prev_buf };
+        let row = |t: usize| {
+            let i = t - prev_a;
+            &prev[i * dims..(i + 1) * dims]
+        };
+        let texture = k - level + 1;
+        for (i, out_row) in cur_buf.chunks_exact_mut(dims).enumerate() {
+            let t = a + i;
+            scale_into(out_row, row(t), centre);
+            if t >= h && t + h < frames {
+                for (j, &w) in side.iter().enumerate() {
+                    add_pair(out_row, row(t - j - 1), row(t + j + 1), w);
+                }
+            } else {
+                let ti = isize::try_from(t).unwrap_or(isize::MAX);
+                for (j, &w) in side.iter().enumerate() {
+                    let d = isize::try_from(j + 1).unwrap_or(isize::MAX);
+                    for s in [ti - d, ti + d] {
+                        if let Some(s) = boundary.source(s, frames) {
+                            add_one(out_row, row(s), w);
+                        }
                     }
                 }
             }
+            if (r0..r1).contains(&t) {
+                let o = (t - r0) * dims;
+                difference(&mut bands[texture][o..o + dims], row(t), out_row);
+            }
         }
+        std::mem::swap(&mut prev_buf, &mut cur_buf);
+        prev_a = a;
     }
+    // The base: U_k on [r0, r1) (the last level's range is exactly that).
+    debug_assert_eq!(prev_a, r0);
+    bands[0].copy_from_slice(&prev_buf[..(r1 - r0) * dims]);
 }

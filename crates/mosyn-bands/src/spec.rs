@@ -1,13 +1,13 @@
 //! `BandSpec`: how many bands, with which filter and boundary; and the decomposition it defines (Eq. 1-2).
 
-use ndarray::{Array3, ArrayView2, Axis, NdFloat, s};
+use ndarray::{Array3, ArrayView2, NdFloat, s};
 use rayon::prelude::*;
 
 use crate::bands::Bands;
 use crate::boundary::Boundary;
 use crate::error::{BandError, Result};
 use crate::filter::Filter;
-use crate::smooth::smooth;
+use crate::smooth::decompose_into;
 
 /// A decomposition: `bands = k` bands from `k - 1` smoothings with `filter`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -49,40 +49,37 @@ impl BandSpec {
 
     /// Decomposes `x` (`T x D`, time along rows) into `(K, T, D)` bands, every dimension independently.
     pub fn decompose<F: NdFloat>(&self, x: ArrayView2<'_, F>) -> Result<Bands<F>> {
+        let mut data = Array3::<F>::zeros((self.bands, x.nrows(), x.ncols()));
+        self.decompose_into(x, &mut data)?;
+        Ok(Bands { data, spec: *self })
+    }
+
+    /// Like [`BandSpec::decompose`], into an existing `(K, T, D)` array (reused across calls: no allocation).
+    pub fn decompose_into<F: NdFloat>(&self, x: ArrayView2<'_, F>, out: &mut Array3<F>) -> Result<()> {
         self.validate()?;
         let (frames, dims) = x.dim();
         if frames == 0 || dims == 0 {
             return Err(BandError::Empty { frames, dims });
+        }
+        if out.dim() != (self.bands, frames, dims) {
+            return Err(BandError::InvalidSpec(format!(
+                "the output array is {:?}, the decomposition is ({}, {frames}, {dims})",
+                out.dim(),
+                self.bands
+            )));
         }
         if let Some(((frame, dim), _)) = x.indexed_iter().find(|(_, v)| !v.is_finite()) {
             return Err(BandError::NonFinite { frame, dim });
         }
         let taps: Vec<F> =
             self.filter.taps()?.into_iter().map(|t| F::from(t).unwrap_or_else(F::zero)).collect();
-        let k = self.bands;
-        let mut data = Array3::<F>::zeros((k, frames, dims));
         let x = x.as_standard_layout();
         let xs = x.as_slice().expect("standard layout");
-        if k == 1 {
-            data.index_axis_mut(Axis(0), 0).assign(&x);
-            return Ok(Bands { data, spec: *self });
-        }
-        let band_len = frames * dims;
-        let all = data.as_slice_mut().expect("fresh array is contiguous");
-        // Step s (1..k-1): U_(s+1) = f * U_s goes to band k-s-1; band k-s becomes U_s - U_(s+1).
-        for step in 1..k {
-            let (lower, upper) = all.split_at_mut((k - step) * band_len);
-            let next = &mut lower[(k - step - 1) * band_len..];
-            let cur_band = &mut upper[..band_len];
-            if step == 1 {
-                smooth(&taps, self.boundary, xs, next, frames, dims);
-                subtract_into(cur_band, xs, next);
-            } else {
-                smooth(&taps, self.boundary, cur_band, next, frames, dims);
-                subtract_in_place(cur_band, next);
-            }
-        }
-        Ok(Bands { data, spec: *self })
+        let out = out
+            .as_slice_mut()
+            .ok_or_else(|| BandError::InvalidSpec("the output array must be contiguous".into()))?;
+        decompose_into(&taps, self.boundary, self.bands, xs, frames, dims, out);
+        Ok(())
     }
 
     /// Decomposes the first `prefix` frames as a signal of their own: nothing after them is looked at, so the
@@ -97,39 +94,5 @@ impl BandSpec {
     /// Decomposes many signals (takes) in parallel; results in input order.
     pub fn decompose_batch<F: NdFloat>(&self, xs: &[ArrayView2<'_, F>]) -> Result<Vec<Bands<F>>> {
         xs.par_iter().map(|x| self.decompose(*x)).collect()
-    }
-}
-
-const PAR_MIN: usize = 1 << 16;
-
-/// `out = a - b`.
-fn subtract_into<F: NdFloat>(out: &mut [F], a: &[F], b: &[F]) {
-    if out.len() < PAR_MIN {
-        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
-            *o = x - y;
-        }
-    } else {
-        out.par_chunks_mut(PAR_MIN).zip(a.par_chunks(PAR_MIN)).zip(b.par_chunks(PAR_MIN)).for_each(
-            |((o, a), b)| {
-                for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
-                    *o = x - y;
-                }
-            },
-        );
-    }
-}
-
-/// `a -= b`.
-fn subtract_in_place<F: NdFloat>(a: &mut [F], b: &[F]) {
-    if a.len() < PAR_MIN {
-        for (x, &y) in a.iter_mut().zip(b) {
-            *x -= y;
-        }
-    } else {
-        a.par_chunks_mut(PAR_MIN).zip(b.par_chunks(PAR_MIN)).for_each(|(a, b)| {
-            for (x, &y) in a.iter_mut().zip(b) {
-                *x -= y;
-            }
-        });
     }
 }

@@ -236,6 +236,17 @@ fn a_prefix_does_not_look_ahead_and_batches_match_singles() {
 }
 
 #[test]
+fn decompose_into_reuses_an_array_and_checks_its_shape() {
+    let (_, x) = real_signals().remove(1);
+    let spec = BandSpec { bands: 4, filter: Filter::Binomial(5), boundary: Boundary::Reflect };
+    let mut out = Array3::from_elem((4, x.nrows(), x.ncols()), f64::NAN);
+    spec.decompose_into(x.view(), &mut out).unwrap();
+    assert_eq!(&out, spec.decompose(x.view()).unwrap().as_array());
+    let mut wrong = Array3::zeros((3, x.nrows(), x.ncols()));
+    assert!(matches!(spec.decompose_into(x.view(), &mut wrong), Err(BandError::InvalidSpec(_))));
+}
+
+#[test]
 fn bad_input_is_an_error() {
     let spec = BandSpec::default();
     assert_eq!(
