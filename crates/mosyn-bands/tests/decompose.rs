@@ -1,6 +1,5 @@
 //! The decomposition (Eq. 1-2): exact reconstruction on real takes and random signals for every band count,
 //! filter and boundary; hand-computed values; agreement with scipy; prefixes that do not look ahead.
-#![allow(clippy::print_stderr)]
 
 use mosyn_bands::{BandError, BandSpec, Boundary, Filter};
 use mosyn_data::Take;
@@ -31,9 +30,7 @@ fn real_signals() -> Vec<(String, Array2<f64>)> {
     ];
     match mosyn_data::paths::shared_data("bandai-namco-1/data/dataset-1_dance-short_normal_001.bvh") {
         Some(p) => paths.push(p),
-        None => {
-            eprintln!("notice: ../shared/data not found; real-take checks use the embedded fixtures only")
-        }
+        None => notice("../shared/data not found; real-take checks use the embedded fixtures only"),
     }
     paths.into_iter().map(|p| (p.display().to_string(), Take::read(&p, None).unwrap().values)).collect()
 }
@@ -274,4 +271,11 @@ fn energy_is_the_mean_square() {
     }
     // A slow sine lives in the base band.
     assert!(e[0] > 10.0 * (e[1] + e[2]));
+}
+
+/// Prints a notice that libtest does not capture (it captures only the `print!` family), so a skipped check is
+/// visible in every test run.
+pub fn notice(message: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "notice: {message}");
 }

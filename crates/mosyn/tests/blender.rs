@@ -27,7 +27,7 @@ fn blender_positions(bvh: &Path, frames: &[usize]) -> Option<BlenderPositions> {
     let status = match cmd.output() {
         Ok(o) => o.status,
         Err(_) => {
-            eprintln!("notice: blender is not installed; skipping the Blender import check");
+            notice("blender is not installed; skipping the Blender import check");
             return None;
         }
     };
@@ -81,4 +81,11 @@ fn written_bvh_opens_in_blender_with_the_same_joint_positions() {
     check(&fx.join("cmu/test/walking/walking_1.txt.gz"), "cmu_walking_from_expmap", &[0, 45, 90, 179]);
     check(&fx.join("bvh/bandai_walk_normal_001_first60.bvh"), "bandai_walk_rewritten", &[0, 30, 59]);
     check(&fx.join("bvh/cmu_02_01_first120.bvh"), "cmu_bvh_rewritten", &[0, 60, 119]);
+}
+
+/// Prints a notice that libtest does not capture (it captures only the `print!` family), so a skipped check is
+/// visible in every test run.
+pub fn notice(message: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "notice: {message}");
 }

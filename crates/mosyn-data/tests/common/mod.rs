@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests: where the data is, and skipping when the shared data is absent.
-#![allow(dead_code, clippy::print_stderr)]
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 
@@ -12,7 +12,7 @@ pub fn fixtures() -> PathBuf {
 pub fn shared(sub: &str) -> Option<PathBuf> {
     let p = mosyn_data::paths::shared_data(sub);
     if p.is_none() {
-        eprintln!("notice: ../shared/data/{sub} not found; skipping the part of this test that needs it");
+        notice(&format!("../shared/data/{sub} not found; skipping the part of this test that needs it"));
     }
     p
 }
@@ -33,4 +33,11 @@ pub fn files(dir: &std::path::Path, suffix: &str) -> Vec<PathBuf> {
     }
     out.sort();
     out
+}
+
+/// Prints a notice that libtest does not capture (it captures only the `print!` family), so a skipped check is
+/// visible in every test run.
+pub fn notice(message: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "notice: {message}");
 }
