@@ -15,16 +15,25 @@ use crate::boundary::Boundary;
 /// Output rows per block (at least; grown for wide filters so that the overlap stays small).
 const BLOCK_ROWS: usize = 512;
 
-/// Fills `out` (`k` bands of `frames x dims`, band-major, contiguous) with the bands of `x` (`frames x dims`).
-pub(crate) fn decompose_into<F: NdFloat>(
-    taps: &[F],
-    boundary: Boundary,
-    k: usize,
-    x: &[F],
-    frames: usize,
-    dims: usize,
-    out: &mut [F],
-) {
+/// One decomposition to run: `k` bands of `x` (`frames x dims`, row-major).
+pub(crate) struct Job<'a, F> {
+    /// Filter taps (odd length, symmetric).
+    pub taps: &'a [F],
+    /// Boundary rule.
+    pub boundary: Boundary,
+    /// Number of bands.
+    pub k: usize,
+    /// The signal.
+    pub x: &'a [F],
+    /// Rows of `x`.
+    pub frames: usize,
+    /// Columns of `x`.
+    pub dims: usize,
+}
+
+/// Fills `out` (`k` bands of `frames x dims`, band-major, contiguous) with the bands of `job.x`.
+pub(crate) fn decompose_into<F: NdFloat>(job: &Job<'_, F>, out: &mut [F]) {
+    let &Job { taps, k, x, frames, dims, .. } = job;
     debug_assert_eq!(x.len(), frames * dims);
     debug_assert_eq!(out.len(), k * frames * dims);
     if k == 1 {
@@ -36,7 +45,7 @@ pub(crate) fn decompose_into<F: NdFloat>(
     let band_len = frames * dims;
     if frames < 2 * block || dims == 0 {
         let mut bands: Vec<&mut [F]> = out.chunks_mut(band_len.max(1)).collect();
-        run_block(taps, boundary, k, x, frames, dims, 0, frames, &mut bands);
+        run_block(job, 0, frames, &mut bands);
         return;
     }
     // Per block, its rows of every band.
@@ -50,7 +59,7 @@ pub(crate) fn decompose_into<F: NdFloat>(
     per_block.into_par_iter().enumerate().for_each(|(b, mut bands)| {
         let r0 = b * block;
         let r1 = (r0 + block).min(frames);
-        run_block(taps, boundary, k, x, frames, dims, r0, r1, &mut bands);
+        run_block(job, r0, r1, &mut bands);
     });
 }
 
@@ -87,18 +96,8 @@ fn difference<F: NdFloat>(out: &mut [F], a: &[F], b: &[F]) {
 }
 
 /// Computes the band rows `[r0, r1)`; `bands[j]` holds band `j`'s rows `r0..r1`.
-#[allow(clippy::too_many_arguments)]
-fn run_block<F: NdFloat>(
-    taps: &[F],
-    boundary: Boundary,
-    k: usize,
-    x: &[F],
-    frames: usize,
-    dims: usize,
-    r0: usize,
-    r1: usize,
-    bands: &mut [&mut [F]],
-) {
+fn run_block<F: NdFloat>(job: &Job<'_, F>, r0: usize, r1: usize, bands: &mut [&mut [F]]) {
+    let &Job { taps, boundary, k, x, frames, dims } = job;
     let h = taps.len() / 2;
     let centre = taps[h];
     let side = &taps[h + 1..];

@@ -7,7 +7,7 @@ use crate::bands::Bands;
 use crate::boundary::Boundary;
 use crate::error::{BandError, Result};
 use crate::filter::Filter;
-use crate::smooth::decompose_into;
+use crate::smooth::{Job, decompose_into};
 
 /// A decomposition: `bands = k` bands from `k - 1` smoothings with `filter`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -78,7 +78,10 @@ impl BandSpec {
         let out = out
             .as_slice_mut()
             .ok_or_else(|| BandError::InvalidSpec("the output array must be contiguous".into()))?;
-        decompose_into(&taps, self.boundary, self.bands, xs, frames, dims, out);
+        decompose_into(
+            &Job { taps: &taps, boundary: self.boundary, k: self.bands, x: xs, frames, dims },
+            out,
+        );
         Ok(())
     }
 
