@@ -5,7 +5,7 @@ use candle_core::{Result, Tensor};
 
 use crate::error::OdeError;
 use crate::lincomb::{add_weighted, weighted_sum};
-use crate::norm::{Norm, error_ratio, initial_step, next_step, trial_step, values};
+use crate::norm::{Norm, Tolerance, error_ratio, initial_step, next_step, trial_step, values};
 use crate::options::{SolveOptions, SolveStats};
 use crate::system::System;
 use crate::tableau::dopri5::{ALPHA, BETA, C_ERROR, C_MID, ORDER};
@@ -42,13 +42,20 @@ impl Interval {
         let w_mid = 16.0 * x2 - 32.0 * x3 + 16.0 * x4;
         let w_f0 = dt * (x - 4.0 * x2 + 5.0 * x3 - 2.0 * x4);
         let w_f1 = dt * (x2 - 3.0 * x3 + 2.0 * x4);
-        let terms = [(w_y0, &self.y0), (w_y1, &self.y1), (w_mid, y_mid), (w_f0, &self.k[0]), (w_f1, &self.k[6])];
+        let terms =
+            [(w_y0, &self.y0), (w_y1, &self.y1), (w_mid, y_mid), (w_f0, &self.k[0]), (w_f1, &self.k[6])];
         Ok(weighted_sum(&terms)?.unwrap_or_else(|| self.y0.zeros_like().expect("zeros")))
     }
 }
 
 /// Solves with dopri5 in solver time `s` (strictly increasing); returns the states at every `s[i]`.
-pub(crate) fn solve_dopri5(sys: &System<'_>, y0: &Tensor, s: &[f64], opts: &SolveOptions, norm: &Norm) -> Result<(Vec<Tensor>, SolveStats)> {
+pub(crate) fn solve_dopri5(
+    sys: &System<'_>,
+    y0: &Tensor,
+    s: &[f64],
+    opts: &SolveOptions,
+    norm: &Norm,
+) -> Result<(Vec<Tensor>, SolveStats)> {
     let mut stats = SolveStats::default();
     let mut out = Vec::with_capacity(s.len());
     out.push(y0.clone());
@@ -60,10 +67,11 @@ pub(crate) fn solve_dopri5(sys: &System<'_>, y0: &Tensor, s: &[f64], opts: &Solv
     let mut dt = match opts.step_size {
         Some(h) => h,
         None => {
-            let h0 = trial_step(norm, &y0v, &f0v, opts.rtol, opts.atol);
+            let tol = Tolerance { rtol: opts.rtol, atol: opts.atol };
+            let h0 = trial_step(norm, tol, &y0v, &f0v);
             let y1 = (y0.detach() + f0.detach().affine(h0, 0.0)?)?;
             let f1 = sys.eval(s[0] + h0, &y1, false)?;
-            initial_step(norm, &y0v, &f0v, &values(&f1)?, h0, opts.rtol, opts.atol, ORDER - 1.0)
+            initial_step(norm, tol, &y0v, &f0v, &values(&f1)?, h0, ORDER - 1.0)
         }
     };
     let (mut t0, mut y, mut f, mut yv) = (s[0], y0.clone(), f0, y0v);
@@ -90,7 +98,9 @@ pub(crate) fn solve_dopri5(sys: &System<'_>, y0: &Tensor, s: &[f64], opts: &Solv
             }
             attempts += 1;
             if attempts > opts.max_steps {
-                return Err(OdeError::MaxStepsExceeded { t: sys.time(t0), steps: opts.max_steps }.into_candle());
+                return Err(
+                    OdeError::MaxStepsExceeded { t: sys.time(t0), steps: opts.max_steps }.into_candle()
+                );
             }
             let t1 = t0 + dt;
             let mut k: Vec<Tensor> = Vec::with_capacity(7);
@@ -104,7 +114,8 @@ pub(crate) fn solve_dopri5(sys: &System<'_>, y0: &Tensor, s: &[f64], opts: &Solv
             }
             let y1 = yi;
             let detached: Vec<Tensor> = k.iter().map(Tensor::detach).collect();
-            let err_terms: Vec<(f64, &Tensor)> = C_ERROR.iter().zip(&detached).map(|(c, kj)| (dt * c, kj)).collect();
+            let err_terms: Vec<(f64, &Tensor)> =
+                C_ERROR.iter().zip(&detached).map(|(c, kj)| (dt * c, kj)).collect();
             let err = weighted_sum(&err_terms)?.expect("non-zero error weights");
             let y1v = values(&y1)?;
             let ratio = error_ratio(norm, &values(&err)?, &yv, &y1v, opts.rtol, opts.atol);

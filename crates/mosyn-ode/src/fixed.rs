@@ -38,7 +38,13 @@ fn rk_step(sys: &System<'_>, tab: &Tableau, s0: f64, y0: &Tensor, h: f64) -> Res
 }
 
 /// Solves on the grid; returns the states at the output times `s` (solver time) and the number of steps.
-pub(crate) fn solve_fixed(sys: &System<'_>, tab: &Tableau, y0: &Tensor, s: &[f64], opts: &SolveOptions) -> Result<(Vec<Tensor>, usize)> {
+pub(crate) fn solve_fixed(
+    sys: &System<'_>,
+    tab: &Tableau,
+    y0: &Tensor,
+    s: &[f64],
+    opts: &SolveOptions,
+) -> Result<(Vec<Tensor>, usize)> {
     let g = grid(s, opts.step_size, opts.max_steps)?;
     let mut out = Vec::with_capacity(s.len());
     out.push(y0.clone());

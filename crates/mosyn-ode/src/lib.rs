@@ -20,6 +20,7 @@
 //!
 //! This crate knows tensors and autograd; it knows nothing of models or motion.
 
+mod adjoint;
 mod dopri5;
 mod error;
 mod fixed;
@@ -28,11 +29,12 @@ mod lincomb;
 mod norm;
 mod odeint;
 mod options;
-mod system;
 pub mod problems;
+mod system;
 pub mod tableau;
 
+pub use adjoint::{AdjointGrads, AdjointOptions, AdjointSolution, adjoint_backward, odeint_adjoint};
 pub use error::OdeError;
 pub use func::{AdjointOdeFunc, OdeFunc};
 pub use odeint::odeint;
-pub use options::{Method, SolveOptions, SolveStats, Solution};
+pub use options::{Method, Solution, SolveOptions, SolveStats};

@@ -31,7 +31,9 @@ pub(crate) enum Norm {
 impl Norm {
     /// The norm of `v`.
     pub(crate) fn of(&self, v: &[f64]) -> f64 {
-        let rms = |s: &[f64]| if s.is_empty() { 0.0 } else { (s.iter().map(|x| x * x).sum::<f64>() / s.len() as f64).sqrt() };
+        let rms = |s: &[f64]| {
+            if s.is_empty() { 0.0 } else { (s.iter().map(|x| x * x).sum::<f64>() / s.len() as f64).sqrt() }
+        };
         match self {
             Norm::Rms => rms(v),
             Norm::Groups(g) => g.iter().map(|&(a, n)| rms(&v[a..a + n])).fold(0.0, f64::max),
@@ -41,12 +43,8 @@ impl Norm {
 
 /// `norm(err / (atol + rtol max(|y0|, |y1|)))`; `NaN` when anything is non-finite.
 pub(crate) fn error_ratio(norm: &Norm, err: &[f64], y0: &[f64], y1: &[f64], rtol: f64, atol: f64) -> f64 {
-    let scaled: Vec<f64> = err
-        .iter()
-        .zip(y0)
-        .zip(y1)
-        .map(|((e, a), b)| e / (atol + rtol * a.abs().max(b.abs())))
-        .collect();
+    let scaled: Vec<f64> =
+        err.iter().zip(y0).zip(y1).map(|((e, a), b)| e / (atol + rtol * a.abs().max(b.abs()))).collect();
     let r = norm.of(&scaled);
     if r.is_finite() && y1.iter().all(|v| v.is_finite()) { r } else { f64::NAN }
 }
@@ -64,20 +62,44 @@ pub(crate) fn next_step(dt: f64, ratio: f64, safety: f64, ifactor: f64, dfactor:
 
 /// Hairer, Nørsett & Wanner (Sec. II.4) initial step as torchdiffeq selects it, for a method of `order`
 /// (torchdiffeq passes 4 for dopri5). `f1` is `f(t0 + h0, y0 + h0 f0)`; `h0` comes from [`trial_step`].
-pub(crate) fn initial_step(norm: &Norm, y0: &[f64], f0: &[f64], f1: &[f64], h0: f64, rtol: f64, atol: f64, order: f64) -> f64 {
-    let scaled = |v: &[f64]| -> Vec<f64> { v.iter().zip(y0).map(|(x, y)| x / (atol + y.abs() * rtol)).collect() };
-    let d1 = norm.of(&scaled(f0));
+pub(crate) fn initial_step(
+    norm: &Norm,
+    tol: Tolerance,
+    y0: &[f64],
+    f0: &[f64],
+    f1: &[f64],
+    h0: f64,
+    order: f64,
+) -> f64 {
+    let d1 = norm.of(&tol.scaled(f0, y0));
     let diff: Vec<f64> = f1.iter().zip(f0).map(|(a, b)| a - b).collect();
-    let d2 = norm.of(&scaled(&diff)) / h0;
-    let h1 = if d1 <= 1e-15 && d2 <= 1e-15 { (h0 * 1e-3).max(1e-6) } else { (0.01 / d1.max(d2)).powf(1.0 / (order + 1.0)) };
+    let d2 = norm.of(&tol.scaled(&diff, y0)) / h0;
+    let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / d1.max(d2)).powf(1.0 / (order + 1.0))
+    };
     (100.0 * h0).min(h1)
 }
 
+/// Relative and absolute tolerance.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Tolerance {
+    pub rtol: f64,
+    pub atol: f64,
+}
+
+impl Tolerance {
+    /// `v / (atol + |y0| rtol)`, elementwise.
+    fn scaled(self, v: &[f64], y0: &[f64]) -> Vec<f64> {
+        v.iter().zip(y0).map(|(x, y)| x / (self.atol + y.abs() * self.rtol)).collect()
+    }
+}
+
 /// The trial step `h0` of the initial-step selection: `0.01 d0 / d1`, or `1e-6` when either norm is tiny.
-pub(crate) fn trial_step(norm: &Norm, y0: &[f64], f0: &[f64], rtol: f64, atol: f64) -> f64 {
-    let scaled = |v: &[f64]| -> Vec<f64> { v.iter().zip(y0).map(|(x, y)| x / (atol + y.abs() * rtol)).collect() };
-    let d0 = norm.of(&scaled(y0));
-    let d1 = norm.of(&scaled(f0));
+pub(crate) fn trial_step(norm: &Norm, tol: Tolerance, y0: &[f64], f0: &[f64]) -> f64 {
+    let d0 = norm.of(&tol.scaled(y0, y0));
+    let d1 = norm.of(&tol.scaled(f0, y0));
     if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { (0.01 * d0 / d1).abs() }
 }
 

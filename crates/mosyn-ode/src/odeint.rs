@@ -7,7 +7,7 @@ use crate::error::OdeError;
 use crate::fixed::solve_fixed;
 use crate::func::OdeFunc;
 use crate::norm::Norm;
-use crate::options::{Method, SolveOptions, SolveStats, Solution};
+use crate::options::{Method, Solution, SolveOptions, SolveStats};
 use crate::system::System;
 use crate::tableau;
 
@@ -24,7 +24,7 @@ pub(crate) fn direction(ts: &[f64]) -> Result<f64> {
         return Ok(1.0);
     }
     let dir = if ts[1] > ts[0] { 1.0 } else { -1.0 };
-    if let Some(i) = (1..ts.len()).find(|&i| !(dir * (ts[i] - ts[i - 1]) > 0.0)) {
+    if let Some(i) = (1..ts.len()).find(|&i| dir * (ts[i] - ts[i - 1]) <= 0.0) {
         return bad(format!(
             "output times must be strictly increasing or strictly decreasing: ts[{}] = {}, ts[{i}] = {}",
             i - 1,
@@ -36,10 +36,17 @@ pub(crate) fn direction(ts: &[f64]) -> Result<f64> {
 }
 
 /// The solver core shared by [`odeint`] and the adjoint: states at every output time, in order.
-pub(crate) fn solve_states(f: &dyn OdeFunc, y0: &Tensor, ts: &[f64], opts: &SolveOptions, norm: &Norm) -> Result<(Vec<Tensor>, SolveStats)> {
+pub(crate) fn solve_states(
+    f: &dyn OdeFunc,
+    y0: &Tensor,
+    ts: &[f64],
+    opts: &SolveOptions,
+    norm: &Norm,
+) -> Result<(Vec<Tensor>, SolveStats)> {
     opts.validate().map_err(OdeError::into_candle)?;
     if !matches!(y0.dtype(), DType::F32 | DType::F64) {
-        return Err(OdeError::InvalidOptions(format!("the state must be f32 or f64, not {:?}", y0.dtype())).into_candle());
+        return Err(OdeError::InvalidOptions(format!("the state must be f32 or f64, not {:?}", y0.dtype()))
+            .into_candle());
     }
     let dir = direction(ts)?;
     if ts.len() == 1 {

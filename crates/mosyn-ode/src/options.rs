@@ -139,7 +139,12 @@ impl SolveOptions {
         if self.max_steps == 0 {
             return bad("max_steps must be at least 1".into());
         }
-        if !(positive(self.safety) && self.safety <= 1.0 && self.ifactor >= 1.0 && positive(self.dfactor) && self.dfactor <= 1.0) {
+        if !(positive(self.safety)
+            && self.safety <= 1.0
+            && self.ifactor >= 1.0
+            && positive(self.dfactor)
+            && self.dfactor <= 1.0)
+        {
             return bad("need 0 < safety <= 1, ifactor >= 1, 0 < dfactor <= 1".into());
         }
         Ok(())

@@ -107,8 +107,11 @@ impl Mlp {
         for w in sizes.windows(2) {
             let (fan_in, fan_out) = (w[0], w[1]);
             let bound = 1.0 / (fan_in as f64).sqrt();
-            let mut draw = |n: usize| -> Vec<f64> { (0..n).map(|_| (2.0 * splitmix(&mut state) - 1.0) * bound).collect() };
-            let weight = Tensor::from_vec(draw(fan_in * fan_out), (fan_in, fan_out), device)?.to_dtype(dtype)?;
+            let mut draw = |n: usize| -> Vec<f64> {
+                (0..n).map(|_| (2.0 * splitmix(&mut state) - 1.0) * bound).collect()
+            };
+            let weight =
+                Tensor::from_vec(draw(fan_in * fan_out), (fan_in, fan_out), device)?.to_dtype(dtype)?;
             let bias = Tensor::from_vec(draw(fan_out), fan_out, device)?.to_dtype(dtype)?;
             layers.push((Var::from_tensor(&weight)?, Var::from_tensor(&bias)?));
         }
@@ -121,7 +124,9 @@ impl Mlp {
         self.layers
             .iter()
             .enumerate()
-            .flat_map(|(i, (w, b))| [(format!("w{i}"), w.as_tensor().clone()), (format!("b{i}"), b.as_tensor().clone())])
+            .flat_map(|(i, (w, b))| {
+                [(format!("w{i}"), w.as_tensor().clone()), (format!("b{i}"), b.as_tensor().clone())]
+            })
             .collect()
     }
 

@@ -40,7 +40,8 @@ pub mod dopri5 {
         &[35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
     ];
     /// Fifth-order solution weights (equal to the last stage's: the method is FSAL).
-    pub const C_SOL: [f64; 7] = [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0];
+    pub const C_SOL: [f64; 7] =
+        [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0];
     /// Error weights: fifth- minus fourth-order solution weights.
     pub const C_ERROR: [f64; 7] = [
         35.0 / 384.0 - 1951.0 / 21600.0,

@@ -6,7 +6,18 @@ use mosyn_ode::problems::{CosScalar, DampedRotation, ExpDecay, Mlp};
 use mosyn_ode::{Method, OdeError, OdeFunc, SolveOptions, odeint};
 
 fn max_abs(a: &Tensor, b: &Tensor) -> f64 {
-    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap()
+    (a - b)
+        .unwrap()
+        .abs()
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .max(0)
+        .unwrap()
+        .to_dtype(DType::F64)
+        .unwrap()
+        .to_scalar::<f64>()
+        .unwrap()
 }
 
 fn rotation_problem() -> (DampedRotation, Tensor) {
@@ -46,7 +57,13 @@ fn integrating_backwards_in_time() -> Result<()> {
     let y_end = Tensor::new(&[1.5f64, -0.2], &Device::Cpu)?;
     let ts = [4.0, 2.0, 0.5, -1.0];
     for method in [Method::Dopri5, Method::Rk4] {
-        let opts = SolveOptions { method, rtol: 1e-10, atol: 1e-12, step_size: Some(1e-3).filter(|_| method != Method::Dopri5), ..SolveOptions::default() };
+        let opts = SolveOptions {
+            method,
+            rtol: 1e-10,
+            atol: 1e-12,
+            step_size: Some(1e-3).filter(|_| method != Method::Dopri5),
+            ..SolveOptions::default()
+        };
         let sol = odeint(&CosScalar, &y_end, &ts, &opts)?;
         for (i, &t) in ts.iter().enumerate() {
             assert!(max_abs(&sol.ys.get(i)?, &CosScalar.exact(&y_end, 4.0, t)?) < 1e-8, "{method:?} t = {t}");
@@ -74,7 +91,10 @@ fn fixed_step_methods_converge_with_their_order() {
         let errs: Vec<f64> = hs.iter().map(|&h| fixed_error(method, h)).collect();
         for w in errs.windows(2) {
             let observed = (w[0] / w[1]).log2();
-            assert!((observed - p).abs() < 0.15, "{method:?}: halving h divides the error by 2^{observed:.3}, expected 2^{p}");
+            assert!(
+                (observed - p).abs() < 0.15,
+                "{method:?}: halving h divides the error by 2^{observed:.3}, expected 2^{p}"
+            );
         }
     }
 }
@@ -144,33 +164,66 @@ fn failures_are_variants() {
     // y' = y^2 from 1 blows up at t = 1.
     let blow = |_t: f64, y: &Tensor| y.sqr();
     match ode_error(odeint(&blow, &y0, &[0.0, 2.0], &SolveOptions::default())) {
-        OdeError::StepSizeTooSmall { t, .. } | OdeError::NonFinite { t } => assert!((t - 1.0).abs() < 1e-2, "t = {t}"),
+        OdeError::StepSizeTooSmall { t, .. } | OdeError::NonFinite { t } => {
+            assert!((t - 1.0).abs() < 1e-2, "t = {t}")
+        }
         e => panic!("{e:?}"),
     }
     let blow_min = SolveOptions { min_step: Some(1e-6), ..SolveOptions::default() };
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[0.0, 2.0], &blow_min)), OdeError::StepSizeTooSmall { dt, .. } if dt < 1e-6));
+    assert!(
+        matches!(ode_error(odeint(&blow, &y0, &[0.0, 2.0], &blow_min)), OdeError::StepSizeTooSmall { dt, .. } if dt < 1e-6)
+    );
     // Stiff: y' = -1e4 (y - cos t) with an explicit method and a small step budget.
     let stiff = |t: f64, y: &Tensor| y.affine(-1e4, 1e4 * t.cos());
     let few = SolveOptions { max_steps: 200, ..SolveOptions::dopri5(1e-8, 1e-10) };
-    assert_eq!(ode_error(odeint(&stiff, &y0, &[0.0, 10.0], &few)).to_string().split(',').next().unwrap(), "more than 200 steps");
+    assert_eq!(
+        ode_error(odeint(&stiff, &y0, &[0.0, 10.0], &few)).to_string().split(',').next().unwrap(),
+        "more than 200 steps"
+    );
     // NaN in f for t > 0.5.
     let nan_after = |t: f64, y: &Tensor| if t > 0.5 { y.affine(f64::NAN, 0.0) } else { y.neg() };
     match ode_error(odeint(&nan_after, &y0, &[0.0, 1.0], &SolveOptions::default())) {
         OdeError::NonFinite { t } => assert!((0.4..=0.5).contains(&t), "t = {t}"),
         e => panic!("{e:?}"),
     }
-    assert!(matches!(ode_error(odeint(&nan_after, &y0, &[0.6, 1.0], &SolveOptions::default())), OdeError::NonFinite { t } if t == 0.6));
-    assert!(matches!(ode_error(odeint(&nan_after, &y0, &[0.0, 1.0], &SolveOptions::fixed(Method::Euler, 0.1))), OdeError::NonFinite { .. }));
+    assert!(
+        matches!(ode_error(odeint(&nan_after, &y0, &[0.6, 1.0], &SolveOptions::default())), OdeError::NonFinite { t } if t == 0.6)
+    );
+    assert!(matches!(
+        ode_error(odeint(&nan_after, &y0, &[0.0, 1.0], &SolveOptions::fixed(Method::Euler, 0.1))),
+        OdeError::NonFinite { .. }
+    ));
     // Bad times and options.
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[0.0, 1.0, 1.0], &SolveOptions::default())), OdeError::InvalidTimes(_)));
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[0.0, 1.0, 0.5], &SolveOptions::default())), OdeError::InvalidTimes(_)));
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[], &SolveOptions::default())), OdeError::InvalidTimes(_)));
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[0.0, f64::NAN], &SolveOptions::default())), OdeError::InvalidTimes(_)));
-    assert!(matches!(ode_error(odeint(&blow, &y0, &[0.0, 1.0], &SolveOptions::dopri5(-1.0, 1e-9))), OdeError::InvalidOptions(_)));
+    assert!(matches!(
+        ode_error(odeint(&blow, &y0, &[0.0, 1.0, 1.0], &SolveOptions::default())),
+        OdeError::InvalidTimes(_)
+    ));
+    assert!(matches!(
+        ode_error(odeint(&blow, &y0, &[0.0, 1.0, 0.5], &SolveOptions::default())),
+        OdeError::InvalidTimes(_)
+    ));
+    assert!(matches!(
+        ode_error(odeint(&blow, &y0, &[], &SolveOptions::default())),
+        OdeError::InvalidTimes(_)
+    ));
+    assert!(matches!(
+        ode_error(odeint(&blow, &y0, &[0.0, f64::NAN], &SolveOptions::default())),
+        OdeError::InvalidTimes(_)
+    ));
+    assert!(matches!(
+        ode_error(odeint(&blow, &y0, &[0.0, 1.0], &SolveOptions::dopri5(-1.0, 1e-9))),
+        OdeError::InvalidOptions(_)
+    ));
     let wrong_shape = |_t: f64, _y: &Tensor| Tensor::new(&[1.0f64, 2.0], &Device::Cpu);
-    assert!(matches!(ode_error(odeint(&wrong_shape, &y0, &[0.0, 1.0], &SolveOptions::default())), OdeError::InvalidOptions(_)));
+    assert!(matches!(
+        ode_error(odeint(&wrong_shape, &y0, &[0.0, 1.0], &SolveOptions::default())),
+        OdeError::InvalidOptions(_)
+    ));
     let ints = Tensor::new(&[1u32], &dev).unwrap();
-    assert!(matches!(ode_error(odeint(&blow, &ints, &[0.0, 1.0], &SolveOptions::default())), OdeError::InvalidOptions(_)));
+    assert!(matches!(
+        ode_error(odeint(&blow, &ints, &[0.0, 1.0], &SolveOptions::default())),
+        OdeError::InvalidOptions(_)
+    ));
     // A single output time returns y0 untouched.
     let one = odeint(&blow, &y0, &[3.0], &SolveOptions::default()).unwrap();
     assert_eq!((one.ys.dims(), one.stats.nfe), (&[1usize, 1][..], 0));
@@ -182,7 +235,11 @@ fn closures_and_trait_objects_are_vector_fields() -> Result<()> {
     let f = move |_t: f64, y: &Tensor| y.affine(-k, 0.0);
     let dynf: &dyn OdeFunc = &f;
     let y0 = Tensor::new(&[2.0f64], &Device::Cpu)?;
-    let y1 = odeint(dynf, &y0, &[0.0, 1.0], &SolveOptions::dopri5(1e-10, 1e-12))?.ys.get(1)?.get(0)?.to_scalar::<f64>()?;
+    let y1 = odeint(dynf, &y0, &[0.0, 1.0], &SolveOptions::dopri5(1e-10, 1e-12))?
+        .ys
+        .get(1)?
+        .get(0)?
+        .to_scalar::<f64>()?;
     assert!((y1 - 2.0 * (-k).exp()).abs() < 1e-9);
     Ok(())
 }

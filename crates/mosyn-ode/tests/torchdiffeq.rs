@@ -40,7 +40,10 @@ fn field(problem: &serde_json::Value, dtype: DType) -> Result<Box<dyn OdeFunc>> 
             let rates: Vec<f64> = serde_json::from_value(problem["rates"].clone()).unwrap();
             Box::new(ExpDecay { rates: Tensor::new(rates, &dev)?.to_dtype(dtype)? })
         }
-        "rotation" => Box::new(DampedRotation { alpha: problem["alpha"].as_f64().unwrap(), omega: problem["omega"].as_f64().unwrap() }),
+        "rotation" => Box::new(DampedRotation {
+            alpha: problem["alpha"].as_f64().unwrap(),
+            omega: problem["omega"].as_f64().unwrap(),
+        }),
         "cos" => Box::new(CosScalar),
         "mlp" => {
             let named = Tensor::read_npz(fixtures().join(problem["weights"].as_str().unwrap()))?;
@@ -60,7 +63,13 @@ fn same_nfe_and_values_as_torchdiffeq() -> Result<()> {
         let f = field(&c.problem, dtype)?;
         let y0 = Tensor::from_vec(c.y0.clone(), c.shape.clone(), &Device::Cpu)?.to_dtype(dtype)?;
         let method: Method = c.method.parse().unwrap();
-        let opts = SolveOptions { method, rtol: c.rtol, atol: c.atol, step_size: c.step_size, ..SolveOptions::default() };
+        let opts = SolveOptions {
+            method,
+            rtol: c.rtol,
+            atol: c.atol,
+            step_size: c.step_size,
+            ..SolveOptions::default()
+        };
         let sol = odeint(f.as_ref(), &y0, &c.ts, &opts)?;
         assert_eq!(sol.stats.nfe, c.nfe, "{}: NFE", c.name);
         let ours = sol.ys.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
