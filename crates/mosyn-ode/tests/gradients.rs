@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Result, Tensor, Var};
 use mosyn_ode::problems::Mlp;
-use mosyn_ode::{AdjointOptions, SolveOptions, odeint, odeint_adjoint};
+use mosyn_ode::{AdjointOdeFunc, AdjointOptions, SolveOptions, odeint, odeint_adjoint};
 
 fn fixtures() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/ode")
@@ -118,7 +119,7 @@ fn both_gradients_match_central_differences() {
     assert!(rel_err(&direct.y0, &fd) < 1e-5, "through the solver vs FD: {:e}", rel_err(&direct.y0, &fd));
     assert!(rel_err(&adjoint.y0, &fd) < 1e-5, "adjoint vs FD: {:e}", rel_err(&adjoint.y0, &fd));
     // dL/dθ for a spread of entries of every parameter.
-    for (k, var) in f.params_flat().iter().enumerate() {
+    for (k, var) in f.params().iter().enumerate() {
         let base = to_vec(var.as_tensor());
         let mut fd = Vec::new();
         let picks: Vec<usize> = (0..base.len()).step_by((base.len() / 5).max(1)).collect();
@@ -155,16 +156,6 @@ fn both_gradients_match_central_differences() {
             rel_err(d, t),
             rel_err(a, t)
         );
-    }
-}
-
-trait ParamsFlat {
-    fn params_flat(&self) -> Vec<Var>;
-}
-
-impl ParamsFlat for Mlp {
-    fn params_flat(&self) -> Vec<Var> {
-        self.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect()
     }
 }
 
