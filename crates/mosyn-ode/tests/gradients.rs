@@ -36,19 +36,18 @@ struct Grads {
     params: Vec<Vec<f64>>,
 }
 
+/// The gradients of `y` and of every parameter of `f` in `grads`.
+fn collect(grads: &GradStore, y: &Var, f: &Mlp) -> Grads {
+    Grads {
+        y0: to_vec(grads.get(y.as_tensor()).unwrap()),
+        params: f.params().iter().map(|p| to_vec(grads.get(p.as_tensor()).unwrap())).collect(),
+    }
+}
+
 fn direct_grads(f: &Mlp, y0: &Tensor, ts: &[f64], g: &Tensor, opts: &SolveOptions) -> Grads {
     let y = Var::from_tensor(y0).unwrap();
     let grads = loss_direct(f, y.as_tensor(), ts, g, opts).unwrap().backward().unwrap();
-    Grads {
-        y0: to_vec(grads.get(y.as_tensor()).unwrap()),
-        params: f
-            .layers
-            .iter()
-            .flat_map(|(w, b)| {
-                [to_vec(grads.get(w.as_tensor()).unwrap()), to_vec(grads.get(b.as_tensor()).unwrap())]
-            })
-            .collect(),
-    }
+    collect(&grads, &y, f)
 }
 
 fn adjoint_grads(
@@ -63,16 +62,7 @@ fn adjoint_grads(
     let sol = odeint_adjoint(Arc::new(f.clone()), y.as_tensor(), ts, opts, a).unwrap();
     let mut grads = (&sol.ys * g).unwrap().sum_all().unwrap().backward().unwrap();
     let back = sol.accumulate_param_grads(&mut grads).unwrap();
-    let out = Grads {
-        y0: to_vec(grads.get(y.as_tensor()).unwrap()),
-        params: f
-            .layers
-            .iter()
-            .flat_map(|(w, b)| {
-                [to_vec(grads.get(w.as_tensor()).unwrap()), to_vec(grads.get(b.as_tensor()).unwrap())]
-            })
-            .collect(),
-    };
+    let out = collect(&grads, &y, f);
     (out, sol.stats.nfe, back.nfe)
 }
 
