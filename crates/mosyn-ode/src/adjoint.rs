@@ -42,7 +42,7 @@ pub struct AdjointGrads {
 /// The augmented dynamics of the backward solve, over one flat state `[y, a, a_θ...]`.
 struct Augmented<'a> {
     f: &'a dyn AdjointOdeFunc,
-    params: Vec<Var>,
+    params: Vec<Tensor>,
     shape: Shape,
     n: usize,
 }
@@ -58,13 +58,13 @@ impl OdeFunc for Augmented<'_> {
         let mut parts = vec![fy.detach().flatten_all()?];
         // Gradients from candle's backward carry a graph of their own (they are computed with tracked ops on
         // the parameters): detach them, or every later evaluation would walk all earlier ones.
-        let grad_or_zero = |v: &Var| -> Result<Tensor> {
-            match grads.get(v.as_tensor()) {
+        let grad_or_zero = |v: &Tensor| -> Result<Tensor> {
+            match grads.get(v) {
                 Some(g) => g.detach().flatten_all(),
-                None => v.as_tensor().zeros_like()?.flatten_all(),
+                None => v.zeros_like()?.flatten_all(),
             }
         };
-        parts.push(grad_or_zero(&yv)?);
+        parts.push(grad_or_zero(yv.as_tensor())?);
         for p in &self.params {
             parts.push(grad_or_zero(p)?);
         }
@@ -94,7 +94,7 @@ pub fn adjoint_backward(
     let params = f.params();
     let shape = Shape::from_dims(&ys.dims()[1..]);
     let n = shape.elem_count();
-    let sizes: Vec<usize> = params.iter().map(|p| p.as_tensor().elem_count()).collect();
+    let sizes: Vec<usize> = params.iter().map(Tensor::elem_count).collect();
     let mut groups = vec![(0, n), (n, n)];
     if !adjoint.seminorm {
         let mut at = 2 * n;
@@ -113,8 +113,7 @@ pub fn adjoint_backward(
     let aug = Augmented { f, params: params.clone(), shape: shape.clone(), n };
     let last = ts.len() - 1;
     let mut a = grad_ys.get(last)?.detach();
-    let mut a_params: Vec<Tensor> =
-        params.iter().map(|p| p.as_tensor().zeros_like()).collect::<Result<_>>()?;
+    let mut a_params: Vec<Tensor> = params.iter().map(Tensor::zeros_like).collect::<Result<_>>()?;
     let mut stats = SolveStats::default();
     for i in (1..=last).rev() {
         let mut parts = vec![ys.get(i)?.detach().flatten_all()?, a.flatten_all()?];
@@ -128,7 +127,7 @@ pub fn adjoint_backward(
         a = (end.narrow(0, n, n)?.reshape(shape.clone())? + grad_ys.get(i - 1)?.detach())?;
         let mut at = 2 * n;
         for (k, &size) in sizes.iter().enumerate() {
-            a_params[k] = end.narrow(0, at, size)?.reshape(params[k].as_tensor().shape())?;
+            a_params[k] = end.narrow(0, at, size)?.reshape(params[k].shape())?;
             at += size;
         }
     }
@@ -141,7 +140,7 @@ pub struct AdjointSolution {
     pub ys: Tensor,
     /// Work done by the forward solve.
     pub stats: SolveStats,
-    params: Vec<Var>,
+    params: Vec<Tensor>,
     found: Arc<Mutex<Option<AdjointGrads>>>,
 }
 
@@ -158,11 +157,11 @@ impl AdjointSolution {
             candle_core::Error::Msg("no backward pass has reached this adjoint solution yet".into())
         })?;
         for (p, dp) in self.params.iter().zip(&g.params) {
-            let sum = match grads.remove(p.as_tensor()) {
+            let sum = match grads.remove(p) {
                 Some(old) => (old + dp)?,
                 None => dp.clone(),
             };
-            grads.insert(p.as_tensor(), sum);
+            grads.insert(p, sum);
         }
         Ok(g.stats)
     }

@@ -1,6 +1,6 @@
 //! The vector field `dy/dt = f(t, y)`.
 
-use candle_core::{Result, Tensor, Var};
+use candle_core::{Result, Tensor};
 
 /// A vector field: `eval(t, y)` returns `dy/dt`, a tensor of `y`'s shape and dtype.
 pub trait OdeFunc {
@@ -20,6 +20,7 @@ where
 /// A vector field that declares its trainable parameters, for the adjoint method
 /// ([`crate::odeint_adjoint`]): their gradients are computed by solving the adjoint system backwards.
 pub trait AdjointOdeFunc: OdeFunc {
-    /// The `Var`s that `eval` uses.
-    fn params(&self) -> Vec<Var>;
+    /// The parameter tensors that `eval` uses: `Var`s (or the tensors a `VarBuilder` hands out, which are
+    /// `Var`s' tensors); gradients are reported against these tensors.
+    fn params(&self) -> Vec<Tensor>;
 }

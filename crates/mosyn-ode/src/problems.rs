@@ -171,7 +171,7 @@ impl OdeFunc for Mlp {
 }
 
 impl AdjointOdeFunc for Mlp {
-    fn params(&self) -> Vec<Var> {
-        self.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect()
+    fn params(&self) -> Vec<Tensor> {
+        self.layers.iter().flat_map(|(w, b)| [w.as_tensor().clone(), b.as_tensor().clone()]).collect()
     }
 }

@@ -40,7 +40,7 @@ struct Grads {
 fn collect(grads: &GradStore, y: &Var, f: &Mlp) -> Grads {
     Grads {
         y0: to_vec(grads.get(y.as_tensor()).unwrap()),
-        params: f.params().iter().map(|p| to_vec(grads.get(p.as_tensor()).unwrap())).collect(),
+        params: f.params().iter().map(|p| to_vec(grads.get(p).unwrap())).collect(),
     }
 }
 
@@ -109,7 +109,8 @@ fn both_gradients_match_central_differences() {
     assert!(rel_err(&direct.y0, &fd) < 1e-5, "through the solver vs FD: {:e}", rel_err(&direct.y0, &fd));
     assert!(rel_err(&adjoint.y0, &fd) < 1e-5, "adjoint vs FD: {:e}", rel_err(&adjoint.y0, &fd));
     // dL/dθ for a spread of entries of every parameter.
-    for (k, var) in f.params().iter().enumerate() {
+    let vars: Vec<Var> = f.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect();
+    for (k, var) in vars.iter().enumerate() {
         let base = to_vec(var.as_tensor());
         let mut fd = Vec::new();
         let picks: Vec<usize> = (0..base.len()).step_by((base.len() / 5).max(1)).collect();

@@ -1,0 +1,73 @@
+//! Multilayer perceptrons: a plain one, and `K` independent ones evaluated together (block-diagonal).
+
+use candle_core::{Result, Tensor};
+use candle_nn::VarBuilder;
+
+use super::activation::Activation;
+use super::linear::{BandLinear, Linear};
+
+/// `widths[0] -> ... -> widths[n]` with `act` between layers (none after the last).
+#[derive(Debug, Clone)]
+pub struct Mlp {
+    /// The layers.
+    pub layers: Vec<Linear>,
+    /// The nonlinearity.
+    pub act: Activation,
+}
+
+impl Mlp {
+    /// Layers `l0, l1, ...` under `vb`.
+    pub fn new(widths: &[usize], act: Activation, vb: VarBuilder<'_>) -> Result<Mlp> {
+        let layers = widths
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| Linear::new(w[0], w[1], vb.pp(format!("l{i}"))))
+            .collect::<Result<_>>()?;
+        Ok(Mlp { layers, act })
+    }
+
+    /// Applies the MLP over the last axis.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for (i, l) in self.layers.iter().enumerate() {
+            h = l.forward(&h)?;
+            if i + 1 < self.layers.len() {
+                h = self.act.apply(&h)?;
+            }
+        }
+        Ok(h)
+    }
+}
+
+/// `K` MLPs of the same widths on `(K, B, in)`: block-diagonal in the bands, one batched matmul per layer.
+#[derive(Debug, Clone)]
+pub struct BandMlp {
+    /// The layers.
+    pub layers: Vec<BandLinear>,
+    /// The nonlinearity.
+    pub act: Activation,
+}
+
+impl BandMlp {
+    /// `k` MLPs, layers `l0, l1, ...` under `vb`.
+    pub fn new(k: usize, widths: &[usize], act: Activation, vb: VarBuilder<'_>) -> Result<BandMlp> {
+        let layers = widths
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| BandLinear::new(k, w[0], w[1], vb.pp(format!("l{i}"))))
+            .collect::<Result<_>>()?;
+        Ok(BandMlp { layers, act })
+    }
+
+    /// `(K, B, in) -> (K, B, out)`.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for (i, l) in self.layers.iter().enumerate() {
+            h = l.forward(&h)?;
+            if i + 1 < self.layers.len() {
+                h = self.act.apply(&h)?;
+            }
+        }
+        Ok(h)
+    }
+}

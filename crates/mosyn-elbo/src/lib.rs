@@ -1,0 +1,25 @@
+//! `mosyn-elbo`: the contract every generative variant of mosyn implements.
+//!
+//! - [`BandBatch`]: banded windows `(B, K, T, D)` with the windows `(B, T, D)` and frame times.
+//! - [`gaussian`]: diagonal log-density, closed-form KL, variance floor.
+//! - [`ElboTerms`]: per-band reconstruction and KL, totals, nats per frame-dimension.
+//! - [`BandElbo`]: build from a config and a `VarBuilder`; band ELBO, sequence ELBO under Eq. 4, importance
+//!   weights, generation, prediction; [`iwae_bound`].
+//! - [`ParamStore`]: parameters with seeded, order-independent initialisation; [`SeededRng`]: the run's stream.
+//! - [`layers`]: fast GRU cell, linear maps, MLPs (plain and per band).
+//!
+//! This crate knows tensors and the ELBO; it knows no concrete model, trainer or file.
+
+mod batch;
+pub mod gaussian;
+pub mod layers;
+mod model;
+mod params;
+mod rng;
+mod terms;
+
+pub use batch::BandBatch;
+pub use model::{BandElbo, BandGaussians, ElboCtx, ModelConfig, iwae_bound};
+pub use params::ParamStore;
+pub use rng::SeededRng;
+pub use terms::{ElboTerms, ElboValues};

@@ -1,0 +1,114 @@
+//! The `BandElbo` trait that every generative variant implements, the context it runs in, and what generation
+//! returns.
+
+use candle_core::{Result, Tensor};
+use candle_nn::VarBuilder;
+use mosyn_bands::BandSpec;
+
+use crate::batch::BandBatch;
+use crate::rng::SeededRng;
+use crate::terms::ElboTerms;
+
+/// What a model call needs besides its inputs.
+#[derive(Debug, Clone)]
+pub struct ElboCtx {
+    /// The sampling stream (reparameterisation noise, prior samples).
+    pub rng: SeededRng,
+    /// Weight of the KL term (KL warm-up); ELBO values are always reported with the full KL.
+    pub kl_weight: f64,
+    /// Latent samples per window in `elbo` / `sequence_elbo` (Monte-Carlo average).
+    pub samples: usize,
+    /// Training (true) or evaluation.
+    pub train: bool,
+}
+
+impl ElboCtx {
+    /// Evaluation with one sample and the full KL.
+    pub fn eval(seed: u64) -> Self {
+        ElboCtx { rng: SeededRng::new(seed), kl_weight: 1.0, samples: 1, train: false }
+    }
+}
+
+/// Per-band Gaussians over frames: `mean` and `var` are `(N, K, F, D)`.
+#[derive(Debug, Clone)]
+pub struct BandGaussians {
+    /// Means.
+    pub mean: Tensor,
+    /// Variances (floored).
+    pub var: Tensor,
+}
+
+impl BandGaussians {
+    /// Eq. 4: the Gaussian of `x_t`: means add, variances add; `(N, F, D)` each.
+    pub fn combined(&self) -> Result<(Tensor, Tensor)> {
+        Ok((self.mean.sum(1)?, self.var.sum(1)?))
+    }
+
+    /// A draw of `x` from the combined Gaussian, `(N, F, D)`.
+    pub fn sample(&self, rng: &mut SeededRng) -> Result<Tensor> {
+        let (m, v) = self.combined()?;
+        let eps = rng.normal_tensor(m.shape(), m.dtype(), m.device())?;
+        m + (v.sqrt()? * eps)?
+    }
+}
+
+/// Hyperparameters of a model: serialisable, with defaults, checked before use.
+pub trait ModelConfig:
+    Clone + std::fmt::Debug + Default + serde::Serialize + serde::de::DeserializeOwned
+{
+    /// Checks every value; the message names the field.
+    fn validate(&self) -> std::result::Result<(), String>;
+}
+
+/// A latent-variable model of banded motion (the paper's objective, per band).
+pub trait BandElbo: Sized {
+    /// Its hyperparameters.
+    type Config: ModelConfig;
+
+    /// A short name (`latent-ode`, `vrnn`, `storn`).
+    const NAME: &'static str;
+
+    /// Builds the model for `spec.bands` bands of `dims`-dimensional frames; parameters come from `vb`.
+    fn new(cfg: &Self::Config, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self>;
+
+    /// The band ELBO of the paper: per band, `E_q log p(x^j | z^j) - KL(q(z^j | x^j) || p(z^j))`.
+    fn elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms>;
+
+    /// The ELBO of the original `x` under Eq. 4 (`x_t ~ N(sum_j mu_j, sum_j sigma_j^2)`): one reconstruction term
+    /// and the per-band KLs. Comparable across band counts and across models.
+    fn sequence_elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms>;
+
+    /// `log p(x, z_s) - log q(z_s | x)` under Eq. 4 for `samples` draws per window: `(samples, B)`, for the
+    /// importance-weighted bound.
+    fn log_weights(&self, batch: &BandBatch, samples: usize, ctx: &mut ElboCtx) -> Result<Tensor>;
+
+    /// `n` unconditional samples of `frames` frames at `fps` (ancestral sampling from the prior).
+    fn generate(&self, n: usize, frames: usize, fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians>;
+
+    /// `samples` continuations of `horizon` frames after each context window (bands of the context only):
+    /// `N = B samples` rows, window-major.
+    fn predict(
+        &self,
+        context: &BandBatch,
+        horizon: usize,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<BandGaussians>;
+
+    /// Work of the last call that is worth logging (ODE function evaluations); 0 when not applicable.
+    fn last_nfe(&self) -> usize {
+        0
+    }
+}
+
+/// The importance-weighted bound `log (1/S) sum_s w_s` (Burda et al.), batch mean, in nats per window.
+pub fn iwae_bound<M: BandElbo>(
+    model: &M,
+    batch: &BandBatch,
+    samples: usize,
+    ctx: &mut ElboCtx,
+) -> Result<f64> {
+    let lw = model.log_weights(batch, samples, ctx)?.to_dtype(candle_core::DType::F64)?;
+    let bound = (lw.log_sum_exp(0)? - (samples as f64).ln())?;
+    bound.mean_all()?.to_scalar::<f64>()
+}

@@ -1,0 +1,134 @@
+//! Parameters with reproducible initialisation: a `VarMap` behind a candle `VarBuilder` whose new tensors are
+//! drawn from a stream derived from (seed, parameter name), so the same seed gives the same weights whatever
+//! order layers are built in; saved and loaded as safetensors.
+
+use std::path::Path;
+
+use candle_core::{DType, Device, Result, Shape, Tensor, Var};
+use candle_nn::var_builder::SimpleBackend;
+use candle_nn::{Init, VarBuilder, VarMap};
+
+use crate::rng::SeededRng;
+
+/// A model's parameters.
+#[derive(Clone)]
+pub struct ParamStore {
+    map: VarMap,
+    seed: u64,
+}
+
+impl std::fmt::Debug for ParamStore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ParamStore {{ seed: {}, vars: {} }}", self.seed, self.names().len())
+    }
+}
+
+struct Backend {
+    map: VarMap,
+    seed: u64,
+}
+
+impl SimpleBackend for Backend {
+    fn get(&self, s: Shape, name: &str, h: Init, dtype: DType, dev: &Device) -> Result<Tensor> {
+        let mut data =
+            self.map.data().lock().map_err(|_| candle_core::Error::Msg("parameter map poisoned".into()))?;
+        if let Some(v) = data.get(name) {
+            if v.shape() != &s {
+                candle_core::bail!("parameter {name}: shape {:?}, asked for {s:?}", v.shape());
+            }
+            return Ok(v.as_tensor().clone());
+        }
+        let mut rng = SeededRng::derive(self.seed, name);
+        let t = match h {
+            Init::Const(c) => Tensor::full(c, s, dev)?.to_dtype(dtype)?,
+            Init::Randn { mean, stdev } => {
+                rng.normal_tensor(s, DType::F64, dev)?.affine(stdev, mean)?.to_dtype(dtype)?
+            }
+            Init::Uniform { lo, up } => rng.uniform_tensor(s, lo, up, dtype, dev)?,
+            Init::Kaiming { dist, fan, non_linearity } => {
+                let std = non_linearity.gain() / (fan.for_shape(&s) as f64).sqrt();
+                match dist {
+                    candle_nn::init::NormalOrUniform::Normal => {
+                        rng.normal_tensor(s, DType::F64, dev)?.affine(std, 0.0)?.to_dtype(dtype)?
+                    }
+                    candle_nn::init::NormalOrUniform::Uniform => {
+                        let bound = 3f64.sqrt() * std;
+                        rng.uniform_tensor(s, -bound, bound, dtype, dev)?
+                    }
+                }
+            }
+        };
+        let var = Var::from_tensor(&t)?;
+        data.insert(name.to_string(), var.clone());
+        Ok(var.as_tensor().clone())
+    }
+
+    fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> Result<Tensor> {
+        let data =
+            self.map.data().lock().map_err(|_| candle_core::Error::Msg("parameter map poisoned".into()))?;
+        data.get(name)
+            .map(|v| v.as_tensor().clone())
+            .ok_or_else(|| candle_core::Error::CannotFindTensor { path: name.to_string() })
+    }
+
+    fn contains_tensor(&self, name: &str) -> bool {
+        self.map.data().lock().is_ok_and(|d| d.contains_key(name))
+    }
+}
+
+impl ParamStore {
+    /// An empty store; parameters created through [`ParamStore::var_builder`] are drawn from `seed`.
+    pub fn new(seed: u64) -> Self {
+        ParamStore { map: VarMap::new(), seed }
+    }
+
+    /// A `VarBuilder` that creates (or returns existing) parameters in this store.
+    pub fn var_builder(&self, dtype: DType, device: &Device) -> VarBuilder<'static> {
+        VarBuilder::from_backend(
+            Box::new(Backend { map: self.map.clone(), seed: self.seed }),
+            dtype,
+            device.clone(),
+        )
+    }
+
+    /// Names of all parameters, sorted.
+    pub fn names(&self) -> Vec<String> {
+        let mut n: Vec<String> =
+            self.map.data().lock().map(|d| d.keys().cloned().collect()).unwrap_or_default();
+        n.sort();
+        n
+    }
+
+    /// All parameters, sorted by name (a stable order for optimisers and checkpoints).
+    pub fn vars(&self) -> Vec<(String, Var)> {
+        let data = self.map.data().lock().expect("parameter map");
+        let mut v: Vec<(String, Var)> = data.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    }
+
+    /// Number of scalar parameters.
+    pub fn count(&self) -> usize {
+        self.vars().iter().map(|(_, v)| v.as_tensor().elem_count()).sum()
+    }
+
+    /// True if every parameter is finite.
+    pub fn all_finite(&self) -> Result<bool> {
+        for (_, v) in self.vars() {
+            if !v.as_tensor().sum_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()?.is_finite() {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Writes every parameter to a safetensors file.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        self.map.save(path)
+    }
+
+    /// Overwrites the existing parameters with the values in a safetensors file (names and shapes must match).
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        self.map.load(path)
+    }
+}

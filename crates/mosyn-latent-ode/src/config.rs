@@ -1,0 +1,144 @@
+//! Hyperparameters of the banded latent ODE, with the paper's and the seed code's sizes as presets.
+
+use mosyn_elbo::ModelConfig;
+use mosyn_elbo::layers::Activation;
+
+/// The ODE method the model solves with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OdeMethod {
+    /// Adaptive Dormand–Prince (torchdiffeq's steps).
+    #[default]
+    Dopri5,
+    /// Classic RK4 on a fixed grid of `step` (ODE time units).
+    Rk4,
+    /// Explicit midpoint on a fixed grid.
+    Midpoint,
+    /// Forward Euler on a fixed grid.
+    Euler,
+}
+
+impl OdeMethod {
+    pub(crate) fn to_ode(self) -> mosyn_ode::Method {
+        match self {
+            OdeMethod::Dopri5 => mosyn_ode::Method::Dopri5,
+            OdeMethod::Rk4 => mosyn_ode::Method::Rk4,
+            OdeMethod::Midpoint => mosyn_ode::Method::Midpoint,
+            OdeMethod::Euler => mosyn_ode::Method::Euler,
+        }
+    }
+}
+
+/// The banded latent ODE's hyperparameters (sizes are per band).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LatentOdeConfig {
+    /// Latent size per band (`z0^j`).
+    pub latent: usize,
+    /// GRU encoder width per band.
+    pub encoder_hidden: usize,
+    /// Width of the dynamics MLP `f_j`.
+    pub ode_hidden: usize,
+    /// Hidden layers of `f_j`.
+    pub ode_layers: usize,
+    /// Decoder MLP width (0: a linear decoder).
+    pub decoder_hidden: usize,
+    /// Nonlinearity of the MLPs.
+    pub activation: Activation,
+    /// ODE method.
+    pub method: OdeMethod,
+    /// Tolerances (dopri5).
+    pub rtol: f64,
+    /// See `rtol`.
+    pub atol: f64,
+    /// Grid step for the fixed-step methods, in ODE time.
+    pub step: f64,
+    /// ODE time per second of motion.
+    pub time_scale: f64,
+    /// Smallest decoder variance (normalised units).
+    pub var_floor: f64,
+    /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
+    pub adjoint: bool,
+}
+
+impl Default for LatentOdeConfig {
+    /// Small sizes that train in minutes on two cores.
+    fn default() -> Self {
+        LatentOdeConfig {
+            latent: 16,
+            encoder_hidden: 64,
+            ode_hidden: 64,
+            ode_layers: 2,
+            decoder_hidden: 64,
+            activation: Activation::Tanh,
+            method: OdeMethod::Dopri5,
+            rtol: 1e-3,
+            atol: 1e-4,
+            step: 0.05,
+            time_scale: 1.0,
+            var_floor: 1e-4,
+            adjoint: false,
+        }
+    }
+}
+
+impl LatentOdeConfig {
+    /// The paper's stated sizes (Sec. 4.3): hidden 128, latent 96 per band (use with 3 bands).
+    pub fn paper() -> Self {
+        LatentOdeConfig {
+            latent: 96,
+            encoder_hidden: 128,
+            ode_hidden: 128,
+            ode_layers: 1,
+            decoder_hidden: 128,
+            ..Self::default()
+        }
+    }
+
+    /// The seed code's sizes: GRU 512, latent 256, ODE MLP 512 x 3 (use with 4 bands).
+    pub fn seed_code() -> Self {
+        LatentOdeConfig {
+            latent: 256,
+            encoder_hidden: 512,
+            ode_hidden: 512,
+            ode_layers: 3,
+            decoder_hidden: 512,
+            ..Self::default()
+        }
+    }
+
+    /// A preset by name: `small` (the default), `paper`, `seed`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "small" => Some(Self::default()),
+            "paper" => Some(Self::paper()),
+            "seed" => Some(Self::seed_code()),
+            _ => None,
+        }
+    }
+}
+
+impl ModelConfig for LatentOdeConfig {
+    fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("latent", self.latent),
+            ("encoder_hidden", self.encoder_hidden),
+            ("ode_hidden", self.ode_hidden),
+        ];
+        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("latent-ode: {name} must be at least 1"));
+        }
+        for (name, v) in [
+            ("rtol", self.rtol),
+            ("atol", self.atol),
+            ("step", self.step),
+            ("time_scale", self.time_scale),
+            ("var_floor", self.var_floor),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("latent-ode: {name} must be positive, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,231 @@
+//! The banded latent ODE (Sec. 4.2): for each band j a GRU run backwards over the band gives `q(z0^j)`; the
+//! sampled `z0 = ||_j z0^j` goes through one ODE solve whose dynamics are block-diagonal (`f(z) = ||_j f_j(z^j)`,
+//! so the bands' latents stay independent); per-band decoders give a mean and a floored variance per dimension.
+//!
+//! Latents are kept as `(K, N, L)` throughout, so every per-band map is one batched matmul over the bands.
+
+use std::cell::Cell;
+use std::sync::Arc;
+
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::VarBuilder;
+use mosyn_bands::BandSpec;
+use mosyn_elbo::gaussian::{LN_2PI, floored_variance, kl_std_normal, log_density};
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig};
+use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
+
+use crate::config::{LatentOdeConfig, OdeMethod};
+
+/// The block-diagonal dynamics: `K` MLPs on `(K, N, L)`.
+#[derive(Debug, Clone)]
+pub struct Dynamics {
+    mlp: BandMlp,
+}
+
+impl OdeFunc for Dynamics {
+    fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
+        self.mlp.forward(z)
+    }
+}
+
+impl AdjointOdeFunc for Dynamics {
+    fn params(&self) -> Vec<Tensor> {
+        self.mlp.layers.iter().flat_map(|l| [l.weight.clone(), l.bias.clone()]).collect()
+    }
+}
+
+/// The model.
+#[derive(Debug)]
+pub struct LatentOde {
+    cfg: LatentOdeConfig,
+    k: usize,
+    dims: usize,
+    encoder: BandGruCell,
+    posterior: BandLinear,
+    dynamics: Arc<Dynamics>,
+    decoder: BandMlp,
+    nfe: Cell<usize>,
+}
+
+/// Repeats dimension `dim` of `x` `s` times in place (`a, a, b, b` for `s = 2`): windows stay contiguous.
+fn repeat_each(x: &Tensor, dim: usize, s: usize) -> Result<Tensor> {
+    if s == 1 {
+        return Ok(x.clone());
+    }
+    let mut dims = x.dims().to_vec();
+    let mut expanded = dims.clone();
+    expanded.insert(dim + 1, s);
+    let y = x.unsqueeze(dim + 1)?.broadcast_as(expanded)?;
+    dims[dim] *= s;
+    y.contiguous()?.reshape(dims)
+}
+
+impl LatentOde {
+    /// The configuration.
+    pub fn config(&self) -> &LatentOdeConfig {
+        &self.cfg
+    }
+
+    fn solve_options(&self) -> SolveOptions {
+        SolveOptions {
+            method: self.cfg.method.to_ode(),
+            rtol: self.cfg.rtol,
+            atol: self.cfg.atol,
+            step_size: (self.cfg.method != OdeMethod::Dopri5).then_some(self.cfg.step),
+            ..SolveOptions::default()
+        }
+    }
+
+    /// `q(z0^j)` for every band: `(mu, logvar)`, each `(K, B, L)`. The GRU reads each band backwards in time.
+    pub fn encode(&self, bands: &Tensor) -> Result<(Tensor, Tensor)> {
+        let (b, k, t, _) = bands.dims4()?;
+        let x = bands.permute((2, 1, 0, 3))?.contiguous()?; // (T, K, B, D)
+        let mut h = Tensor::zeros((k, b, self.cfg.encoder_hidden), bands.dtype(), bands.device())?;
+        for i in (0..t).rev() {
+            h = self.encoder.step(&x.get(i)?, &h)?;
+        }
+        let post = self.posterior.forward(&h)?;
+        let l = self.cfg.latent;
+        Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
+    }
+
+    /// `z0 = mu + exp(logvar / 2) eps`, `s` draws per window (window-major), `(K, B s, L)`.
+    fn sample(&self, mu: &Tensor, logvar: &Tensor, s: usize, ctx: &mut ElboCtx) -> Result<(Tensor, Tensor)> {
+        let mu = repeat_each(mu, 1, s)?;
+        let logvar = repeat_each(logvar, 1, s)?;
+        let eps = ctx.rng.normal_tensor(mu.shape(), mu.dtype(), mu.device())?;
+        let z0 = (&mu + (logvar.affine(0.5, 0.0)?.exp()? * &eps)?)?;
+        Ok((z0, eps))
+    }
+
+    /// The latent path at `frames` frames of `fps`: `(T, K, N, L)`.
+    fn solve(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<Tensor> {
+        let ts: Vec<f64> = (0..frames).map(|i| i as f64 / fps * self.cfg.time_scale).collect();
+        let opts = self.solve_options();
+        if self.cfg.adjoint {
+            let sol = odeint_adjoint(self.dynamics.clone(), z0, &ts, &opts, &AdjointOptions::default())?;
+            self.nfe.set(sol.stats.nfe);
+            Ok(sol.ys)
+        } else {
+            let sol = odeint(self.dynamics.as_ref(), z0, &ts, &opts)?;
+            self.nfe.set(sol.stats.nfe);
+            Ok(sol.ys)
+        }
+    }
+
+    /// Per-band Gaussians of the latent path: `(N, K, T, D)` means and variances.
+    fn decode(&self, zs: &Tensor) -> Result<BandGaussians> {
+        let (t, k, n, l) = zs.dims4()?;
+        let z = zs.permute((1, 0, 2, 3))?.contiguous()?.reshape((k, t * n, l))?;
+        let out = self.decoder.forward(&z)?.reshape((k, t, n, 2 * self.dims))?.permute((2, 0, 1, 3))?;
+        let mean = out.narrow(3, 0, self.dims)?.contiguous()?;
+        let var = floored_variance(&out.narrow(3, self.dims, self.dims)?.contiguous()?, self.cfg.var_floor)?;
+        Ok(BandGaussians { mean, var })
+    }
+
+    /// Encode, sample `s` latents per window, solve, decode: `(Gaussians, mu, logvar, z0)`.
+    fn forward(
+        &self,
+        batch: &BandBatch,
+        s: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<(BandGaussians, Tensor, Tensor, Tensor)> {
+        let (mu, logvar) = self.encode(&batch.bands)?;
+        let (z0, _) = self.sample(&mu, &logvar, s, ctx)?;
+        let g = self.decode(&self.solve(&z0, batch.frames(), batch.fps)?)?;
+        Ok((g, mu, logvar, z0))
+    }
+
+    /// Per-band KL to N(0, I) summed over the latent, batch mean: `K` scalars.
+    fn kl_terms(&self, mu: &Tensor, logvar: &Tensor) -> Result<Vec<Tensor>> {
+        let kl = kl_std_normal(mu, logvar)?.sum(2)?.mean(1)?; // (K)
+        (0..self.k).map(|j| kl.get(j)).collect()
+    }
+}
+
+impl BandElbo for LatentOde {
+    type Config = LatentOdeConfig;
+    const NAME: &'static str = "latent-ode";
+
+    fn new(cfg: &LatentOdeConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
+        cfg.validate().map_err(candle_core::Error::Msg)?;
+        let k = spec.bands;
+        let (l, h) = (cfg.latent, cfg.encoder_hidden);
+        let mut ode_widths = vec![l];
+        ode_widths.extend(std::iter::repeat_n(cfg.ode_hidden, cfg.ode_layers));
+        ode_widths.push(l);
+        let dec_widths =
+            if cfg.decoder_hidden == 0 { vec![l, 2 * dims] } else { vec![l, cfg.decoder_hidden, 2 * dims] };
+        Ok(LatentOde {
+            cfg: cfg.clone(),
+            k,
+            dims,
+            encoder: BandGruCell::new(k, dims, h, vb.pp("encoder"))?,
+            posterior: BandLinear::new(k, h, 2 * l, vb.pp("posterior"))?,
+            dynamics: Arc::new(Dynamics {
+                mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
+            }),
+            decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
+            nfe: Cell::new(0),
+        })
+    }
+
+    fn elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        let s = ctx.samples.max(1);
+        let (g, mu, logvar, _) = self.forward(batch, s, ctx)?;
+        let bands = repeat_each(&batch.bands, 0, s)?;
+        let ll = log_density(&bands, &g.mean, &g.var)?.sum((2, 3))?.mean(0)?; // (K)
+        let recon = (0..self.k).map(|j| ll.get(j)).collect::<Result<_>>()?;
+        Ok(ElboTerms { recon, kl: self.kl_terms(&mu, &logvar)?, frames: batch.frames(), dims: batch.dims() })
+    }
+
+    fn sequence_elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        let s = ctx.samples.max(1);
+        let (g, mu, logvar, _) = self.forward(batch, s, ctx)?;
+        let (m, v) = g.combined()?;
+        let x = repeat_each(&batch.x, 0, s)?;
+        let recon = vec![log_density(&x, &m, &v)?.sum((1, 2))?.mean(0)?];
+        Ok(ElboTerms { recon, kl: self.kl_terms(&mu, &logvar)?, frames: batch.frames(), dims: batch.dims() })
+    }
+
+    fn log_weights(&self, batch: &BandBatch, samples: usize, ctx: &mut ElboCtx) -> Result<Tensor> {
+        let (mu, logvar) = self.encode(&batch.bands)?;
+        let (z0, eps) = self.sample(&mu, &logvar, samples, ctx)?;
+        let g = self.decode(&self.solve(&z0, batch.frames(), batch.fps)?)?;
+        let (m, v) = g.combined()?;
+        let x = repeat_each(&batch.x, 0, samples)?;
+        let log_px = log_density(&x, &m, &v)?.sum((1, 2))?; // (N)
+        // log p(z0) - log q(z0 | x), summed over bands and latent dims; q's standardised residual is eps.
+        let lv = repeat_each(&logvar, 1, samples)?;
+        let log_pz = (z0.sqr()? + LN_2PI)?.affine(-0.5, 0.0)?;
+        let log_qz = ((eps.sqr()? + &lv)? + LN_2PI)?.affine(-0.5, 0.0)?;
+        let w = (log_px + (log_pz - log_qz)?.sum((0, 2))?)?;
+        w.reshape((batch.size(), samples))?.t()?.contiguous()
+    }
+
+    fn generate(&self, n: usize, frames: usize, fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians> {
+        let dtype: DType = self.encoder.hidden.weight.dtype();
+        let device: Device = self.encoder.hidden.weight.device().clone();
+        let z0 = ctx.rng.normal_tensor((self.k, n, self.cfg.latent), dtype, &device)?;
+        self.decode(&self.solve(&z0, frames, fps)?)
+    }
+
+    fn predict(
+        &self,
+        context: &BandBatch,
+        horizon: usize,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<BandGaussians> {
+        let (mu, logvar) = self.encode(&context.bands)?;
+        let (z0, _) = self.sample(&mu, &logvar, samples, ctx)?;
+        let c = context.frames();
+        let g = self.decode(&self.solve(&z0, c + horizon, context.fps)?)?;
+        Ok(BandGaussians { mean: g.mean.narrow(2, c, horizon)?, var: g.var.narrow(2, c, horizon)? })
+    }
+
+    fn last_nfe(&self) -> usize {
+        self.nfe.get()
+    }
+}
