@@ -205,20 +205,34 @@ fn fnv1a(seed: u64, s: &str) -> u64 {
     h
 }
 
-/// Splits `takes` by whole take into (kept, held out): the `fraction` of takes (rounded up, at least one when
-/// `fraction > 0` and there are two or more takes) whose names hash lowest with `seed`. Deterministic, and
+/// The label a split is stratified by: `action` (CMU layout), else `content` (Bandai), else none.
+fn stratum(t: &Take) -> String {
+    t.labels.get("action").or_else(|| t.labels.get("content")).cloned().unwrap_or_default()
+}
+
+/// Splits `takes` by whole take into (kept, held out), stratified by action (or content) label: in every group
+/// of `n >= 2` takes, `round(fraction n)` takes (at least 1, at most `n - 1`) whose names hash lowest with `seed`
+/// are held out, so every action stays in both parts; groups of one take stay whole. Deterministic, and
 /// independent of the order the takes come in.
 pub fn split_by_take(takes: Vec<Take>, fraction: f64, seed: u64) -> (Vec<Take>, Vec<Take>) {
-    let n = takes.len();
-    if fraction.is_nan() || fraction <= 0.0 || n < 2 {
+    if fraction.is_nan() || fraction <= 0.0 {
         return (takes, Vec::new());
     }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let held = ((fraction.min(1.0) * n as f64).ceil() as usize).clamp(1, n - 1);
-    let mut order: Vec<(u64, usize)> =
-        takes.iter().enumerate().map(|(i, t)| (fnv1a(seed, &t.name), i)).collect();
-    order.sort_unstable();
-    let held_set: std::collections::HashSet<usize> = order[..held].iter().map(|&(_, i)| i).collect();
+    let mut groups: BTreeMap<String, Vec<(u64, usize)>> = BTreeMap::new();
+    for (i, t) in takes.iter().enumerate() {
+        groups.entry(stratum(t)).or_default().push((fnv1a(seed, &t.name), i));
+    }
+    let mut held_set = std::collections::HashSet::new();
+    for members in groups.values_mut() {
+        let n = members.len();
+        if n < 2 {
+            continue;
+        }
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let held = ((fraction.min(1.0) * n as f64).round() as usize).clamp(1, n - 1);
+        members.sort_unstable();
+        held_set.extend(members[..held].iter().map(|&(_, i)| i));
+    }
     let (mut kept, mut out) = (Vec::new(), Vec::new());
     for (i, t) in takes.into_iter().enumerate() {
         if held_set.contains(&i) { out.push(t) } else { kept.push(t) }

@@ -27,6 +27,28 @@ fn splits_are_by_whole_take_and_deterministic() {
     assert!(!valid.is_empty() && valid.iter().all(|v| !train.contains(v)));
     assert_eq!(train.len() + valid.len(), 72);
     assert_eq!(a.test.len(), 18 + 6);
+    // Stratified by action: every action with two or more training takes is in both parts.
+    let actions = |d: &Dataset, s: Split| {
+        d.split(s).iter().map(|t| t.labels["action"].clone()).collect::<std::collections::BTreeSet<_>>()
+    };
+    let (tr, va) = (actions(&a, Split::Train), actions(&a, Split::Valid));
+    assert_eq!(
+        va,
+        [
+            "basketball",
+            "basketball_signal",
+            "directing_traffic",
+            "jumping",
+            "running",
+            "soccer",
+            "walking",
+            "walking_extra"
+        ]
+        .map(String::from)
+        .into_iter()
+        .collect()
+    );
+    assert!(va.is_subset(&tr));
     // Independent of input order.
     let c = load_collection(&common::fixtures().join("cmu")).unwrap();
     let mut reversed = c.train.clone();

@@ -6,6 +6,7 @@ use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 
 use crate::batch::BandBatch;
+use crate::params::ParamStore;
 use crate::rng::SeededRng;
 use crate::terms::ElboTerms;
 
@@ -94,6 +95,12 @@ pub trait BandElbo: Sized {
         samples: usize,
         ctx: &mut ElboCtx,
     ) -> Result<BandGaussians>;
+
+    /// Data-dependent initialisation before training, from the first training batch (e.g. output variances at the
+    /// data's scale); parameters are reached by name through `store`. The default does nothing.
+    fn init_from_data(&self, _batch: &BandBatch, _store: &ParamStore) -> Result<()> {
+        Ok(())
+    }
 
     /// Work of the last call that is worth logging (ODE function evaluations); 0 when not applicable.
     fn last_nfe(&self) -> usize {

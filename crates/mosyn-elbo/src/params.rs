@@ -107,6 +107,11 @@ impl ParamStore {
         v
     }
 
+    /// The parameter called `name`.
+    pub fn get(&self, name: &str) -> Option<Var> {
+        self.map.data().lock().ok().and_then(|d| d.get(name).cloned())
+    }
+
     /// Number of scalar parameters.
     pub fn count(&self) -> usize {
         self.vars().iter().map(|(_, v)| v.as_tensor().elem_count()).sum()

@@ -57,6 +57,10 @@ pub struct LatentOdeConfig {
     pub time_scale: f64,
     /// Smallest decoder variance (normalised units).
     pub var_floor: f64,
+    /// Decoder variances that depend on the latent state (per frame); `false`: one learned variance per band and
+    /// dimension, which generalises better from few takes (a state-dependent variance learns to be overconfident
+    /// on the training takes).
+    pub state_variance: bool,
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
 }
@@ -77,6 +81,7 @@ impl Default for LatentOdeConfig {
             step: 0.05,
             time_scale: 1.0,
             var_floor: 1e-4,
+            state_variance: false,
             adjoint: false,
         }
     }

@@ -12,7 +12,7 @@ use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, kl_std_normal, log_density};
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp};
-use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 use crate::config::{LatentOdeConfig, OdeMethod};
@@ -45,6 +45,8 @@ pub struct LatentOde {
     posterior: BandLinear,
     dynamics: Arc<Dynamics>,
     decoder: BandMlp,
+    /// `(K, 1, D)` raw variances when they do not depend on the state.
+    raw_var: Option<Tensor>,
     nfe: Cell<usize>,
 }
 
@@ -118,10 +120,16 @@ impl LatentOde {
     fn decode(&self, zs: &Tensor) -> Result<BandGaussians> {
         let (t, k, n, l) = zs.dims4()?;
         let z = zs.permute((1, 0, 2, 3))?.contiguous()?.reshape((k, t * n, l))?;
-        let out = self.decoder.forward(&z)?.reshape((k, t, n, 2 * self.dims))?.permute((2, 0, 1, 3))?;
-        let mean = out.narrow(3, 0, self.dims)?.contiguous()?;
-        let var = floored_variance(&out.narrow(3, self.dims, self.dims)?.contiguous()?, self.cfg.var_floor)?;
-        Ok(BandGaussians { mean, var })
+        let d = self.dims;
+        let width = if self.raw_var.is_some() { d } else { 2 * d };
+        let out = self.decoder.forward(&z)?.reshape((k, t, n, width))?.permute((2, 0, 1, 3))?;
+        let mean = out.narrow(3, 0, d)?.contiguous()?;
+        let raw = match &self.raw_var {
+            // (K, 1, D) -> (1, K, 1, D), broadcast over windows and frames.
+            Some(r) => r.unsqueeze(0)?.broadcast_as(mean.shape())?.contiguous()?,
+            None => out.narrow(3, d, d)?.contiguous()?,
+        };
+        Ok(BandGaussians { mean, var: floored_variance(&raw, self.cfg.var_floor)? })
     }
 
     /// Encode, sample `s` latents per window, solve, decode: `(Gaussians, mu, logvar, z0)`.
@@ -155,8 +163,15 @@ impl BandElbo for LatentOde {
         let mut ode_widths = vec![l];
         ode_widths.extend(std::iter::repeat_n(cfg.ode_hidden, cfg.ode_layers));
         ode_widths.push(l);
+        let out = if cfg.state_variance { 2 * dims } else { dims };
         let dec_widths =
-            if cfg.decoder_hidden == 0 { vec![l, 2 * dims] } else { vec![l, cfg.decoder_hidden, 2 * dims] };
+            if cfg.decoder_hidden == 0 { vec![l, out] } else { vec![l, cfg.decoder_hidden, out] };
+        // Raw variance 0 gives softplus(0) = ln 2 ≈ 0.69 of a normalised unit's variance to start with.
+        let raw_var = if cfg.state_variance {
+            None
+        } else {
+            Some(vb.get_with_hints((k, 1, dims), "decoder_raw_var", candle_nn::Init::Const(0.0))?)
+        };
         Ok(LatentOde {
             cfg: cfg.clone(),
             k,
@@ -167,6 +182,7 @@ impl BandElbo for LatentOde {
                 mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
             }),
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
+            raw_var,
             nfe: Cell::new(0),
         })
     }
@@ -223,6 +239,18 @@ impl BandElbo for LatentOde {
         let c = context.frames();
         let g = self.decode(&self.solve(&z0, c + horizon, context.fps)?)?;
         Ok(BandGaussians { mean: g.mean.narrow(2, c, horizon)?, var: g.var.narrow(2, c, horizon)? })
+    }
+
+    /// Per-band output variances start at the variance of each band and dimension in the first batch.
+    fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
+        let Some(var) = store.get("decoder_raw_var") else { return Ok(()) };
+        let b = batch.bands.to_dtype(DType::F64)?; // (B, K, T, D)
+        let mean = b.mean_keepdim(2)?.mean_keepdim(0)?;
+        let v = b.broadcast_sub(&mean)?.sqr()?.mean_keepdim(2)?.mean_keepdim(0)?.squeeze(0)?; // (K, 1, D)
+        // inverse softplus of (v - floor), kept above the floor
+        let y = (v - self.cfg.var_floor)?.maximum(self.cfg.var_floor)?;
+        let raw = (&y + (y.neg()?.exp()?.neg()? + 1.0)?.log()?)?;
+        var.set(&raw.to_dtype(var.dtype())?)
     }
 
     fn last_nfe(&self) -> usize {

@@ -1,0 +1,130 @@
+//! Checkpoints: the weights (safetensors), the optimiser state (safetensors + its step count), the trainer's
+//! position and counters, and the run's configuration, written to a temporary folder that then replaces the old
+//! checkpoint, so a crash never leaves a half-written one.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Result, Tensor};
+use mosyn_elbo::ParamStore;
+
+use crate::optim::Optimizer;
+
+/// Where the trainer stands: enough to continue exactly.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainState {
+    /// Current epoch (0-based).
+    pub epoch: usize,
+    /// Next batch of the current epoch.
+    pub batch: usize,
+    /// Steps taken.
+    pub step: usize,
+    /// Learning-rate factor from non-finite steps (1 when none).
+    pub lr_scale: f64,
+    /// Non-finite steps skipped in total.
+    pub nonfinite_total: usize,
+    /// Non-finite steps in a row.
+    pub nonfinite_in_row: usize,
+    /// Best validation sequence ELBO so far.
+    pub best_valid: Option<f64>,
+    /// Epochs since it improved.
+    pub epochs_since_best: usize,
+    /// Sum and count of this epoch's training losses so far.
+    pub epoch_loss_sum: f64,
+    /// See `epoch_loss_sum`.
+    pub epoch_loss_count: usize,
+    /// The optimiser's step count.
+    pub optimizer_steps: u64,
+}
+
+impl Default for TrainState {
+    fn default() -> Self {
+        TrainState {
+            epoch: 0,
+            batch: 0,
+            step: 0,
+            lr_scale: 1.0,
+            nonfinite_total: 0,
+            nonfinite_in_row: 0,
+            best_valid: None,
+            epochs_since_best: 0,
+            epoch_loss_sum: 0.0,
+            epoch_loss_count: 0,
+            optimizer_steps: 0,
+        }
+    }
+}
+
+fn io(path: &Path, e: std::io::Error) -> candle_core::Error {
+    candle_core::Error::Msg(format!("{}: {e}", path.display()))
+}
+
+/// Writes `text` to `path` through a temporary file and a rename.
+pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// Saves the parameters to `path` through a temporary file and a rename; refuses non-finite weights.
+pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
+    if !store.all_finite()? {
+        candle_core::bail!("refusing to write non-finite weights to {}", path.display());
+    }
+    let tmp = path.with_extension(format!("tmp-{}.safetensors", std::process::id()));
+    store.save(&tmp)?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// Writes a checkpoint folder `dir` (replacing an older one).
+pub fn save_checkpoint(
+    dir: &Path,
+    store: &ParamStore,
+    opt: &Optimizer,
+    state: &TrainState,
+    config: &serde_json::Value,
+) -> Result<()> {
+    if !store.all_finite()? {
+        candle_core::bail!("refusing to checkpoint non-finite weights");
+    }
+    let pid = std::process::id();
+    let tmp: PathBuf = dir.with_extension(format!("tmp-{pid}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    store.save(&tmp.join("model.safetensors"))?;
+    let opt_state: HashMap<String, Tensor> = opt.state.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    candle_core::safetensors::save(&opt_state, tmp.join("optimizer.safetensors"))?;
+    let state = TrainState { optimizer_steps: opt.steps, ..state.clone() };
+    let text = serde_json::to_string_pretty(&state).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+    std::fs::write(tmp.join("state.json"), text).map_err(|e| io(&tmp, e))?;
+    let text = serde_json::to_string_pretty(config).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+    std::fs::write(tmp.join("config.json"), text).map_err(|e| io(&tmp, e))?;
+    let old = dir.with_extension(format!("old-{pid}"));
+    if dir.exists() {
+        std::fs::rename(dir, &old).map_err(|e| io(dir, e))?;
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| io(dir, e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// Reads a checkpoint folder into `store` and `opt`; returns the trainer state and the stored configuration.
+pub fn load_checkpoint(
+    dir: &Path,
+    store: &mut ParamStore,
+    opt: &mut Optimizer,
+    device: &Device,
+) -> Result<(TrainState, serde_json::Value)> {
+    store.load(&dir.join("model.safetensors"))?;
+    let tensors = candle_core::safetensors::load(dir.join("optimizer.safetensors"), device)?;
+    opt.state = tensors.into_iter().collect();
+    let read = |name: &str| -> Result<String> {
+        std::fs::read_to_string(dir.join(name)).map_err(|e| io(&dir.join(name), e))
+    };
+    let state: TrainState = serde_json::from_str(&read("state.json")?)
+        .map_err(|e| candle_core::Error::Msg(format!("{}: {e}", dir.join("state.json").display())))?;
+    opt.steps = state.optimizer_steps;
+    let config = serde_json::from_str(&read("config.json")?)
+        .map_err(|e| candle_core::Error::Msg(format!("{}: {e}", dir.join("config.json").display())))?;
+    Ok((state, config))
+}

@@ -1,0 +1,63 @@
+//! Evaluation of a model on windows: band ELBO, sequence ELBO and (optionally) the IWAE bound, in nats per
+//! frame-dimension, with a fixed noise stream so that numbers are reproducible.
+
+use candle_core::{DType, Device, Result};
+use mosyn_bands::BandSpec;
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, SeededRng, iwae_bound};
+use ndarray::Array2;
+
+use crate::records::EvalReport;
+
+/// Evaluates `model` on `windows` in batches of `batch`; `iwae_samples > 0` adds the IWAE bound.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate<M: BandElbo>(
+    model: &M,
+    windows: &[Array2<f64>],
+    spec: &BandSpec,
+    fps: f64,
+    batch: usize,
+    iwae_samples: usize,
+    seed: u64,
+    dtype: DType,
+    device: &Device,
+) -> Result<EvalReport> {
+    if windows.is_empty() {
+        candle_core::bail!("no windows to evaluate");
+    }
+    let k = spec.bands;
+    let (mut band, mut seq, mut iw) = (0.0, 0.0, 0.0);
+    let mut recon = vec![0.0; k];
+    let mut kl = vec![0.0; k];
+    for (i, chunk) in windows.chunks(batch.max(1)).enumerate() {
+        let views: Vec<_> = chunk.iter().map(|a| a.view()).collect();
+        let b = BandBatch::from_windows(&views, spec, fps, dtype, device)?;
+        let w = chunk.len() as f64;
+        let mut ctx = ElboCtx {
+            rng: SeededRng::derive(seed, &format!("eval/{i}")),
+            kl_weight: 1.0,
+            samples: 1,
+            train: false,
+        };
+        let e = model.elbo(&b, &mut ctx)?.values()?;
+        band += e.elbo_per_frame_dim * w;
+        for j in 0..k {
+            recon[j] += e.recon[j] * w;
+            kl[j] += e.kl[j] * w;
+        }
+        let mut ctx = ElboCtx { rng: SeededRng::derive(seed, &format!("eval/{i}")), ..ctx };
+        seq += model.sequence_elbo(&b, &mut ctx)?.values()?.elbo_per_frame_dim * w;
+        if iwae_samples > 0 {
+            let mut ctx = ElboCtx { rng: SeededRng::derive(seed, &format!("iwae/{i}")), ..ctx };
+            iw += iwae_bound(model, &b, iwae_samples, &mut ctx)? / (b.frames() * b.dims()) as f64 * w;
+        }
+    }
+    let n = windows.len() as f64;
+    Ok(EvalReport {
+        windows: windows.len(),
+        band_elbo: band / n,
+        sequence_elbo: seq / n,
+        band_recon: recon.iter().map(|r| r / n).collect(),
+        band_kl: kl.iter().map(|r| r / n).collect(),
+        iwae: (iwae_samples > 0).then_some(iw / n),
+    })
+}

@@ -1,0 +1,25 @@
+//! `mosyn-train`: one trainer for every [`mosyn_elbo::BandElbo`].
+//!
+//! AdamW (default) or SGD with (Nesterov) momentum; constant, step-decay (the paper's x0.5 every 50 epochs) or
+//! cosine learning rates; gradient-norm clipping; KL warm-up; validation every epoch on held-out takes, early
+//! stopping, best (`model.safetensors`) and last (`checkpoint/`) weights; `metrics.jsonl`; a guard that skips
+//! non-finite steps, lowers the rate and aborts after too many in a row; and a resume that continues exactly.
+//!
+//! It knows models only through the trait, and it never prints: progress goes to an [`Observer`], logs to
+//! `tracing`.
+
+mod checkpoint;
+mod config;
+mod evaluate;
+mod optim;
+mod records;
+mod schedule;
+mod trainer;
+
+pub use checkpoint::{TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic};
+pub use config::TrainConfig;
+pub use evaluate::evaluate;
+pub use optim::{Optimizer, OptimizerConfig, grad_norm, scale_grads};
+pub use records::{EpochRecord, EvalReport, Observer, Quiet, StepRecord, TrainSummary};
+pub use schedule::{LrSchedule, kl_weight};
+pub use trainer::{TrainData, Trainer};
