@@ -186,6 +186,21 @@ impl Dataset {
         self.split(split)[w.take].x.slice(s![w.start..w.start + self.config.window, ..])
     }
 
+    /// A take (in the layout the dataset was built from) in model space: downsampled, converted to the
+    /// representation, constant columns dropped, normalised with the training statistics.
+    pub fn prepare(&self, take: &Take) -> Result<Array2<f64>> {
+        if !take.layout.same_structure(&self.layout) {
+            return Err(Error::usage(format!(
+                "{} is {}, the model was trained on {}",
+                take.name,
+                take.layout.describe(),
+                self.layout.describe()
+            )));
+        }
+        let t = take.downsample(self.config.downsample)?;
+        self.space.to_model(encode(&t.layout, t.values.view(), self.space.representation)?.view())
+    }
+
     /// Model-space frames back to a take in the stored layout (dropped columns restored, de-normalised).
     pub fn to_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
         let features = self.space.from_model(x)?;

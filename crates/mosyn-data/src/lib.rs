@@ -10,6 +10,7 @@
 
 mod atomic;
 pub mod bvh;
+mod checksum;
 mod collection;
 pub mod continuity;
 mod dataset;
@@ -31,6 +32,7 @@ mod text;
 
 pub use atomic::{write_atomic, write_bytes_atomic};
 pub use bvh::{Bvh, Motion, Precision, parse_bvh, read_bvh, write_bvh};
+pub use checksum::folder_checksum;
 pub use collection::{Collection, load_collection, split_by_take};
 pub use dataset::{Dataset, DatasetConfig, ModelTake, Split, WindowRef, window_starts};
 pub use error::{Error, Location, ParseError, Result};
