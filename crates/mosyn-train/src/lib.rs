@@ -11,6 +11,7 @@
 mod checkpoint;
 mod config;
 mod evaluate;
+mod motion;
 mod optim;
 mod records;
 mod schedule;
@@ -19,6 +20,7 @@ mod trainer;
 pub use checkpoint::{TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic};
 pub use config::TrainConfig;
 pub use evaluate::evaluate;
+pub use motion::{MotionStats, motion_stats};
 pub use optim::{Optimizer, OptimizerConfig, grad_norm, scale_grads};
 pub use records::{EpochRecord, EvalReport, Observer, Quiet, StepRecord, TrainSummary};
 pub use schedule::{LrSchedule, kl_weight};
