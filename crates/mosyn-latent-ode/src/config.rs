@@ -61,6 +61,12 @@ pub struct LatentOdeConfig {
     /// dimension, which generalises better from few takes (a state-dependent variance learns to be overconfident
     /// on the training takes).
     pub state_variance: bool,
+    /// Fixed linear oscillators in the dynamics, `f_j(z) = z R_j^T + MLP_j(z)` with `R_j` block-diagonal 2x2
+    /// rotations at frequencies log-spaced between `oscillator_hz[0]` and `oscillator_hz[1]` (cycles per second of
+    /// motion): latents oscillate at the rates human motion has from the first step, instead of the MLP having to
+    /// learn rotations from a near-zero start (without them, prior samples and even reconstructions barely move).
+    /// `[0, 0]` turns them off.
+    pub oscillator_hz: [f64; 2],
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
 }
@@ -82,6 +88,7 @@ impl Default for LatentOdeConfig {
             time_scale: 1.0,
             var_floor: 1e-4,
             state_variance: false,
+            oscillator_hz: [0.25, 4.0],
             adjoint: false,
         }
     }
@@ -143,6 +150,15 @@ impl ModelConfig for LatentOdeConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("latent-ode: {name} must be positive, got {v}"));
             }
+        }
+        let [lo, hi] = self.oscillator_hz;
+        let off = lo == 0.0 && hi == 0.0;
+        let on = lo > 0.0 && hi >= lo && hi.is_finite();
+        if !(off || on) {
+            return Err(format!(
+                "latent-ode: oscillator_hz must be [0, 0] or 0 < lo <= hi, got {:?}",
+                self.oscillator_hz
+            ));
         }
         Ok(())
     }

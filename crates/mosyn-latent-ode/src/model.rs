@@ -17,16 +17,46 @@ use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, o
 
 use crate::config::{LatentOdeConfig, OdeMethod};
 
-/// The block-diagonal dynamics: `K` MLPs on `(K, N, L)`.
+/// The block-diagonal dynamics on `(K, N, L)`: per band `f_j(z) = z R_j^T + MLP_j(z)`, `R_j` fixed oscillators.
 #[derive(Debug, Clone)]
 pub struct Dynamics {
     mlp: BandMlp,
+    /// `(K, L, L)`: `R_j^T`, or `None` without oscillators.
+    rotation: Option<Tensor>,
 }
 
 impl OdeFunc for Dynamics {
     fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
-        self.mlp.forward(z)
+        let m = self.mlp.forward(z)?;
+        match &self.rotation {
+            Some(r) => z.matmul(r)? + m,
+            None => Ok(m),
+        }
     }
+}
+
+/// `R^T` for `k` bands of latent size `l`: 2x2 rotation blocks `[[0, -w], [w, 0]]` with `w` log-spaced over
+/// `[lo, hi]` Hz (converted to radians per ODE time unit), the same in every band; an odd last latent is left out.
+fn oscillators(
+    k: usize,
+    l: usize,
+    hz: [f64; 2],
+    time_scale: f64,
+    dtype: DType,
+    device: &Device,
+) -> Result<Tensor> {
+    let pairs = l / 2;
+    let mut r = vec![0.0f64; l * l];
+    for p in 0..pairs {
+        let f = if pairs == 1 { hz[0] } else { hz[0] * (hz[1] / hz[0]).powf(p as f64 / (pairs - 1) as f64) };
+        let w = std::f64::consts::TAU * f / time_scale;
+        let (a, b) = (2 * p, 2 * p + 1);
+        // R = [[0, -w], [w, 0]] on (a, b); we store R^T for z R^T.
+        r[a * l + b] = w;
+        r[b * l + a] = -w;
+    }
+    let one = Tensor::from_vec(r, (1, l, l), device)?.to_dtype(dtype)?;
+    one.broadcast_as((k, l, l))?.contiguous()
 }
 
 impl AdjointOdeFunc for Dynamics {
@@ -90,6 +120,12 @@ impl LatentOde {
         let post = self.posterior.forward(&h)?;
         let l = self.cfg.latent;
         Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
+    }
+
+    /// The reconstruction of each window from its posterior mean `z0`: `(B, K, T, D)` Gaussians.
+    pub fn reconstruct(&self, batch: &BandBatch) -> Result<BandGaussians> {
+        let (mu, _) = self.encode(&batch.bands)?;
+        self.decode(&self.solve(&mu, batch.frames(), batch.fps)?)
     }
 
     /// `z0 = mu + exp(logvar / 2) eps`, `s` draws per window (window-major), `(K, B s, L)`.
@@ -180,6 +216,11 @@ impl BandElbo for LatentOde {
             posterior: BandLinear::new(k, h, 2 * l, vb.pp("posterior"))?,
             dynamics: Arc::new(Dynamics {
                 mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
+                rotation: if cfg.oscillator_hz == [0.0, 0.0] {
+                    None
+                } else {
+                    Some(oscillators(k, l, cfg.oscillator_hz, cfg.time_scale, vb.dtype(), vb.device())?)
+                },
             }),
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
             raw_var,
