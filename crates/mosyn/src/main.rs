@@ -1,9 +1,12 @@
-//! `mosyn`: the command line of the mosyn workspace — inspect, decompose and convert motion capture.
+//! `mosyn`: the command line of the mosyn workspace — inspect, decompose and convert motion capture; train,
+//! evaluate, sample and predict with banded generative models.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod cmd;
 mod input;
 mod plot;
+mod progress;
+mod run;
 
 use std::process::ExitCode;
 
@@ -25,6 +28,14 @@ enum Command {
     Decompose(cmd::decompose::Args),
     /// Convert a motion file to BVH, Euler angles, exponential maps, quaternions or joint positions.
     Convert(cmd::convert::Args),
+    /// Train a banded generative model (latent ODE) into a run folder.
+    Train(Box<cmd::train::Args>),
+    /// Evaluate a run on its test takes: band ELBO, sequence ELBO, IWAE bound.
+    Eval(cmd::eval::Args),
+    /// Draw unconditional samples from a run (BVH, CSV, PNG).
+    Sample(cmd::sample::Args),
+    /// Continue the first frames of a take with a run (BVH, CSV, PNG).
+    Predict(cmd::predict::Args),
 }
 
 /// Writes `text` to stdout; a closed pipe (`mosyn inspect F | head`) ends output quietly.
@@ -37,6 +48,22 @@ pub fn emit(text: &str) -> anyhow::Result<()> {
         }
         _ => Ok(()),
     }
+}
+
+/// `tracing` to stderr at the level in `MOSYN_LOG` (error, warn, info, debug, trace; default warn).
+fn init_logging() {
+    let level = match std::env::var("MOSYN_LOG").unwrap_or_default().to_ascii_lowercase().as_str() {
+        "error" => tracing::Level::ERROR,
+        "info" => tracing::Level::INFO,
+        "debug" => tracing::Level::DEBUG,
+        "trace" => tracing::Level::TRACE,
+        _ => tracing::Level::WARN,
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_max_level(level)
+        .with_target(false)
+        .try_init();
 }
 
 fn main() -> ExitCode {
@@ -61,10 +88,15 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    init_logging();
     let result = match cli.command {
         Command::Inspect(a) => cmd::inspect::run(&a),
         Command::Decompose(a) => cmd::decompose::run(&a),
         Command::Convert(a) => cmd::convert::run(&a),
+        Command::Train(a) => cmd::train::run(&a),
+        Command::Eval(a) => cmd::eval::run(&a),
+        Command::Sample(a) => cmd::sample::run(&a),
+        Command::Predict(a) => cmd::predict::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

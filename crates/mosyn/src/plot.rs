@@ -1,4 +1,5 @@
-//! PNG figures drawn with plotters: the band decomposition of chosen channels (original on top, then every band).
+//! PNG figures drawn with plotters: panels of channel traces over time (a decomposition: the original, then every
+//! band; samples: one panel each).
 
 use std::path::Path;
 use std::sync::Once;
@@ -37,29 +38,45 @@ pub fn band_title(i: usize, k: usize) -> String {
     }
 }
 
-/// A band figure: the original signal and its bands for chosen channels.
-pub struct BandFigure<'a> {
+/// One panel of a figure: a caption and a `T x D` signal.
+pub struct Panel<'a> {
+    /// The caption.
+    pub caption: String,
+    /// The signal.
+    pub data: ArrayView2<'a, f64>,
+}
+
+/// A figure of panels stacked vertically, each drawing the same channels over time.
+pub struct Figure<'a> {
     /// Title on top.
     pub title: String,
     /// Frames per second (x axis in seconds).
     pub fps: f64,
-    /// The signal, T x D.
-    pub original: ArrayView2<'a, f64>,
-    /// Its bands, (K, T, D).
-    pub bands: ArrayView3<'a, f64>,
+    /// The panels.
+    pub panels: Vec<Panel<'a>>,
     /// Columns to draw.
     pub channels: &'a [usize],
-    /// A name for every column (legend).
+    /// A name for every column (legend of the first panel).
     pub names: &'a [String],
 }
 
-/// Draws `fig` (original on top, then one panel per band) into a PNG at `path`, written to a temporary file
-/// first and then renamed.
-pub fn plot_bands(path: &Path, fig: &BandFigure<'_>) -> Result<()> {
+/// The band figure: the original on top, then every band of `bands` (`(K, T, D)`).
+pub fn band_panels<'a>(original: ArrayView2<'a, f64>, bands: ArrayView3<'a, f64>) -> Vec<Panel<'a>> {
+    let k = bands.dim().0;
+    let mut panels = vec![Panel { caption: "original".into(), data: original }];
+    for b in 0..k {
+        panels.push(Panel { caption: band_title(b, k), data: bands.index_axis_move(ndarray::Axis(0), b) });
+    }
+    panels
+}
+
+/// Draws `fig` into a PNG at `path`, written to a temporary file first and then renamed.
+pub fn plot(path: &Path, fig: &Figure<'_>) -> Result<()> {
     ensure_font();
-    let dims = fig.bands.dim().2;
+    let Some(first) = fig.panels.first() else { bail!("a figure needs at least one panel") };
+    let dims = first.data.ncols();
     if let Some(&c) = fig.channels.iter().find(|&&c| c >= dims) {
-        bail!("channel {c} does not exist: the signal has {dims} channels (0..{})", dims - 1);
+        bail!("channel {c} does not exist: the signal has {dims} channels (0..{})", dims.saturating_sub(1));
     }
     let tmp = path.with_file_name(format!(
         ".{}.tmp-{}.png",
@@ -78,31 +95,26 @@ pub fn plot_bands(path: &Path, fig: &BandFigure<'_>) -> Result<()> {
     }
 }
 
-fn draw(file: &Path, fig: &BandFigure<'_>) -> Result<()> {
-    let (k, frames, _) = fig.bands.dim();
-    let (fps, original, bands) = (fig.fps, fig.original, fig.bands);
+fn draw(file: &Path, fig: &Figure<'_>) -> Result<()> {
+    let fps = fig.fps;
     let panel_h = 220u32;
-    let height = 60 + panel_h * u32::try_from(k + 1).unwrap_or(1);
+    let height = 60 + panel_h * u32::try_from(fig.panels.len()).unwrap_or(1);
     let root = BitMapBackend::new(file, (1200, height)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing {}: {e}", file.display());
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(&fig.title, ("sans-serif", 22)).map_err(err)?;
-    let panels = root.split_evenly((k + 1, 1));
-    let t_end = (frames.max(2) - 1) as f64 / fps;
-    for (p, area) in panels.iter().enumerate() {
-        let (caption, data): (String, Box<dyn Fn(usize, usize) -> f64>) = if p == 0 {
-            ("original".to_string(), Box::new(|t, c| original[[t, c]]))
-        } else {
-            let b = p - 1;
-            (band_title(b, k), Box::new(move |t, c| bands[[b, t, c]]))
-        };
+    let areas = root.split_evenly((fig.panels.len(), 1));
+    let frames_max = fig.panels.iter().map(|p| p.data.nrows()).max().unwrap_or(2);
+    let t_end = (frames_max.max(2) - 1) as f64 / fps;
+    for (p, (area, panel)) in areas.iter().zip(&fig.panels).enumerate() {
+        let data = panel.data;
+        let frames = data.nrows();
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         for &c in fig.channels {
             for t in 0..frames {
-                let v = data(t, c);
-                lo = lo.min(v);
-                hi = hi.max(v);
+                lo = lo.min(data[[t, c]]);
+                hi = hi.max(data[[t, c]]);
             }
         }
         if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
@@ -111,7 +123,7 @@ fn draw(file: &Path, fig: &BandFigure<'_>) -> Result<()> {
         }
         let pad = 0.05 * (hi - lo);
         let mut chart = ChartBuilder::on(area)
-            .caption(caption, ("sans-serif", 16))
+            .caption(&panel.caption, ("sans-serif", 16))
             .margin(8)
             .x_label_area_size(28)
             .y_label_area_size(70)
@@ -122,7 +134,7 @@ fn draw(file: &Path, fig: &BandFigure<'_>) -> Result<()> {
             let colour = COLOURS[i % COLOURS.len()];
             let series = chart
                 .draw_series(LineSeries::new(
-                    (0..frames).map(|t| (t as f64 / fps, data(t, c))),
+                    (0..frames).map(|t| (t as f64 / fps, data[[t, c]])),
                     colour.stroke_width(2),
                 ))
                 .map_err(err)?;

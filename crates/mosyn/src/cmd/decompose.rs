@@ -7,7 +7,7 @@ use mosyn_bands::{BandSpec, Boundary, Filter};
 use mosyn_data::{Representation, encode, feature_names, write_array3};
 
 use crate::input::{OutKind, check_out_dir, out_kind, read_take};
-use crate::plot::{BandFigure, plot_bands};
+use crate::plot::{Figure, band_panels, plot};
 
 /// Arguments of `decompose`.
 #[derive(clap::Args, Debug)]
@@ -53,15 +53,8 @@ pub fn run(a: &Args) -> Result<()> {
         let names = feature_names(&take.layout, a.repr)?;
         let title =
             format!("{} - {} bands, {}, {} boundary", take.name, spec.bands, spec.filter, spec.boundary);
-        let fig = BandFigure {
-            title,
-            fps: take.fps,
-            original: x.view(),
-            bands: bands.as_array().view(),
-            channels: &a.channels,
-            names: &names,
-        };
-        plot_bands(p, &fig)?;
+        let panels = band_panels(x.view(), bands.as_array().view());
+        plot(p, &Figure { title, fps: take.fps, panels, channels: &a.channels, names: &names })?;
     }
     write_array3(&a.out, bands.as_array())?;
     Ok(())

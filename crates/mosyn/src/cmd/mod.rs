@@ -2,4 +2,8 @@
 
 pub mod convert;
 pub mod decompose;
+pub mod eval;
 pub mod inspect;
+pub mod predict;
+pub mod sample;
+pub mod train;

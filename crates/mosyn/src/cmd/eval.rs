@@ -1,0 +1,60 @@
+//! `mosyn eval RUN_DIR`: test band ELBO, sequence ELBO and IWAE bound, in nats per frame-dimension.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use candle_core::Device;
+use mosyn_data::Split;
+use mosyn_elbo::BandElbo;
+use mosyn_train::{evaluate, write_text_atomic};
+
+use crate::run::{RunConfig, windows};
+use crate::with_model;
+
+/// Arguments of `eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The run folder.
+    pub run: PathBuf,
+    /// Data folder (default: the run's).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Importance samples for the IWAE bound (0: skip it).
+    #[arg(long, default_value_t = 16)]
+    pub iwae: usize,
+    /// Where to write the JSON report.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
+    let data = c.dataset(a.data.as_deref())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims())?;
+    let test = windows(&data, Split::Test);
+    anyhow::ensure!(!test.is_empty(), "no test windows of {} frames", data.config.window);
+    let fps = data.test.first().map_or(1.0, |t| t.fps);
+    let report = evaluate(
+        &model,
+        &test,
+        &c.bands,
+        fps,
+        c.train.batch_size,
+        a.iwae,
+        c.train.seed,
+        c.dtype(),
+        &Device::Cpu,
+    )?;
+    let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report });
+    write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
+    let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));
+    crate::emit(&format!(
+        "test ({} windows): band ELBO {:.4}, sequence ELBO {:.4}{iwae} nats per frame-dimension\n",
+        report.windows, report.band_elbo, report.sequence_elbo
+    ))
+}
+
+/// Runs the evaluation.
+pub fn run(a: &Args) -> Result<()> {
+    let c = RunConfig::load(&a.run)?;
+    with_model!(c.model.as_str(), M => eval::<M>(a, &c))
+}

@@ -1,0 +1,146 @@
+//! `mosyn sample RUN_DIR --n N --frames F --out DIR`: unconditional samples as BVH (the training skeleton) and CSV
+//! (stored values), with a PNG of their joint-angle traces.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use mosyn_data::{Dataset, Precision, Split, write_bvh, write_bytes_atomic, write_csv};
+use mosyn_elbo::{BandElbo, BandGaussians, ElboCtx, SeededRng};
+use mosyn_train::{motion_stats, write_text_atomic};
+use ndarray::Array2;
+
+use crate::plot::{Figure, Panel, plot};
+use crate::run::RunConfig;
+use crate::with_model;
+
+/// Arguments of `sample`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The run folder.
+    pub run: PathBuf,
+    /// Number of samples.
+    #[arg(long, default_value_t = 4)]
+    pub n: usize,
+    /// Frames per sample.
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    /// Add the decoders' noise (default: the mean of each sample's Gaussians, the paper's "maximum likelihood"
+    /// sequences).
+    #[arg(long)]
+    pub noise: bool,
+    /// Seed of the latent draws.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Data folder (default: the run's).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+}
+
+/// `(N, F, D)` model-space frames of Gaussians: their means, or draws.
+pub fn frames_of(g: &BandGaussians, noise: bool, rng: &mut SeededRng) -> Result<Vec<Array2<f64>>> {
+    let x = if noise { g.sample(rng)? } else { g.combined()?.0 };
+    let x = x.to_dtype(candle_core::DType::F64)?;
+    let (n, f, d) = x.dims3()?;
+    let v = x.flatten_all()?.to_vec1::<f64>()?;
+    Ok((0..n)
+        .map(|i| Array2::from_shape_vec((f, d), v[i * f * d..(i + 1) * f * d].to_vec()).expect("shape"))
+        .collect())
+}
+
+/// Writes model-space frames as `<stem>.bvh` (when the layout has a skeleton) and `<stem>.csv`; returns the
+/// representation columns (for plotting).
+pub fn write_motion(
+    dir: &Path,
+    stem: &str,
+    data: &Dataset,
+    fps: f64,
+    x: &Array2<f64>,
+) -> Result<Array2<f64>> {
+    let take = data.to_take(stem, fps, x.view())?;
+    write_csv(&dir.join(format!("{stem}.csv")), &take.layout.column_names(), take.values.view())?;
+    if let Ok(bvh) = take.to_bvh() {
+        write_bytes_atomic(
+            &dir.join(format!("{stem}.bvh")),
+            write_bvh(&bvh, Precision::Decimals(6)).as_bytes(),
+        )?;
+    }
+    Ok(data.space.from_model(x.view())?)
+}
+
+/// The representation columns to plot: the three rotation columns that vary most in the training takes.
+pub fn plot_channels(data: &Dataset) -> Vec<usize> {
+    let s = &data.space;
+    let mut by_std: Vec<(f64, usize)> = s
+        .kept
+        .iter()
+        .zip(&s.std)
+        .filter(|(c, _)| !s.names[**c].contains("position"))
+        .map(|(&c, &sd)| (sd, c))
+        .collect();
+    by_std.sort_by(|a, b| b.0.total_cmp(&a.0));
+    by_std.into_iter().take(3).map(|(_, c)| c).collect()
+}
+
+fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
+    let data = c.dataset(a.data.as_deref())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims())?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let fps = data.train.first().map_or(1.0, |t| t.fps);
+    let mut ctx = ElboCtx::eval(a.seed);
+    let g = model.generate(a.n, a.frames, fps, &mut ctx)?;
+    let xs = frames_of(&g, a.noise, &mut ctx.rng)?;
+    let mut reps = Vec::new();
+    for (i, x) in xs.iter().enumerate() {
+        reps.push(write_motion(&a.out, &format!("sample_{i:03}"), &data, fps, x)?);
+    }
+    // Does it move like the data? Compare with test windows of the same length (or the training windows).
+    let split = if data.test.is_empty() { Split::Train } else { Split::Test };
+    let reference: Vec<Array2<f64>> = data
+        .split(split)
+        .iter()
+        .filter(|t| t.x.nrows() >= a.frames)
+        .map(|t| t.x.slice(ndarray::s![..a.frames, ..]).to_owned())
+        .collect();
+    let gen_stats = motion_stats(&xs, &c.bands)?;
+    let stats = serde_json::json!({ "samples": gen_stats, "reference": if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) }, "noise": a.noise });
+    write_text_atomic(&a.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
+    let channels = plot_channels(&data);
+    let panels = reps
+        .iter()
+        .enumerate()
+        .map(|(i, r)| Panel { caption: format!("sample {i}"), data: r.view() })
+        .collect();
+    let title = format!("{} x {} bands: {} samples of {} frames", c.model, c.bands.bands, a.n, a.frames);
+    plot(
+        &a.out.join("samples.png"),
+        &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
+    )?;
+    let r = stats["reference"].clone();
+    let ratio = |k: &str| {
+        r[k].as_f64()
+            .map_or(String::new(), |v| format!(" ({:.2}x the {split:?} takes)", gen_stats_get(&stats, k) / v))
+    };
+    crate::emit(&format!(
+        "{} samples of {} frames written to {}; speed {:.4}{}, variance {:.4}{} (normalised units)\n",
+        a.n,
+        a.frames,
+        a.out.display(),
+        gen_stats.speed,
+        ratio("speed"),
+        gen_stats.variance,
+        ratio("variance")
+    ))
+}
+
+/// Runs sampling.
+pub fn run(a: &Args) -> Result<()> {
+    let c = RunConfig::load(&a.run)?;
+    with_model!(c.model.as_str(), M => sample::<M>(a, &c))
+}
+
+fn gen_stats_get(stats: &serde_json::Value, k: &str) -> f64 {
+    stats["samples"][k].as_f64().unwrap_or(f64::NAN)
+}

@@ -1,0 +1,271 @@
+//! `mosyn train`: train a banded generative model; the run folder gets `config.json`, `model.safetensors` (best
+//! validation weights), `checkpoint/` (last), `metrics.jsonl` and `summary.json`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use mosyn_bands::{Boundary, Filter};
+use mosyn_data::Representation;
+use mosyn_elbo::BandElbo;
+use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
+
+use crate::progress::Progress;
+use crate::run::{RunConfig, data_dir, git_revision, train_data};
+use crate::with_model;
+
+/// Arguments of `train`.
+#[derive(clap::Args, Debug, Default)]
+pub struct Args {
+    /// Model: latent-ode.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Data folder (CMU layout or BVH folder); default: the embedded CMU set.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Number of bands k.
+    #[arg(long)]
+    pub bands: Option<usize>,
+    /// Smoothing filter.
+    #[arg(long)]
+    pub filter: Option<Filter>,
+    /// Boundary rule.
+    #[arg(long)]
+    pub boundary: Option<Boundary>,
+    /// Rotation representation: euler (unwrapped), expmap, quat, stored.
+    #[arg(long)]
+    pub repr: Option<Representation>,
+    /// Keep every n-th frame.
+    #[arg(long)]
+    pub downsample: Option<usize>,
+    /// Window length in frames.
+    #[arg(long)]
+    pub window: Option<usize>,
+    /// Frames between windows.
+    #[arg(long)]
+    pub stride: Option<usize>,
+    /// Windows per step.
+    #[arg(long)]
+    pub batch: Option<usize>,
+    /// Epochs.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Total steps (ends training instead of --epochs; with --resume, the new total).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Learning rate.
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Optimiser: adamw or sgd (momentum 0.9).
+    #[arg(long)]
+    pub optimizer: Option<String>,
+    /// LR schedule: constant, step (the paper's x0.5 every 50 epochs) or cosine (over the run's steps).
+    #[arg(long)]
+    pub schedule: Option<String>,
+    /// KL warm-up steps.
+    #[arg(long)]
+    pub kl_warmup: Option<usize>,
+    /// Early stopping after this many epochs without a better validation sequence ELBO.
+    #[arg(long)]
+    pub patience: Option<usize>,
+    /// Seed of weights, batches and noise.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Model size preset: small, paper, seed.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// A JSON run configuration (any of the fields of config.json); flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The run folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue the run in --out from its checkpoint (only --steps / --epochs may change).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+fn preset(model: &str, name: &str) -> Result<serde_json::Value> {
+    match model {
+        "latent-ode" => {
+            let cfg = mosyn_latent_ode::LatentOdeConfig::preset(name).with_context(|| {
+                format!("unknown latent-ode preset '{name}': expected small, paper or seed")
+            })?;
+            Ok(serde_json::to_value(cfg)?)
+        }
+        other => bail!("no presets for model '{other}'"),
+    }
+}
+
+/// The run configuration from defaults, preset, config file and flags (in that order of precedence).
+fn build_config(a: &Args) -> Result<RunConfig> {
+    let mut c = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            serde_json::from_str::<RunConfig>(&text)
+                .with_context(|| format!("{}: not a valid run configuration", p.display()))?
+        }
+        None => RunConfig::default(),
+    };
+    if let Some(m) = &a.model {
+        c.model.clone_from(m);
+    }
+    if let Some(p) = &a.preset {
+        c.model_config = preset(&c.model, p)?;
+    }
+    let d = &mut c.dataset;
+    if let Some(v) = a.repr {
+        d.representation = v;
+    }
+    if let Some(v) = a.downsample {
+        d.downsample = v;
+    }
+    if let Some(v) = a.window {
+        d.window = v;
+    }
+    if let Some(v) = a.stride {
+        d.stride = v;
+    }
+    if let Some(v) = a.bands {
+        c.bands.bands = v;
+    }
+    if let Some(v) = a.filter {
+        c.bands.filter = v;
+    }
+    if let Some(v) = a.boundary {
+        c.bands.boundary = v;
+    }
+    let t = &mut c.train;
+    if let Some(v) = a.batch {
+        t.batch_size = v;
+    }
+    if let Some(v) = a.epochs {
+        t.epochs = v;
+    }
+    if a.steps.is_some() {
+        t.steps = a.steps;
+    }
+    if let Some(v) = a.lr {
+        t.lr = v;
+    }
+    if let Some(v) = a.kl_warmup {
+        t.kl_warmup_steps = v;
+    }
+    if a.patience.is_some() {
+        t.patience = a.patience;
+    }
+    if let Some(v) = a.seed {
+        t.seed = v;
+    }
+    if let Some(o) = &a.optimizer {
+        t.optimizer = match o.as_str() {
+            "adamw" => OptimizerConfig::default(),
+            "sgd" => OptimizerConfig::sgd(),
+            _ => bail!("unknown optimizer '{o}': expected adamw or sgd"),
+        };
+    }
+    if let Some(s) = &a.schedule {
+        t.schedule = match s.as_str() {
+            "constant" => LrSchedule::Constant,
+            "step" => LrSchedule::paper(),
+            "cosine" => LrSchedule::Cosine { steps: t.steps.unwrap_or(0), min_factor: 0.05, warmup: 0 },
+            _ => bail!("unknown schedule '{s}': expected constant, step or cosine"),
+        };
+    }
+    if a.data.is_some() {
+        c.data.clone_from(&a.data);
+    }
+    Ok(c)
+}
+
+fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
+    // Fill in and check the model configuration (unknown fields are refused).
+    if c.model_config.as_object().is_some_and(serde_json::Map::is_empty) {
+        c.model_config = serde_json::to_value(M::Config::default())?;
+    }
+    let model_cfg: M::Config = c.model_config::<M>()?;
+    c.model_config = serde_json::to_value(&model_cfg)?;
+    c.train.validate().map_err(anyhow::Error::msg)?;
+    c.bands.validate()?;
+    let data = c.dataset(None)?;
+    let td = train_data(&data, &c.bands)?;
+    if let LrSchedule::Cosine { steps: 0, .. } = c.train.schedule {
+        let total = c.train.steps.unwrap_or(c.train.epochs * td.train.len().div_ceil(c.train.batch_size));
+        c.train.schedule = LrSchedule::Cosine { steps: total, min_factor: 0.05, warmup: 0 };
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let run_json = serde_json::to_value(&c)?;
+    write_text_atomic(&a.out.join("config.json"), &serde_json::to_string_pretty(&run_json)?)?;
+    eprintln!(
+        "mosyn train: {} x {} bands on {} ({} train / {} valid windows of {} frames, {} dims at {:.1} fps) -> {}",
+        c.model,
+        c.bands.bands,
+        data_dir(c.data.as_deref())?.display(),
+        td.train.len(),
+        td.valid.len(),
+        c.dataset.window,
+        td.dims(),
+        td.fps,
+        a.out.display()
+    );
+    let mut trainer = if a.resume {
+        Trainer::<M>::resume(&model_cfg, td, c.train.clone(), &a.out, run_json)?
+    } else {
+        Trainer::<M>::new(&model_cfg, td, c.train.clone(), Some(&a.out), run_json)?
+    };
+    let mut progress = Progress::new();
+    let result = trainer.run(&mut progress);
+    progress.finish();
+    let s = result?;
+    let valid = s.valid.as_ref().map_or("no validation takes".to_string(), |v| {
+        format!("valid band ELBO {:.4}, sequence ELBO {:.4}", v.band_elbo, v.sequence_elbo)
+    });
+    crate::emit(&format!(
+        "{} steps, {} epochs ({}), {:.1} s; train band ELBO {:.4}, sequence ELBO {:.4}; {valid} (nats per frame-dimension)\n",
+        s.steps, s.epochs, s.stopped, s.seconds, s.train.band_elbo, s.train.sequence_elbo
+    ))
+}
+
+/// Runs training (or resumes it).
+pub fn run(a: &Args) -> Result<()> {
+    let c = if a.resume {
+        let changed = a.model.is_some()
+            || a.data.is_some()
+            || a.bands.is_some()
+            || a.filter.is_some()
+            || a.boundary.is_some()
+            || a.repr.is_some()
+            || a.downsample.is_some()
+            || a.window.is_some()
+            || a.stride.is_some()
+            || a.batch.is_some()
+            || a.lr.is_some()
+            || a.optimizer.is_some()
+            || a.schedule.is_some()
+            || a.kl_warmup.is_some()
+            || a.patience.is_some()
+            || a.seed.is_some()
+            || a.preset.is_some()
+            || a.config.is_some();
+        if changed {
+            bail!(
+                "with --resume only --steps and --epochs may change (the run continues with its own config.json)"
+            );
+        }
+        let mut c = RunConfig::load(&a.out)?;
+        if a.steps.is_some() {
+            c.train.steps = a.steps;
+        }
+        if let Some(e) = a.epochs {
+            c.train.epochs = e;
+        }
+        c
+    } else {
+        let mut c = build_config(a)?;
+        c.command = std::env::args().collect();
+        c.git_revision = git_revision();
+        c.data_checksum = mosyn_data::folder_checksum(&data_dir(c.data.as_deref())?)?;
+        c
+    };
+    let name = c.model.clone();
+    with_model!(name.as_str(), M => train::<M>(a, c))
+}

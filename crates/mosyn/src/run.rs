@@ -1,0 +1,151 @@
+//! A run folder: its configuration (`config.json`), and rebuilding from it the dataset, the windows and the
+//! trained model.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use candle_core::{DType, Device};
+use mosyn_bands::BandSpec;
+use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_elbo::{BandElbo, ParamStore};
+use mosyn_train::{TrainConfig, TrainData};
+use ndarray::Array2;
+
+/// Everything that defines a run; written to `RUN_DIR/config.json`.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// Model name (`latent-ode`).
+    pub model: String,
+    /// The model's own configuration.
+    pub model_config: serde_json::Value,
+    /// The decomposition.
+    pub bands: BandSpec,
+    /// How the data became windows.
+    pub dataset: DatasetConfig,
+    /// The data folder (`None`: the embedded CMU set).
+    pub data: Option<PathBuf>,
+    /// Training.
+    pub train: TrainConfig,
+    /// The command line that made the run (set by `mosyn train`).
+    pub command: Vec<String>,
+    /// `git rev-parse HEAD` of the source tree, when known.
+    pub git_revision: String,
+    /// Checksum of the data folder.
+    pub data_checksum: String,
+    /// mosyn's version.
+    pub version: String,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            model: "latent-ode".into(),
+            model_config: serde_json::Value::Object(serde_json::Map::new()),
+            bands: BandSpec::default(),
+            dataset: DatasetConfig { downsample: 1, window: 75, stride: 25, ..DatasetConfig::default() },
+            data: None,
+            train: TrainConfig::default(),
+            command: Vec::new(),
+            git_revision: String::new(),
+            data_checksum: String::new(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+}
+
+/// The data folder a run uses: `--data`, or the embedded CMU set.
+pub fn data_dir(data: Option<&Path>) -> Result<PathBuf> {
+    match data {
+        Some(d) => Ok(d.to_path_buf()),
+        None => mosyn_data::paths::embedded_cmu().context(
+            "the embedded CMU data (fixtures/cmu) was not found; pass --data DIR or set MOSYN_FIXTURES",
+        ),
+    }
+}
+
+/// The git revision of the source tree this binary was built from, if it is a git checkout.
+pub fn git_revision() -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    std::process::Command::new("git")
+        .arg("-C")
+        .arg(root)
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+impl RunConfig {
+    /// Reads `RUN_DIR/config.json`.
+    pub fn load(run_dir: &Path) -> Result<RunConfig> {
+        let path = run_dir.join("config.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: cannot read (is this a run folder?)", path.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a mosyn run configuration", path.display()))
+    }
+
+    /// The dataset (rebuilt from the data folder, or `data` instead).
+    pub fn dataset(&self, data: Option<&Path>) -> Result<Dataset> {
+        let dir = data_dir(data.or(self.data.as_deref()))?;
+        let collection = load_collection(&dir)?;
+        Ok(Dataset::build(collection, self.dataset.clone())?)
+    }
+
+    /// The model's dtype.
+    pub fn dtype(&self) -> DType {
+        if self.train.f64 { DType::F64 } else { DType::F32 }
+    }
+
+    /// The model's configuration, typed.
+    pub fn model_config<M: BandElbo>(&self) -> Result<M::Config> {
+        serde_json::from_value(self.model_config.clone())
+            .with_context(|| format!("model_config for {}", self.model))
+    }
+
+    /// The trained model from `RUN_DIR/model.safetensors`.
+    pub fn load_model<M: BandElbo>(&self, run_dir: &Path, dims: usize) -> Result<(M, ParamStore)> {
+        let mut store = ParamStore::new(self.train.seed);
+        let model = M::new(
+            &self.model_config::<M>()?,
+            &self.bands,
+            dims,
+            store.var_builder(self.dtype(), &Device::Cpu),
+        )?;
+        let weights = run_dir.join("model.safetensors");
+        store.load(&weights).with_context(|| format!("{}: cannot load the weights", weights.display()))?;
+        Ok((model, store))
+    }
+}
+
+/// Every window of a split, owned.
+pub fn windows(d: &Dataset, split: Split) -> Vec<Array2<f64>> {
+    d.windows(split).into_iter().map(|w| d.window(split, w).to_owned()).collect()
+}
+
+/// The training data of a dataset.
+pub fn train_data(d: &Dataset, spec: &BandSpec) -> Result<TrainData> {
+    let train = windows(d, Split::Train);
+    if train.is_empty() {
+        bail!("no training windows of {} frames (takes are shorter?)", d.config.window);
+    }
+    let fps = d.train.first().map_or(1.0, |t| t.fps);
+    Ok(TrainData { train, valid: windows(d, Split::Valid), fps, spec: *spec })
+}
+
+/// Runs `$body` with `$M` bound to the model type named `$name`.
+#[macro_export]
+macro_rules! with_model {
+    ($name:expr, $M:ident => $body:expr) => {
+        match $name {
+            "latent-ode" => {
+                type $M = mosyn_latent_ode::LatentOde;
+                $body
+            }
+            other => anyhow::bail!("unknown model '{other}': expected latent-ode"),
+        }
+    };
+}
