@@ -8,6 +8,7 @@
 //! It knows models only through the trait, and it never prints: progress goes to an [`Observer`], logs to
 //! `tracing`.
 
+mod baseline;
 mod checkpoint;
 mod config;
 mod evaluate;
@@ -17,6 +18,7 @@ mod records;
 mod schedule;
 mod trainer;
 
+pub use baseline::gaussian_baseline;
 pub use checkpoint::{TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic};
 pub use config::TrainConfig;
 pub use evaluate::evaluate;

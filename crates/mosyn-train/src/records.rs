@@ -79,6 +79,9 @@ pub struct TrainSummary {
     pub train: EvalReport,
     /// Final validation windows' evaluation (with the best weights), if any.
     pub valid: Option<EvalReport>,
+    /// The per-dimension Gaussian baseline (fitted to the training windows) on the validation windows, nats per
+    /// frame-dimension: the sequence ELBO should beat it.
+    pub valid_baseline: Option<f64>,
     /// Non-finite steps skipped.
     pub nonfinite_steps: usize,
     /// Seconds of training in this process.

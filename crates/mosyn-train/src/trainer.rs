@@ -11,6 +11,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ModelConfig, ParamStore, SeededRng};
 use ndarray::Array2;
 
+use crate::baseline::gaussian_baseline;
 use crate::checkpoint::{
     TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic,
 };
@@ -112,13 +113,16 @@ impl<M: BandElbo> Trainer<M> {
         t.state = state;
         let metrics = run_dir.join("metrics.jsonl");
         if let Ok(text) = std::fs::read_to_string(&metrics) {
+            // Keep what an uninterrupted run would have logged: records up to the checkpoint, less the step record
+            // written only because that run ended there.
+            let every = t.config.log_every;
             let keep: String = text
                 .lines()
                 .filter(|l| {
-                    serde_json::from_str::<serde_json::Value>(l)
-                        .ok()
-                        .and_then(|v| v["step"].as_u64())
-                        .is_some_and(|s| s as usize <= t.state.step)
+                    let Ok(v) = serde_json::from_str::<serde_json::Value>(l) else { return false };
+                    let Some(s) = v["step"].as_u64().map(|s| s as usize) else { return false };
+                    let regular = v["kind"] != "step" || s % every == 0 || v["skipped"] == true;
+                    s <= t.state.step && regular
                 })
                 .map(|l| format!("{l}\n"))
                 .collect();
@@ -202,6 +206,8 @@ impl<M: BandElbo> Trainer<M> {
                 "non-finite step skipped; learning rate lowered"
             );
             if self.state.nonfinite_in_row >= self.config.max_nonfinite {
+                // Skipped steps never touch the weights, so these are the last good step's: keep them.
+                self.checkpoint()?;
                 candle_core::bail!(
                     "training stopped: {} non-finite steps in a row (last at step {}); the weights of the last good step are in the last checkpoint",
                     self.state.nonfinite_in_row,
@@ -376,6 +382,7 @@ impl<M: BandElbo> Trainer<M> {
             stopped: stopped.to_string(),
             train: eval(&train_windows)?,
             valid: if self.data.valid.is_empty() { None } else { Some(eval(&self.data.valid)?) },
+            valid_baseline: gaussian_baseline(&self.data.train, &self.data.valid, 1e-6),
             nonfinite_steps: self.state.nonfinite_total,
             seconds: started.elapsed().as_secs_f64(),
             parameters: self.store.count(),

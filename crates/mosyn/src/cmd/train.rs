@@ -217,7 +217,8 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     progress.finish();
     let s = result?;
     let valid = s.valid.as_ref().map_or("no validation takes".to_string(), |v| {
-        format!("valid band ELBO {:.4}, sequence ELBO {:.4}", v.band_elbo, v.sequence_elbo)
+        let base = s.valid_baseline.map_or(String::new(), |b| format!(" (per-dim Gaussian {b:.4})"));
+        format!("valid band ELBO {:.4}, sequence ELBO {:.4}{base}", v.band_elbo, v.sequence_elbo)
     });
     crate::emit(&format!(
         "{} steps, {} epochs ({}), {:.1} s; train band ELBO {:.4}, sequence ELBO {:.4}; {valid} (nats per frame-dimension)\n",

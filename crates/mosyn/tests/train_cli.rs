@@ -1,0 +1,165 @@
+//! `mosyn train / eval / sample / predict` end to end on the embedded CMU set with a tiny latent ODE: the run
+//! folder's files, a resume through the command line that logs what a straight run logs, BVH samples that parse
+//! with the training skeleton, and one-line errors for bad training options.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mosyn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mosyn")).args(args).env("RAYON_NUM_THREADS", "1").output().unwrap()
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mosyn-train-cli-{}", std::process::id())).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn ok(out: &Output) -> String {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+        .unwrap()
+}
+
+/// `metrics.jsonl` without wall-clock times.
+fn metrics(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("seconds");
+            v
+        })
+        .collect()
+}
+
+const TINY: &str = r#"{"model_config": {"latent": 4, "encoder_hidden": 16, "ode_hidden": 16, "ode_layers": 1,
+    "decoder_hidden": 16, "method": "rk4", "step": 0.1}}"#;
+
+fn train(out: &Path, steps: &str, extra: &[&str]) -> Output {
+    let cfg = out.with_extension("json");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    std::fs::write(&cfg, TINY).unwrap();
+    let mut a = vec![
+        "train",
+        "--config",
+        s(&cfg),
+        "--bands",
+        "3",
+        "--downsample",
+        "4",
+        "--window",
+        "16",
+        "--stride",
+        "16",
+        "--steps",
+        steps,
+        "--lr",
+        "0.003",
+        "--seed",
+        "5",
+        "--out",
+        s(out),
+    ];
+    a.extend_from_slice(extra);
+    if !extra.contains(&"--batch") {
+        a.extend(["--batch", "16"]);
+    }
+    mosyn(&a)
+}
+
+#[test]
+fn train_resume_eval_sample_predict() {
+    // Straight to 30 steps, and 12 + resume to 30: the same log.
+    let straight = dir("straight");
+    let text = ok(&train(&straight, "30", &[]));
+    assert!(text.contains("30 steps") && text.contains("per-dim Gaussian"), "{text}");
+    for f in
+        ["config.json", "model.safetensors", "checkpoint/model.safetensors", "metrics.jsonl", "summary.json"]
+    {
+        assert!(straight.join(f).exists(), "{f} missing");
+    }
+    let summary = json(&straight.join("summary.json"));
+    assert_eq!(summary["steps"], 30);
+    for key in ["band_elbo", "sequence_elbo"] {
+        assert!(
+            summary["train"][key].as_f64().unwrap().is_finite() && summary["valid"][key].as_f64().is_some()
+        );
+    }
+    let split = dir("split");
+    ok(&train(&split, "12", &[]));
+    let r = mosyn(&["train", "--steps", "30", "--out", s(&split), "--resume"]);
+    ok(&r);
+    assert_eq!(metrics(&straight), metrics(&split), "resumed run logged other losses");
+
+    // Changing anything but the length on resume is refused.
+    let r = mosyn(&["train", "--steps", "40", "--lr", "0.1", "--out", s(&split), "--resume"]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("only --steps and --epochs"));
+
+    let eval = straight.join("eval.json");
+    ok(&mosyn(&["eval", s(&straight), "--iwae", "4", "--out", s(&eval)]));
+    let e = json(&eval);
+    let t = &e["test"];
+    assert!(t["windows"].as_u64().unwrap() > 0);
+    assert!(t["iwae"].as_f64().unwrap() >= t["sequence_elbo"].as_f64().unwrap() - 0.05, "{t}");
+
+    let samples = dir("samples");
+    ok(&mosyn(&["sample", s(&straight), "--n", "2", "--frames", "40", "--out", s(&samples)]));
+    for i in 0..2 {
+        let bvh = mosyn_data::read_bvh(&samples.join(format!("sample_{i:03}.bvh"))).unwrap();
+        assert_eq!(bvh.motion.frames(), 40);
+        assert!(samples.join(format!("sample_{i:03}.csv")).exists());
+    }
+    assert!(samples.join("samples.png").exists());
+    let stats = json(&samples.join("motion_stats.json"));
+    assert!(stats["samples"]["speed"].as_f64().unwrap() > 0.0, "{stats}");
+
+    let pred = dir("predict");
+    let input = mosyn_data::paths::fixtures_dir().unwrap().join("cmu/test/walking/walking_1.txt.gz");
+    ok(&mosyn(&[
+        "predict",
+        s(&straight),
+        "--input",
+        s(&input),
+        "--context",
+        "16",
+        "--horizon",
+        "8",
+        "--samples",
+        "2",
+        "--out",
+        s(&pred),
+    ]));
+    let p = mosyn_data::read_bvh(&pred.join("prediction_001.bvh")).unwrap();
+    assert_eq!(p.motion.frames(), 24);
+    assert!(pred.join("ground_truth.bvh").exists() && pred.join("predictions.png").exists());
+}
+
+#[test]
+fn bad_training_options_are_one_line_errors() {
+    let out = dir("bad");
+    for (extra, want) in [
+        (vec!["--optimizer", "rmsprop"], "unknown optimizer 'rmsprop'"),
+        (vec!["--model", "gan"], "gan"),
+        (vec!["--window", "4000"], "window"),
+        (vec!["--batch", "0"], "batch_size"),
+    ] {
+        let r = train(&out, "5", &extra);
+        assert!(!r.status.success(), "{extra:?}");
+        let err = String::from_utf8(r.stderr).unwrap();
+        assert_eq!(err.lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!out.join("model.safetensors").exists());
+    }
+    let r = mosyn(&["eval", "/no/such/run", "--out", "/tmp/never.json"]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("/no/such/run"));
+}
