@@ -1,0 +1,76 @@
+//! One training step (band ELBO forward + backward) of the banded latent ODE at the paper's sizes — 3 bands,
+//! latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D — on 32 real CMU windows of 64
+//! frames (30 fps, D = 54 model dimensions): RK4 with one step per frame (252 function evaluations on both sides)
+//! and dopri5 at rtol 1e-3, atol 1e-4.
+//! The peer is `scripts/peer/latent_ode_torch.py`, which reads the same batch from
+//! `target/bench/latent_ode_batch.npy` (written here) and builds the same model in PyTorch + torchdiffeq.
+//! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-latent-ode`.
+#![allow(clippy::print_stderr)]
+
+use candle_core::{DType, Device};
+use mosyn_bands::BandSpec;
+use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
+use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
+
+fn main() {
+    divan::main();
+}
+
+const BATCH: usize = 32;
+const FRAMES: usize = 64;
+
+fn batch() -> BandBatch {
+    let dir = mosyn_data::paths::embedded_cmu().unwrap();
+    let cfg = DatasetConfig { downsample: 2, window: FRAMES, stride: FRAMES, ..DatasetConfig::default() };
+    let d = Dataset::build(load_collection(&dir).unwrap(), cfg).unwrap();
+    let refs = d.windows(Split::Train);
+    let every = (refs.len() / BATCH).max(1);
+    let w: Vec<_> =
+        refs.into_iter().step_by(every).take(BATCH).map(|r| d.window(Split::Train, r).to_owned()).collect();
+    let views: Vec<_> = w.iter().map(|a| a.view()).collect();
+    let b =
+        BandBatch::from_windows(&views, &BandSpec::with_bands(3), d.train[0].fps, DType::F32, &Device::Cpu)
+            .unwrap();
+    // The peer's input: bands (B, K, T, D) as (B K, T, D) f64, plus the rate in the file name's sidecar.
+    let (n, k, t, dims) = b.bands.dims4().unwrap();
+    let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
+    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
+    std::fs::create_dir_all(&out).unwrap();
+    let a = ndarray::Array3::from_shape_vec((n * k, t, dims), v).unwrap();
+    mosyn_data::write_array3(&out.join("latent_ode_batch.npy"), &a).unwrap();
+    let meta = serde_json::json!({ "batch": n, "bands": k, "frames": t, "dims": dims, "fps": b.fps });
+    std::fs::write(out.join("latent_ode_batch.json"), meta.to_string()).unwrap();
+    b
+}
+
+fn step(method: OdeMethod, bencher: divan::Bencher<'_, '_>) {
+    let b = batch();
+    let cfg =
+        LatentOdeConfig { method, step: 1.0 / b.fps, rtol: 1e-3, atol: 1e-4, ..LatentOdeConfig::paper() };
+    let store = ParamStore::new(1);
+    let model = LatentOde::new(&cfg, &b.spec, b.dims(), store.var_builder(DType::F32, &Device::Cpu)).unwrap();
+    model.init_from_data(&b, &store).unwrap();
+    let mut ctx = ElboCtx { rng: SeededRng::new(3), kl_weight: 1.0, samples: 1, train: true };
+    let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
+    eprintln!(
+        "latent ODE {method:?}: {} parameters, loss {:.4}, nfe {}",
+        store.count(),
+        loss.to_scalar::<f32>().unwrap(),
+        model.last_nfe()
+    );
+    bencher.bench_local(|| {
+        let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
+        loss.backward().unwrap()
+    });
+}
+
+#[divan::bench(sample_count = 10)]
+fn train_step_rk4(bencher: divan::Bencher<'_, '_>) {
+    step(OdeMethod::Rk4, bencher);
+}
+
+#[divan::bench(sample_count = 10)]
+fn train_step_dopri5(bencher: divan::Bencher<'_, '_>) {
+    step(OdeMethod::Dopri5, bencher);
+}
