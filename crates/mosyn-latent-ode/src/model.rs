@@ -11,7 +11,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, kl_std_normal, log_density};
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp};
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
@@ -111,12 +111,9 @@ impl LatentOde {
 
     /// `q(z0^j)` for every band: `(mu, logvar)`, each `(K, B, L)`. The GRU reads each band backwards in time.
     pub fn encode(&self, bands: &Tensor) -> Result<(Tensor, Tensor)> {
-        let (b, k, t, _) = bands.dims4()?;
         let x = bands.permute((2, 1, 0, 3))?.contiguous()?; // (T, K, B, D)
-        let mut h = Tensor::zeros((k, b, self.cfg.encoder_hidden), bands.dtype(), bands.device())?;
-        for i in (0..t).rev() {
-            h = self.encoder.step(&x.get(i)?, &h)?;
-        }
+        // The fused scan (one op, hand-written backward); entry 0 is the state after reading x_0 last.
+        let h = band_gru_scan(&self.encoder, &x, true)?.get(0)?;
         let post = self.posterior.forward(&h)?;
         let l = self.cfg.latent;
         Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
