@@ -127,6 +127,20 @@ impl ParamStore {
         Ok(true)
     }
 
+    /// A copy of every parameter's current value, by name.
+    pub fn snapshot(&self) -> Result<Vec<(String, Tensor)>> {
+        self.vars().into_iter().map(|(n, v)| Ok((n, v.as_tensor().detach().copy()?))).collect()
+    }
+
+    /// Sets the parameters to a [`ParamStore::snapshot`] (names must exist, shapes match).
+    pub fn restore(&self, snapshot: &[(String, Tensor)]) -> Result<()> {
+        for (name, value) in snapshot {
+            let v = self.get(name).ok_or_else(|| candle_core::Error::Msg(format!("no parameter {name}")))?;
+            v.set(value)?;
+        }
+        Ok(())
+    }
+
     /// Writes every parameter to a safetensors file.
     pub fn save(&self, path: &Path) -> Result<()> {
         self.map.save(path)

@@ -4,11 +4,15 @@
 //!
 //! The inputs are treated as constants (no gradient flows to them); the parameters get exact gradients.
 
+use std::any::Any;
+use std::sync::Mutex;
+
 use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
+use ndarray::ArrayViewMut2;
 use ndarray::linalg::general_mat_mul;
-use ndarray::{ArrayView2, ArrayViewMut2, LinalgScalar};
 
 use super::gru::BandGruCell;
+use super::real::{Real, values, view};
 
 /// Runs `cell` over `xs` (`(T, K, B, D)`, constant data) from a zero state, forwards in time or (`reverse`)
 /// backwards; returns every state, `(T, K, B, H)`, where entry `t` is the state after reading `x_t` (so with
@@ -33,7 +37,12 @@ pub fn band_gru_scan(cell: &BandGruCell, xs: &Tensor, reverse: bool) -> Result<T
         ],
         0,
     )?;
-    let op = ScanOp { xs: xs.detach().to_dtype(dtype)?.contiguous()?, dims: Dims { t, k, b, d, h }, reverse };
+    let op = ScanOp {
+        xs: xs.detach().to_dtype(dtype)?.contiguous()?,
+        dims: Dims { t, k, b, d, h },
+        reverse,
+        cache: Mutex::new(None),
+    };
     packed.apply_op1(op)
 }
 
@@ -71,49 +80,8 @@ struct ScanOp {
     xs: Tensor,
     dims: Dims,
     reverse: bool,
-}
-
-/// The float types the op runs in.
-trait Real: LinalgScalar + PartialOrd + Send + Sync + std::fmt::Debug {
-    fn sigmoid(self) -> Self;
-    fn tanh(self) -> Self;
-    fn slice(s: &CpuStorage) -> Option<&[Self]>;
-    fn storage(v: Vec<Self>) -> CpuStorage;
-}
-
-impl Real for f32 {
-    fn sigmoid(self) -> Self {
-        1.0 / (1.0 + (-self).exp())
-    }
-    fn tanh(self) -> Self {
-        // 2 sigmoid(2x) - 1: one exp, faster than libm's tanhf (as in `fast_tanh`).
-        2.0 / (1.0 + (-2.0 * self).exp()) - 1.0
-    }
-    fn slice(s: &CpuStorage) -> Option<&[Self]> {
-        if let CpuStorage::F32(v) = s { Some(v) } else { None }
-    }
-    fn storage(v: Vec<Self>) -> CpuStorage {
-        CpuStorage::F32(v)
-    }
-}
-
-impl Real for f64 {
-    fn sigmoid(self) -> Self {
-        1.0 / (1.0 + (-self).exp())
-    }
-    fn tanh(self) -> Self {
-        2.0 / (1.0 + (-2.0 * self).exp()) - 1.0
-    }
-    fn slice(s: &CpuStorage) -> Option<&[Self]> {
-        if let CpuStorage::F64(v) = s { Some(v) } else { None }
-    }
-    fn storage(v: Vec<Self>) -> CpuStorage {
-        CpuStorage::F64(v)
-    }
-}
-
-fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_, T> {
-    ArrayView2::from_shape((rows, cols), s).expect("sizes checked by the caller")
+    /// The forward pass's gates (`Vec<Cache<T>>`), taken by the backward pass.
+    cache: Mutex<Option<Box<dyn Any + Send>>>,
 }
 
 /// What the backward pass needs from the forward pass of one band: per step (in time index order) the state
@@ -211,11 +179,19 @@ fn forward_band<T: Real>(
 
 /// Backward pass of band `j` given `ds` (`(T, K, B, H)`, the loss gradient of every state); accumulates into the
 /// packed gradient `gp`.
-fn backward_band<T: Real>(p: &[T], x: &[T], dm: Dims, j: usize, reverse: bool, ds: &[T], gp: &mut [T]) {
+#[allow(clippy::too_many_arguments)]
+fn backward_band<T: Real>(
+    p: &[T],
+    x: &[T],
+    dm: Dims,
+    j: usize,
+    reverse: bool,
+    cc: &Cache<T>,
+    ds: &[T],
+    gp: &mut [T],
+) {
     let Dims { t: nt, k, b, d, h } = dm;
     let g = 3 * h;
-    let mut scratch = vec![T::zero(); nt * k * b * h];
-    let cc = forward_band(p, x, dm, j, reverse, &mut scratch, true).expect("kept");
     let [owi, obi, owh, obh] = dm.offsets();
     let wh = view(&p[owh + j * h * g..owh + (j + 1) * h * g], h, g);
     let mut dgi = vec![T::zero(); nt * b * g];
@@ -262,7 +238,7 @@ fn backward_band<T: Real>(p: &[T], x: &[T], dm: Dims, j: usize, reverse: bool, d
         );
         for row in 0..b {
             for (acc, v) in dbh.iter_mut().zip(&dgh[row * g..(row + 1) * g]) {
-                *acc = *acc + *v;
+                *acc += *v;
             }
         }
         general_mat_mul(
@@ -287,16 +263,11 @@ fn backward_band<T: Real>(p: &[T], x: &[T], dm: Dims, j: usize, reverse: bool, d
     let dbi = &mut gp[obi + j * g..obi + (j + 1) * g];
     for row in 0..nt * b {
         for (acc, v) in dbi.iter_mut().zip(&dgi[row * g..(row + 1) * g]) {
-            *acc = *acc + *v;
+            *acc += *v;
         }
     }
     gp[owh + j * h * g..owh + (j + 1) * h * g].copy_from_slice(&dwh);
     gp[obh + j * g..obh + (j + 1) * g].copy_from_slice(&dbh);
-}
-
-/// The contiguous values of a CPU tensor.
-fn values<T: Real + candle_core::WithDType>(x: &Tensor) -> Result<Vec<T>> {
-    x.flatten_all()?.to_vec1::<T>()
 }
 
 impl ScanOp {
@@ -304,8 +275,12 @@ impl ScanOp {
         let dm = self.dims;
         let x = values::<T>(&self.xs)?;
         let mut states = vec![T::zero(); dm.t * dm.k * dm.b * dm.h];
-        for j in 0..dm.k {
-            forward_band(p, &x, dm, j, self.reverse, &mut states, false);
+        let caches: Vec<Cache<T>> = (0..dm.k)
+            .map(|j| forward_band(p, &x, dm, j, self.reverse, &mut states, true).expect("kept"))
+            .collect();
+        // Kept for the backward pass (which would otherwise recompute them).
+        if let Ok(mut slot) = self.cache.lock() {
+            *slot = Some(Box::new(caches));
         }
         Ok(T::storage(states))
     }
@@ -315,9 +290,19 @@ impl ScanOp {
         let p = values::<T>(arg)?;
         let x = values::<T>(&self.xs)?;
         let ds = values::<T>(&grad.to_dtype(arg.dtype())?)?;
+        let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
+        let caches: Vec<Cache<T>> = match kept.and_then(|c| c.downcast::<Vec<Cache<T>>>().ok()) {
+            Some(c) => *c,
+            None => {
+                let mut scratch = vec![T::zero(); dm.t * dm.k * dm.b * dm.h];
+                (0..dm.k)
+                    .map(|j| forward_band(&p, &x, dm, j, self.reverse, &mut scratch, true).expect("kept"))
+                    .collect()
+            }
+        };
         let mut gp = vec![T::zero(); dm.packed_len()];
-        for j in 0..dm.k {
-            backward_band(&p, &x, dm, j, self.reverse, &ds, &mut gp);
+        for (j, cc) in caches.iter().enumerate() {
+            backward_band(&p, &x, dm, j, self.reverse, cc, &ds, &mut gp);
         }
         Tensor::from_vec(gp, dm.packed_len(), arg.device())
     }
