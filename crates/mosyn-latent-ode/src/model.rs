@@ -11,7 +11,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, kl_std_normal, log_density};
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan};
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, FusedBandMlp, band_gru_scan};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
@@ -32,6 +32,15 @@ impl OdeFunc for Dynamics {
             Some(r) => z.matmul(r)? + m,
             None => Ok(m),
         }
+    }
+}
+
+/// [`Dynamics`] evaluated by the fused op (same values; one graph node per evaluation).
+struct FusedDynamics(FusedBandMlp);
+
+impl OdeFunc for FusedDynamics {
+    fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
+        self.0.forward(z)
     }
 }
 
@@ -119,6 +128,13 @@ impl LatentOde {
         Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
     }
 
+    /// The motion that starts from the latents `z0` (`(K, N, L)`: every band's initial latent for `N`
+    /// sequences): `(N, K, frames, D)` Gaussians. With `z0 ~ N(0, I)` this is [`BandElbo::generate`]; other
+    /// `z0` (interpolations, encodings) decode the same way.
+    pub fn generate_from(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<BandGaussians> {
+        self.decode(&self.solve(z0, frames, fps)?)
+    }
+
     /// The reconstruction of each window from its posterior mean `z0`: `(B, K, T, D)` Gaussians.
     pub fn reconstruct(&self, batch: &BandBatch) -> Result<BandGaussians> {
         let (mu, _) = self.encode(&batch.bands)?;
@@ -143,7 +159,9 @@ impl LatentOde {
             self.nfe.set(sol.stats.nfe);
             Ok(sol.ys)
         } else {
-            let sol = odeint(self.dynamics.as_ref(), z0, &ts, &opts)?;
+            // The field as one op per evaluation (parameters packed once per solve).
+            let f = FusedDynamics(FusedBandMlp::new(&self.dynamics.mlp, self.dynamics.rotation.as_ref())?);
+            let sol = odeint(&f, z0, &ts, &opts)?;
             self.nfe.set(sol.stats.nfe);
             Ok(sol.ys)
         }
@@ -262,7 +280,7 @@ impl BandElbo for LatentOde {
         let dtype: DType = self.encoder.hidden.weight.dtype();
         let device: Device = self.encoder.hidden.weight.device().clone();
         let z0 = ctx.rng.normal_tensor((self.k, n, self.cfg.latent), dtype, &device)?;
-        self.decode(&self.solve(&z0, frames, fps)?)
+        self.generate_from(&z0, frames, fps)
     }
 
     fn predict(

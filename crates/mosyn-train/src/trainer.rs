@@ -57,6 +57,8 @@ pub struct Trainer<M: BandElbo> {
     run_dir: Option<PathBuf>,
     run_config: serde_json::Value,
     device: Device,
+    /// The best validation weights, kept in memory when there is no run folder to keep them in.
+    best_weights: Option<Vec<(String, candle_core::Tensor)>>,
 }
 
 fn msg(e: impl std::fmt::Display) -> candle_core::Error {
@@ -95,6 +97,7 @@ impl<M: BandElbo> Trainer<M> {
             run_dir: run_dir.map(Path::to_path_buf),
             run_config,
             device,
+            best_weights: None,
         })
     }
 
@@ -270,8 +273,9 @@ impl<M: BandElbo> Trainer<M> {
                 self.state.best_valid = Some(v.sequence_elbo);
                 self.state.epochs_since_best = 0;
                 best = true;
-                if let Some(dir) = &self.run_dir {
-                    save_weights_atomic(&self.store, &dir.join("model.safetensors"))?;
+                match &self.run_dir {
+                    Some(dir) => save_weights_atomic(&self.store, &dir.join("model.safetensors"))?,
+                    None => self.best_weights = Some(self.store.snapshot()?),
                 }
             } else {
                 self.state.epochs_since_best += 1;
@@ -359,6 +363,8 @@ impl<M: BandElbo> Trainer<M> {
             } else {
                 save_weights_atomic(&self.store, &best)?;
             }
+        } else if let Some(w) = &self.best_weights {
+            self.store.restore(w)?;
         }
         let step = (self.data.train.len() / SUMMARY_TRAIN_WINDOWS).max(1);
         let train_windows: Vec<Array2<f64>> =

@@ -43,9 +43,10 @@ impl Default for RunConfig {
             model: "latent-ode".into(),
             model_config: serde_json::Value::Object(serde_json::Map::new()),
             bands: BandSpec::default(),
-            dataset: DatasetConfig { downsample: 1, window: 75, stride: 25, ..DatasetConfig::default() },
+            // 30 frames/s, windows of ~1 s every 0.27 s; the settings the motion checks in docs/training.md used.
+            dataset: DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() },
             data: None,
-            train: TrainConfig::default(),
+            train: TrainConfig { lr: 3e-3, kl_warmup_steps: 300, ..TrainConfig::default() },
             command: Vec::new(),
             git_revision: String::new(),
             data_checksum: String::new(),
@@ -106,8 +107,14 @@ impl RunConfig {
             .with_context(|| format!("model_config for {}", self.model))
     }
 
-    /// The trained model from `RUN_DIR/model.safetensors`.
-    pub fn load_model<M: BandElbo>(&self, run_dir: &Path, dims: usize) -> Result<(M, ParamStore)> {
+    /// The run's model with its best validation weights (`model.safetensors`), or with `last`, the last
+    /// checkpoint's (`checkpoint/model.safetensors`).
+    pub fn load_model<M: BandElbo>(
+        &self,
+        run_dir: &Path,
+        dims: usize,
+        last: bool,
+    ) -> Result<(M, ParamStore)> {
         let mut store = ParamStore::new(self.train.seed);
         let model = M::new(
             &self.model_config::<M>()?,
@@ -115,7 +122,11 @@ impl RunConfig {
             dims,
             store.var_builder(self.dtype(), &Device::Cpu),
         )?;
-        let weights = run_dir.join("model.safetensors");
+        let weights = if last {
+            run_dir.join("checkpoint/model.safetensors")
+        } else {
+            run_dir.join("model.safetensors")
+        };
         store.load(&weights).with_context(|| format!("{}: cannot load the weights", weights.display()))?;
         Ok((model, store))
     }

@@ -25,11 +25,14 @@ pub struct Args {
     /// Where to write the JSON report.
     #[arg(long)]
     pub out: PathBuf,
+    /// Use the last checkpoint's weights instead of the best validation weights.
+    #[arg(long)]
+    pub last: bool,
 }
 
 fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.data.as_deref())?;
-    let (model, _) = c.load_model::<M>(&a.run, data.space.dims())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
     let test = windows(&data, Split::Test);
     anyhow::ensure!(!test.is_empty(), "no test windows of {} frames", data.config.window);
     let fps = data.test.first().map_or(1.0, |t| t.fps);

@@ -46,11 +46,14 @@ pub struct Args {
     /// Data folder of the run (default: the run's).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Use the last checkpoint's weights instead of the best validation weights.
+    #[arg(long)]
+    pub last: bool,
 }
 
 fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.data.as_deref())?;
-    let (model, _) = c.load_model::<M>(&a.run, data.space.dims())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
     let take = Take::read(&a.input, None)?;
     let x = data.prepare(&take).with_context(|| a.input.display().to_string())?;
     let fps = take.fps / c.dataset.downsample as f64;

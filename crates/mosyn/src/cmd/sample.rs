@@ -37,6 +37,9 @@ pub struct Args {
     /// Data folder (default: the run's).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Use the last checkpoint's weights instead of the best validation weights.
+    #[arg(long)]
+    pub last: bool,
 }
 
 /// `(N, F, D)` model-space frames of Gaussians: their means, or draws.
@@ -86,7 +89,7 @@ pub fn plot_channels(data: &Dataset) -> Vec<usize> {
 
 fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.data.as_deref())?;
-    let (model, _) = c.load_model::<M>(&a.run, data.space.dims())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
     let mut ctx = ElboCtx::eval(a.seed);
@@ -96,16 +99,23 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     for (i, x) in xs.iter().enumerate() {
         reps.push(write_motion(&a.out, &format!("sample_{i:03}"), &data, fps, x)?);
     }
-    // Does it move like the data? Compare with test windows of the same length (or the training windows).
+    // Does it move like the data? Compare with all test windows of the same length (half-overlapping), or the
+    // training windows without test takes.
     let split = if data.test.is_empty() { Split::Train } else { Split::Test };
+    let stride = (a.frames / 2).max(1);
     let reference: Vec<Array2<f64>> = data
         .split(split)
         .iter()
-        .filter(|t| t.x.nrows() >= a.frames)
-        .map(|t| t.x.slice(ndarray::s![..a.frames, ..]).to_owned())
+        .flat_map(|t| {
+            let n = t.x.nrows();
+            (0..n.saturating_sub(a.frames - 1))
+                .step_by(stride)
+                .map(move |s| t.x.slice(ndarray::s![s..s + a.frames, ..]).to_owned())
+        })
         .collect();
     let gen_stats = motion_stats(&xs, &c.bands)?;
-    let stats = serde_json::json!({ "samples": gen_stats, "reference": if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) }, "noise": a.noise });
+    let ref_stats = if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) };
+    let stats = serde_json::json!({ "samples": gen_stats, "reference": ref_stats, "noise": a.noise });
     write_text_atomic(&a.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let channels = plot_channels(&data);
     let panels = reps
@@ -123,8 +133,20 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         r[k].as_f64()
             .map_or(String::new(), |v| format!(" ({:.2}x the {split:?} takes)", gen_stats_get(&stats, k) / v))
     };
+    let energy = match stats["reference"]["band_energy"].as_array() {
+        Some(re) => {
+            let parts: Vec<String> = gen_stats
+                .band_energy
+                .iter()
+                .zip(re)
+                .map(|(g, r)| format!("{:.2}x", g / r.as_f64().unwrap_or(f64::NAN)))
+                .collect();
+            format!("; band energy {} of the {split:?} windows'", parts.join(", "))
+        }
+        None => String::new(),
+    };
     crate::emit(&format!(
-        "{} samples of {} frames written to {}; speed {:.4}{}, variance {:.4}{} (normalised units)\n",
+        "{} samples of {} frames written to {}; speed {:.4}{}, variance {:.4}{}{energy} (normalised units)\n",
         a.n,
         a.frames,
         a.out.display(),

@@ -1,0 +1,255 @@
+//! The trainer on real embedded CMU windows with a small banded latent ODE: training lowers the validation loss
+//! and beats a per-dimension Gaussian; an interrupted and resumed run equals an uninterrupted one bitwise; the
+//! non-finite guard skips a step poisoned by an injected NaN, lowers the rate, and aborts after too many in a row
+//! while keeping finite weights on disk.
+#![allow(clippy::print_stdout)] // the loss test prints its figures (shown with --nocapture)
+
+use std::path::{Path, PathBuf};
+
+use candle_core::{DType, Device, Tensor};
+use candle_nn::VarBuilder;
+use mosyn_bands::BandSpec;
+use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
+use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
+use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer, evaluate, gaussian_baseline};
+use ndarray::Array2;
+
+/// Windows of `frames` frames from the embedded CMU set at 30 fps, 3 bands.
+fn data(frames: usize, stride: usize) -> TrainData {
+    let dir = mosyn_data::paths::embedded_cmu().unwrap();
+    let cfg = DatasetConfig { downsample: 2, window: frames, stride, ..DatasetConfig::default() };
+    let d = Dataset::build(load_collection(&dir).unwrap(), cfg).unwrap();
+    let w = |s: Split| -> Vec<Array2<f64>> {
+        d.windows(s).into_iter().map(|r| d.window(s, r).to_owned()).collect()
+    };
+    TrainData {
+        train: w(Split::Train),
+        valid: w(Split::Valid),
+        fps: d.train[0].fps,
+        spec: BandSpec::with_bands(3),
+    }
+}
+
+fn model() -> LatentOdeConfig {
+    LatentOdeConfig {
+        latent: 8,
+        encoder_hidden: 32,
+        ode_hidden: 32,
+        ode_layers: 1,
+        decoder_hidden: 32,
+        method: OdeMethod::Rk4,
+        step: 0.1,
+        ..LatentOdeConfig::default()
+    }
+}
+
+fn run_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mosyn-train-{}", std::process::id())).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// `metrics.jsonl` without the wall-clock field.
+fn metrics(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("seconds");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn training_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
+    let d = data(32, 8);
+    assert!(d.train.len() > 100 && !d.valid.is_empty(), "{} train windows", d.train.len());
+    let tc = TrainConfig {
+        steps: Some(300),
+        batch_size: 32,
+        lr: 3e-3,
+        kl_warmup_steps: 100,
+        ..TrainConfig::default()
+    };
+    // The default model (what `mosyn train` trains).
+    let cfg = LatentOdeConfig::default();
+    let mut t = Trainer::<LatentOde>::new(&cfg, d.clone(), tc, None, serde_json::json!({})).unwrap();
+    let before = evaluate(&t.model, &d.valid, &d.spec, d.fps, 32, 0, 1, DType::F32, &Device::Cpu)
+        .unwrap()
+        .sequence_elbo;
+    let s = t.run(&mut Quiet).unwrap();
+    let after = s.valid.as_ref().unwrap().sequence_elbo;
+    let base = gaussian_baseline(&d.train, &d.valid, 1e-6).unwrap();
+    println!(
+        "valid sequence ELBO {before:.4} -> {after:.4}; per-dim Gaussian {base:.4} (nats per frame-dim)"
+    );
+    assert_eq!(s.valid_baseline, Some(base));
+    assert!(after > before + 0.1, "validation did not improve: {before} -> {after}");
+    assert!(after > base, "sequence ELBO {after} does not beat the per-dimension Gaussian {base}");
+    assert_eq!(s.nonfinite_steps, 0);
+}
+
+#[test]
+fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
+    let mut d = data(16, 16);
+    d.train.truncate(40);
+    d.valid.truncate(8);
+    // 3 batches an epoch: the interruption at step 4 falls mid-epoch 1, after one validation.
+    let tc = |steps| TrainConfig {
+        steps: Some(steps),
+        batch_size: 16,
+        lr: 3e-3,
+        kl_warmup_steps: 5,
+        log_every: 1,
+        ..TrainConfig::default()
+    };
+    let (straight, split) = (run_dir("straight"), run_dir("split"));
+    let cfg = serde_json::json!({});
+    Trainer::<LatentOde>::new(&model(), d.clone(), tc(8), Some(&straight), cfg.clone())
+        .unwrap()
+        .run(&mut Quiet)
+        .unwrap();
+    Trainer::<LatentOde>::new(&model(), d.clone(), tc(4), Some(&split), cfg.clone())
+        .unwrap()
+        .run(&mut Quiet)
+        .unwrap();
+    let mut resumed = Trainer::<LatentOde>::resume(&model(), d, tc(8), &split, cfg).unwrap();
+    assert_eq!(resumed.state().step, 4);
+    resumed.run(&mut Quiet).unwrap();
+    let (a, b) = (metrics(&straight), metrics(&split));
+    assert_eq!(a.len(), 8 + 2, "8 steps and 2 epochs: {a:?}");
+    assert_eq!(a, b, "the resumed run logged different losses");
+    for f in ["model.safetensors", "checkpoint/model.safetensors", "checkpoint/optimizer.safetensors"] {
+        let (x, y) = (std::fs::read(straight.join(f)).unwrap(), std::fs::read(split.join(f)).unwrap());
+        assert!(x == y, "{f} differs");
+    }
+}
+
+/// A latent ODE whose training ELBO turns NaN on the chosen calls (1-based), to exercise the guard.
+struct Poisoned {
+    inner: LatentOde,
+    at: Vec<usize>,
+    calls: std::cell::Cell<usize>,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+struct PoisonedConfig {
+    inner: LatentOdeConfig,
+    at: Vec<usize>,
+}
+
+impl ModelConfig for PoisonedConfig {
+    fn validate(&self) -> Result<(), String> {
+        self.inner.validate()
+    }
+}
+
+impl BandElbo for Poisoned {
+    type Config = PoisonedConfig;
+    const NAME: &'static str = "poisoned";
+
+    fn new(
+        cfg: &PoisonedConfig,
+        spec: &BandSpec,
+        dims: usize,
+        vb: VarBuilder<'_>,
+    ) -> candle_core::Result<Self> {
+        Ok(Poisoned {
+            inner: LatentOde::new(&cfg.inner, spec, dims, vb)?,
+            at: cfg.at.clone(),
+            calls: 0.into(),
+        })
+    }
+    fn elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> candle_core::Result<ElboTerms> {
+        let mut terms = self.inner.elbo(batch, ctx)?;
+        if ctx.train {
+            self.calls.set(self.calls.get() + 1);
+            if self.at.contains(&self.calls.get()) {
+                terms.recon[0] = terms.recon[0].affine(f64::NAN, 0.0)?;
+            }
+        }
+        Ok(terms)
+    }
+    fn sequence_elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> candle_core::Result<ElboTerms> {
+        self.inner.sequence_elbo(batch, ctx)
+    }
+    fn log_weights(
+        &self,
+        batch: &BandBatch,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> candle_core::Result<Tensor> {
+        self.inner.log_weights(batch, samples, ctx)
+    }
+    fn generate(
+        &self,
+        n: usize,
+        frames: usize,
+        fps: f64,
+        ctx: &mut ElboCtx,
+    ) -> candle_core::Result<BandGaussians> {
+        self.inner.generate(n, frames, fps, ctx)
+    }
+    fn predict(
+        &self,
+        context: &BandBatch,
+        horizon: usize,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> candle_core::Result<BandGaussians> {
+        self.inner.predict(context, horizon, samples, ctx)
+    }
+    fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> candle_core::Result<()> {
+        self.inner.init_from_data(batch, store)
+    }
+}
+
+#[test]
+fn the_guard_skips_a_nan_step_lowers_the_rate_and_aborts_after_too_many() {
+    let mut d = data(16, 16);
+    d.train.truncate(32);
+    d.valid.clear();
+    let tc =
+        TrainConfig { epochs: 1, batch_size: 8, log_every: 1, kl_warmup_steps: 0, ..TrainConfig::default() };
+    let cfg = |at: Vec<usize>| PoisonedConfig { inner: model(), at };
+    let dir = run_dir("nan-once");
+    let mut t =
+        Trainer::<Poisoned>::new(&cfg(vec![2]), d.clone(), tc.clone(), Some(&dir), serde_json::json!({}))
+            .unwrap();
+    let s = t.run(&mut Quiet).unwrap();
+    assert_eq!(s.nonfinite_steps, 1);
+    assert!(t.store.all_finite().unwrap());
+    let steps: Vec<_> = metrics(&dir).into_iter().filter(|v| v["kind"] == "step").collect();
+    let skipped: Vec<bool> = steps.iter().map(|v| v["skipped"] == true).collect();
+    assert_eq!(skipped, [false, true, false, false]);
+    let lr: Vec<f64> = steps.iter().map(|v| v["lr"].as_f64().unwrap()).collect();
+    assert_eq!(lr[1], tc.lr);
+    assert_eq!(lr[2], tc.lr * tc.nonfinite_lr_factor, "the rate after the skipped step");
+    assert!(steps[1]["loss"].as_f64().is_none_or(f64::is_nan), "{:?}", steps[1]["loss"]);
+
+    // Poisoned from step 2 on: abort after max_nonfinite in a row, with the step-1 weights kept on disk.
+    let dir = run_dir("nan-always");
+    let mut t = Trainer::<Poisoned>::new(
+        &cfg((2..100).collect()),
+        d,
+        TrainConfig { max_nonfinite: 3, ..tc },
+        Some(&dir),
+        serde_json::json!({}),
+    )
+    .unwrap();
+    let err = t.run(&mut Quiet).unwrap_err().to_string();
+    assert!(err.contains("3 non-finite steps in a row (last at step 4)"), "{err}");
+    let saved =
+        candle_core::safetensors::load(dir.join("checkpoint/model.safetensors"), &Device::Cpu).unwrap();
+    assert!(!saved.is_empty());
+    for (name, w) in saved {
+        let v = w.flatten_all().unwrap().to_dtype(DType::F64).unwrap().to_vec1::<f64>().unwrap();
+        assert!(v.iter().all(|x| x.is_finite()), "{name} not finite");
+    }
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert_eq!((state["step"].as_u64(), state["nonfinite_in_row"].as_u64()), (Some(4), Some(3)), "{state}");
+}
