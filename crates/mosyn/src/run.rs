@@ -55,6 +55,26 @@ impl Default for RunConfig {
     }
 }
 
+/// What `sample` and `predict` share: where to write, which weights, which draws.
+#[derive(clap::Args, Debug)]
+pub struct DrawArgs {
+    /// Add the decoders' noise (default: the mean of each Gaussian, the paper's "maximum likelihood" sequences).
+    #[arg(long)]
+    pub noise: bool,
+    /// Seed of the latent draws.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Data folder (default: the run's).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Use the last checkpoint's weights instead of the best validation weights.
+    #[arg(long)]
+    pub last: bool,
+}
+
 /// The data folder a run uses: `--data`, or the embedded CMU set.
 pub fn data_dir(data: Option<&Path>) -> Result<PathBuf> {
     match data {

@@ -11,7 +11,7 @@ use ndarray::{Axis, concatenate, s};
 
 use crate::cmd::sample::{frames_of, plot_channels, write_motion};
 use crate::plot::{Figure, Panel, plot};
-use crate::run::RunConfig;
+use crate::run::{DrawArgs, RunConfig};
 use crate::with_model;
 
 /// Arguments of `predict`.
@@ -34,26 +34,14 @@ pub struct Args {
     /// First context frame (after downsampling).
     #[arg(long, default_value_t = 0)]
     pub start: usize,
-    /// Add the decoders' noise to the continuations.
-    #[arg(long)]
-    pub noise: bool,
-    /// Seed of the latent draws.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Data folder of the run (default: the run's).
-    #[arg(long)]
-    pub data: Option<PathBuf>,
-    /// Use the last checkpoint's weights instead of the best validation weights.
-    #[arg(long)]
-    pub last: bool,
+    /// Output, seed, noise, weights.
+    #[command(flatten)]
+    pub draw: DrawArgs,
 }
 
 fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
-    let data = c.dataset(a.data.as_deref())?;
-    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
+    let data = c.dataset(a.draw.data.as_deref())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
     let take = Take::read(&a.input, None)?;
     let x = data.prepare(&take).with_context(|| a.input.display().to_string())?;
     let fps = take.fps / c.dataset.downsample as f64;
@@ -67,35 +55,36 @@ fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     );
     let ctx_frames = x.slice(s![a.start..a.start + a.context, ..]);
     let batch = BandBatch::from_windows(&[ctx_frames], &c.bands, fps, c.dtype(), &Device::Cpu)?;
-    let mut ctx = ElboCtx::eval(a.seed);
+    let mut ctx = ElboCtx::eval(a.draw.seed);
     let g = model.predict(&batch, a.horizon, a.samples, &mut ctx)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    std::fs::create_dir_all(&a.draw.out)
+        .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let mut panels_data = Vec::new();
     let truth_end = (a.start + a.context + a.horizon).min(x.nrows());
     let truth = x.slice(s![a.start..truth_end, ..]).to_owned();
     panels_data.push((
         "ground truth (context + continuation)".to_string(),
-        write_motion(&a.out, "ground_truth", &data, fps, &truth)?,
+        write_motion(&a.draw.out, "ground_truth", &data, fps, &truth)?,
     ));
-    for (i, cont) in frames_of(&g, a.noise, &mut ctx.rng)?.iter().enumerate() {
+    for (i, cont) in frames_of(&g, a.draw.noise, &mut ctx.rng)?.iter().enumerate() {
         let full = concatenate(Axis(0), &[ctx_frames, cont.view()])?;
         panels_data.push((
             format!("prediction {i} (context + {} predicted frames)", a.horizon),
-            write_motion(&a.out, &format!("prediction_{i:03}"), &data, fps, &full)?,
+            write_motion(&a.draw.out, &format!("prediction_{i:03}"), &data, fps, &full)?,
         ));
     }
     let channels = plot_channels(&data);
     let panels = panels_data.iter().map(|(cap, d)| Panel { caption: cap.clone(), data: d.view() }).collect();
     let title = format!("{}: {} context + {} predicted frames", take.name, a.context, a.horizon);
     plot(
-        &a.out.join("predictions.png"),
+        &a.draw.out.join("predictions.png"),
         &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
     )?;
     crate::emit(&format!(
         "{} predictions of {} frames written to {}\n",
         a.samples,
         a.horizon,
-        a.out.display()
+        a.draw.out.display()
     ))
 }
 

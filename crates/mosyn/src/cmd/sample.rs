@@ -10,7 +10,7 @@ use mosyn_train::{motion_stats, write_text_atomic};
 use ndarray::Array2;
 
 use crate::plot::{Figure, Panel, plot};
-use crate::run::RunConfig;
+use crate::run::{DrawArgs, RunConfig};
 use crate::with_model;
 
 /// Arguments of `sample`.
@@ -24,22 +24,9 @@ pub struct Args {
     /// Frames per sample.
     #[arg(long, default_value_t = 150)]
     pub frames: usize,
-    /// Add the decoders' noise (default: the mean of each sample's Gaussians, the paper's "maximum likelihood"
-    /// sequences).
-    #[arg(long)]
-    pub noise: bool,
-    /// Seed of the latent draws.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Data folder (default: the run's).
-    #[arg(long)]
-    pub data: Option<PathBuf>,
-    /// Use the last checkpoint's weights instead of the best validation weights.
-    #[arg(long)]
-    pub last: bool,
+    /// Output, seed, noise, weights.
+    #[command(flatten)]
+    pub draw: DrawArgs,
 }
 
 /// `(N, F, D)` model-space frames of Gaussians: their means, or draws.
@@ -88,16 +75,17 @@ pub fn plot_channels(data: &Dataset) -> Vec<usize> {
 }
 
 fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
-    let data = c.dataset(a.data.as_deref())?;
-    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let data = c.dataset(a.draw.data.as_deref())?;
+    let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
+    std::fs::create_dir_all(&a.draw.out)
+        .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
-    let mut ctx = ElboCtx::eval(a.seed);
+    let mut ctx = ElboCtx::eval(a.draw.seed);
     let g = model.generate(a.n, a.frames, fps, &mut ctx)?;
-    let xs = frames_of(&g, a.noise, &mut ctx.rng)?;
+    let xs = frames_of(&g, a.draw.noise, &mut ctx.rng)?;
     let mut reps = Vec::new();
     for (i, x) in xs.iter().enumerate() {
-        reps.push(write_motion(&a.out, &format!("sample_{i:03}"), &data, fps, x)?);
+        reps.push(write_motion(&a.draw.out, &format!("sample_{i:03}"), &data, fps, x)?);
     }
     // Does it move like the data? Compare with all test windows of the same length (half-overlapping), or the
     // training windows without test takes.
@@ -115,8 +103,8 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         .collect();
     let gen_stats = motion_stats(&xs, &c.bands)?;
     let ref_stats = if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) };
-    let stats = serde_json::json!({ "samples": gen_stats, "reference": ref_stats, "noise": a.noise });
-    write_text_atomic(&a.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
+    let stats = serde_json::json!({ "samples": gen_stats, "reference": ref_stats, "noise": a.draw.noise });
+    write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let channels = plot_channels(&data);
     let panels = reps
         .iter()
@@ -125,7 +113,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         .collect();
     let title = format!("{} x {} bands: {} samples of {} frames", c.model, c.bands.bands, a.n, a.frames);
     plot(
-        &a.out.join("samples.png"),
+        &a.draw.out.join("samples.png"),
         &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
     )?;
     let r = stats["reference"].clone();
@@ -149,7 +137,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         "{} samples of {} frames written to {}; speed {:.4}{}, variance {:.4}{}{energy} (normalised units)\n",
         a.n,
         a.frames,
-        a.out.display(),
+        a.draw.out.display(),
         gen_stats.speed,
         ratio("speed"),
         gen_stats.variance,
