@@ -1,7 +1,7 @@
 //! One training step (band ELBO forward + backward) of the banded latent ODE at the paper's sizes — 3 bands,
 //! latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D — on 32 real CMU windows of 64
-//! frames (30 fps, D = 54 model dimensions): RK4 with one step per frame (252 function evaluations on both sides)
-//! and dopri5 at rtol 1e-3, atol 1e-4.
+//! frames (30 fps, D = 76 model dimensions, unwrapped Euler angles): RK4 with one step per frame (252 function
+//! evaluations on both sides) and dopri5 at rtol 1e-3, atol 1e-4.
 //! The peer is `scripts/peer/latent_ode_torch.py`, which reads the same batch from
 //! `target/bench/latent_ode_batch.npy` (written here) and builds the same model in PyTorch + torchdiffeq.
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-latent-ode`.

@@ -67,6 +67,9 @@ pub struct LatentOdeConfig {
     /// learn rotations from a near-zero start (without them, prior samples and even reconstructions barely move).
     /// `[0, 0]` turns them off.
     pub oscillator_hz: [f64; 2],
+    /// Keep each band's latent norm constant along the path: the field's component along `z` is removed, so the
+    /// flow can rotate the latent but not shrink it (long samples cannot settle into a still pose).
+    pub norm_preserving: bool,
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
 }
@@ -89,6 +92,7 @@ impl Default for LatentOdeConfig {
             var_floor: 1e-4,
             state_variance: false,
             oscillator_hz: [0.25, 4.0],
+            norm_preserving: true,
             adjoint: false,
         }
     }

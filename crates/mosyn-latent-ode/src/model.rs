@@ -23,25 +23,36 @@ pub struct Dynamics {
     mlp: BandMlp,
     /// `(K, L, L)`: `R_j^T`, or `None` without oscillators.
     rotation: Option<Tensor>,
+    /// Remove the field's component along `z`.
+    norm_preserving: bool,
 }
 
 impl OdeFunc for Dynamics {
     fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
         let m = self.mlp.forward(z)?;
-        match &self.rotation {
-            Some(r) => z.matmul(r)? + m,
-            None => Ok(m),
-        }
+        let f = match &self.rotation {
+            Some(r) => (z.matmul(r)? + m)?,
+            None => m,
+        };
+        if self.norm_preserving { tangent(&f, z) } else { Ok(f) }
     }
 }
 
 /// [`Dynamics`] evaluated by the fused op (same values; one graph node per evaluation).
-struct FusedDynamics(FusedBandMlp);
+struct FusedDynamics(FusedBandMlp, bool);
 
 impl OdeFunc for FusedDynamics {
     fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
-        self.0.forward(z)
+        let f = self.0.forward(z)?;
+        if self.1 { tangent(&f, z) } else { Ok(f) }
     }
+}
+
+/// `f` less its component along `z` (per band and row of `(K, N, L)`): `d|z|^2/dt = 0`.
+fn tangent(f: &Tensor, z: &Tensor) -> Result<Tensor> {
+    let zz = (z.sqr()?.sum_keepdim(2)? + 1e-6)?;
+    let fz = (f * z)?.sum_keepdim(2)?;
+    f - z.broadcast_mul(&(fz / zz)?)?
 }
 
 /// `R^T` for `k` bands of latent size `l`: 2x2 rotation blocks `[[0, -w], [w, 0]]` with `w` log-spaced over
@@ -160,7 +171,8 @@ impl LatentOde {
             Ok(sol.ys)
         } else {
             // The field as one op per evaluation (parameters packed once per solve).
-            let f = FusedDynamics(FusedBandMlp::new(&self.dynamics.mlp, self.dynamics.rotation.as_ref())?);
+            let fused = FusedBandMlp::new(&self.dynamics.mlp, self.dynamics.rotation.as_ref())?;
+            let f = FusedDynamics(fused, self.cfg.norm_preserving);
             let sol = odeint(&f, z0, &ts, &opts)?;
             self.nfe.set(sol.stats.nfe);
             Ok(sol.ys)
@@ -236,6 +248,7 @@ impl BandElbo for LatentOde {
                 } else {
                     Some(oscillators(k, l, cfg.oscillator_hz, cfg.time_scale, vb.dtype(), vb.device())?)
                 },
+                norm_preserving: cfg.norm_preserving,
             }),
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
             raw_var,
@@ -311,5 +324,39 @@ impl BandElbo for LatentOde {
 
     fn last_nfe(&self) -> usize {
         self.nfe.get()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With `norm_preserving`, every band's latent keeps its norm along the path (to the solver's tolerance);
+    /// without it, the same field changes it.
+    #[test]
+    fn the_norm_preserving_field_keeps_each_latent_norm() -> Result<()> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(2);
+        for preserve in [true, false] {
+            let cfg = LatentOdeConfig {
+                norm_preserving: preserve,
+                rtol: 1e-7,
+                atol: 1e-9,
+                ..LatentOdeConfig::default()
+            };
+            let model = LatentOde::new(&cfg, &spec, 5, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+            let z0 = ElboCtx::eval(3).rng.normal_tensor((2, 3, cfg.latent), DType::F64, &dev)?;
+            let zs = model.solve(&z0, 60, 30.0)?; // (T, K, N, L)
+            let norms = zs.sqr()?.sum(3)?.sqrt()?; // (T, K, N)
+            let first = norms.get(0)?.unsqueeze(0)?;
+            let rel =
+                norms.broadcast_sub(&first)?.abs()?.broadcast_div(&first)?.max_all()?.to_scalar::<f64>()?;
+            if preserve {
+                assert!(rel < 1e-5, "norm drifted by {rel}");
+            } else {
+                assert!(rel > 1e-3, "the plain field should change the norm ({rel})");
+            }
+        }
+        Ok(())
     }
 }
