@@ -18,7 +18,7 @@ use crate::checkpoint::{
 use crate::config::TrainConfig;
 use crate::evaluate::evaluate;
 use crate::optim::{Optimizer, grad_norm, scale_grads};
-use crate::records::{EpochRecord, Observer, StepRecord, TrainSummary};
+use crate::records::{EpochRecord, EvalReport, Observer, StepRecord, TrainSummary};
 use crate::schedule::kl_weight;
 
 /// The windows a model trains on (model space: normalised, constant columns dropped).
@@ -251,22 +251,23 @@ impl<M: BandElbo> Trainer<M> {
         }
     }
 
+    /// Band and sequence ELBO of `windows` with the current weights (fixed noise from the run's seed).
+    fn evaluate(&self, windows: &[Array2<f64>]) -> Result<EvalReport> {
+        evaluate(
+            &self.model,
+            windows,
+            &self.data.spec,
+            self.data.fps,
+            self.config.batch_size,
+            0,
+            self.config.seed,
+            self.dtype(),
+            &self.device,
+        )
+    }
+
     fn end_epoch(&mut self, started: &Instant, observer: &mut dyn Observer) -> Result<bool> {
-        let valid = if self.data.valid.is_empty() {
-            None
-        } else {
-            Some(evaluate(
-                &self.model,
-                &self.data.valid,
-                &self.data.spec,
-                self.data.fps,
-                self.config.batch_size,
-                0,
-                self.config.seed,
-                self.dtype(),
-                &self.device,
-            )?)
-        };
+        let valid = if self.data.valid.is_empty() { None } else { Some(self.evaluate(&self.data.valid)?) };
         let mut best = false;
         if let Some(v) = &valid {
             if self.state.best_valid.is_none_or(|b| v.sequence_elbo > b) && v.sequence_elbo.is_finite() {
@@ -369,25 +370,12 @@ impl<M: BandElbo> Trainer<M> {
         let step = (self.data.train.len() / SUMMARY_TRAIN_WINDOWS).max(1);
         let train_windows: Vec<Array2<f64>> =
             self.data.train.iter().step_by(step).take(SUMMARY_TRAIN_WINDOWS).cloned().collect();
-        let eval = |w: &[Array2<f64>]| {
-            evaluate(
-                &self.model,
-                w,
-                &self.data.spec,
-                self.data.fps,
-                self.config.batch_size,
-                0,
-                self.config.seed,
-                self.dtype(),
-                &self.device,
-            )
-        };
         let summary = TrainSummary {
             steps: self.state.step,
             epochs: self.state.epoch,
             stopped: stopped.to_string(),
-            train: eval(&train_windows)?,
-            valid: if self.data.valid.is_empty() { None } else { Some(eval(&self.data.valid)?) },
+            train: self.evaluate(&train_windows)?,
+            valid: if self.data.valid.is_empty() { None } else { Some(self.evaluate(&self.data.valid)?) },
             valid_baseline: gaussian_baseline(&self.data.train, &self.data.valid, 1e-6),
             nonfinite_steps: self.state.nonfinite_total,
             seconds: started.elapsed().as_secs_f64(),

@@ -2,6 +2,8 @@
 //! hand-written backward: the form of an ODE field evaluated hundreds of times per solve, where one graph node
 //! per evaluation instead of ten is most of the cost. Same results as [`super::BandMlp::forward`].
 
+use std::sync::Arc;
+
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
 use ndarray::linalg::general_mat_mul;
@@ -14,8 +16,8 @@ use super::real::{Real, values, view};
 #[derive(Debug, Clone)]
 pub struct FusedBandMlp {
     packed: Tensor,
-    /// `(K, in, in)`, fixed (no gradient), or none.
-    linear: Option<Tensor>,
+    /// `(K, in, in)` values in the parameters' dtype, fixed (no gradient), read once; or none.
+    linear: Option<Arc<CpuStorage>>,
     widths: Vec<usize>,
     k: usize,
     act: Activation,
@@ -40,7 +42,14 @@ impl FusedBandMlp {
             }
         }
         let packed = Tensor::cat(&parts, 0)?;
-        let linear = linear.map(|a| a.detach().to_dtype(packed.dtype())?.contiguous()).transpose()?;
+        let linear = match linear {
+            None => None,
+            Some(a) => Some(Arc::new(match packed.dtype() {
+                DType::F32 => f32::storage(values::<f32>(a)?),
+                DType::F64 => f64::storage(values::<f64>(a)?),
+                other => candle_core::bail!("fused MLP: f32 or f64 only, got {other:?}"),
+            })),
+        };
         Ok(FusedBandMlp { packed, linear, widths, k, act: mlp.act })
     }
 
@@ -65,7 +74,7 @@ struct FusedOp {
     k: usize,
     n: usize,
     act: Activation,
-    linear: Option<Tensor>,
+    linear: Option<Arc<CpuStorage>>,
 }
 
 fn act_fwd<T: Real>(act: Activation, a: T) -> T {
@@ -171,10 +180,10 @@ impl FusedOp {
     fn run_fwd<T: Real + candle_core::WithDType>(&self, x: &[T], p: &[T]) -> Result<CpuStorage> {
         let (k, n, d) = (self.k, self.n, self.widths[0]);
         let out_w = *self.widths.last().expect("widths");
-        let a = self.linear.as_ref().map(values::<T>).transpose()?;
+        let a = self.linear.as_deref().and_then(T::slice);
         let mut out = Vec::with_capacity(k * n * out_w);
         for j in 0..k {
-            let mut outs = self.forward_band(p, &x[j * n * d..(j + 1) * n * d], a.as_deref(), j);
+            let mut outs = self.forward_band(p, &x[j * n * d..(j + 1) * n * d], a, j);
             out.append(outs.last_mut().expect("layers"));
         }
         Ok(T::storage(out))
@@ -190,7 +199,7 @@ impl FusedOp {
         let xs = values::<T>(x)?;
         let p = values::<T>(packed)?;
         let g_out = values::<T>(&grad.to_dtype(packed.dtype())?)?;
-        let a = self.linear.as_ref().map(values::<T>).transpose()?;
+        let a = self.linear.as_deref().and_then(T::slice);
         let offs = self.offsets();
         let out_w = *self.widths.last().expect("widths");
         let mut gp = vec![T::zero(); p.len()];
@@ -198,10 +207,10 @@ impl FusedOp {
         let one = T::one();
         for j in 0..k {
             let xj = &xs[j * n * d..(j + 1) * n * d];
-            let outs = self.forward_band(&p, xj, a.as_deref(), j);
+            let outs = self.forward_band(&p, xj, a, j);
             let mut g: Vec<T> = g_out[j * n * out_w..(j + 1) * n * out_w].to_vec();
             let gxj = &mut gx[j * n * d..(j + 1) * n * d];
-            if let Some(a) = &a {
+            if let Some(a) = a {
                 general_mat_mul(
                     one,
                     &view(&g, n, d),

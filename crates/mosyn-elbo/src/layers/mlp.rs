@@ -28,15 +28,25 @@ impl Mlp {
 
     /// Applies the MLP over the last axis.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let mut h = x.clone();
-        for (i, l) in self.layers.iter().enumerate() {
-            h = l.forward(&h)?;
-            if i + 1 < self.layers.len() {
-                h = self.act.apply(&h)?;
-            }
-        }
-        Ok(h)
+        chain(x, &self.layers, self.act, |l, h| l.forward(h))
     }
+}
+
+/// Applies `layers` in turn with `act` between them (not after the last).
+fn chain<L>(
+    x: &Tensor,
+    layers: &[L],
+    act: Activation,
+    f: impl Fn(&L, &Tensor) -> Result<Tensor>,
+) -> Result<Tensor> {
+    let mut h = x.clone();
+    for (i, l) in layers.iter().enumerate() {
+        h = f(l, &h)?;
+        if i + 1 < layers.len() {
+            h = act.apply(&h)?;
+        }
+    }
+    Ok(h)
 }
 
 /// `K` MLPs of the same widths on `(K, B, in)`: block-diagonal in the bands, one batched matmul per layer.
@@ -61,13 +71,6 @@ impl BandMlp {
 
     /// `(K, B, in) -> (K, B, out)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let mut h = x.clone();
-        for (i, l) in self.layers.iter().enumerate() {
-            h = l.forward(&h)?;
-            if i + 1 < self.layers.len() {
-                h = self.act.apply(&h)?;
-            }
-        }
-        Ok(h)
+        chain(x, &self.layers, self.act, |l, h| l.forward(h))
     }
 }
