@@ -4,7 +4,8 @@
 //! - [`rotation`]: Euler (six orders), matrices, quaternions, exponential maps, the benchmark's conventions.
 //! - [`continuity`]: unwrapping angle, quaternion and expmap sequences over time.
 //! - [`fk`]: world joint positions.
-//! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back.
+//! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
+//!   [`embedded`]: windows of the embedded CMU set.
 //!
 //! This crate knows files and motion; it knows nothing of tensors or models.
 
@@ -14,6 +15,7 @@ mod checksum;
 mod collection;
 pub mod continuity;
 mod dataset;
+pub mod embedded;
 mod error;
 mod expmap_bvh;
 mod expmap_skeleton;

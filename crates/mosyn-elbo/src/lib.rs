@@ -6,15 +6,19 @@
 //! - [`BandElbo`]: build from a config and a `VarBuilder`; band ELBO, sequence ELBO under Eq. 4, importance
 //!   weights, generation, prediction; [`iwae_bound`].
 //! - [`ParamStore`]: parameters with seeded, order-independent initialisation; [`SeededRng`]: the run's stream.
-//! - [`layers`]: fast GRU cell, linear maps, MLPs (plain and per band).
+//! - [`layers`]: fast GRU cell, whole-sequence GRU, linear maps, MLPs (plain and per band), the band prior.
+//! - [`conformance`]: the contract checks every model's tests run.
+//! - [`recurrent`]: band-major layouts, Gaussian heads and ELBO terms of the recurrent models.
 //!
 //! This crate knows tensors and the ELBO; it knows no concrete model, trainer or file.
 
 mod batch;
+pub mod conformance;
 pub mod gaussian;
 pub mod layers;
 mod model;
 mod params;
+pub mod recurrent;
 mod rng;
 mod terms;
 

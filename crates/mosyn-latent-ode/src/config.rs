@@ -70,6 +70,10 @@ pub struct LatentOdeConfig {
     /// Keep each band's latent norm constant along the path: the field's component along `z` is removed, so the
     /// flow can rotate the latent but not shrink it (long samples cannot settle into a still pose).
     pub norm_preserving: bool,
+    /// A learned per-band diagonal Gaussian prior on `z0` instead of N(0, I): it moves to the moments of each
+    /// band's aggregate posterior. Off by default: measured in docs/training.md, it turns the texture overshoot
+    /// of N(0, I) (2-4x the data's energy for 2 of 3 seeds) into an undershoot (0.15-0.21x for all three).
+    pub learned_prior: bool,
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
 }
@@ -93,6 +97,7 @@ impl Default for LatentOdeConfig {
             state_variance: false,
             oscillator_hz: [0.25, 4.0],
             norm_preserving: true,
+            learned_prior: false,
             adjoint: false,
         }
     }

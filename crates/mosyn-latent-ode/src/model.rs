@@ -10,8 +10,8 @@ use std::sync::Arc;
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
-use mosyn_elbo::gaussian::{LN_2PI, floored_variance, kl_std_normal, log_density};
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, FusedBandMlp, band_gru_scan};
+use mosyn_elbo::gaussian::{LN_2PI, floored_variance, log_density};
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
@@ -93,6 +93,7 @@ pub struct LatentOde {
     dims: usize,
     encoder: BandGruCell,
     posterior: BandLinear,
+    prior: BandPrior,
     dynamics: Arc<Dynamics>,
     decoder: BandMlp,
     /// `(K, 1, D)` raw variances when they do not depend on the state.
@@ -131,16 +132,16 @@ impl LatentOde {
 
     /// `q(z0^j)` for every band: `(mu, logvar)`, each `(K, B, L)`. The GRU reads each band backwards in time.
     pub fn encode(&self, bands: &Tensor) -> Result<(Tensor, Tensor)> {
-        let x = bands.permute((2, 1, 0, 3))?.contiguous()?; // (T, K, B, D)
+        let x = bands.permute((1, 2, 0, 3))?.contiguous()?; // (K, T, B, D)
         // The fused scan (one op, hand-written backward); entry 0 is the state after reading x_0 last.
-        let h = band_gru_scan(&self.encoder, &x, true)?.get(0)?;
+        let h = band_gru_scan(&self.encoder, &x, true)?.narrow(1, 0, 1)?.squeeze(1)?;
         let post = self.posterior.forward(&h)?;
         let l = self.cfg.latent;
         Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
     }
 
     /// The motion that starts from the latents `z0` (`(K, N, L)`: every band's initial latent for `N`
-    /// sequences): `(N, K, frames, D)` Gaussians. With `z0 ~ N(0, I)` this is [`BandElbo::generate`]; other
+    /// sequences): `(N, K, frames, D)` Gaussians. With `z0` drawn from the prior this is [`BandElbo::generate`]; other
     /// `z0` (interpolations, encodings) decode the same way.
     pub fn generate_from(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<BandGaussians> {
         self.decode(&self.solve(z0, frames, fps)?)
@@ -208,9 +209,14 @@ impl LatentOde {
         Ok((g, mu, logvar, z0))
     }
 
-    /// Per-band KL to N(0, I) summed over the latent, batch mean: `K` scalars.
+    /// The prior on `z0`.
+    pub fn prior(&self) -> &BandPrior {
+        &self.prior
+    }
+
+    /// Per-band KL to the prior summed over the latent, batch mean: `K` scalars.
     fn kl_terms(&self, mu: &Tensor, logvar: &Tensor) -> Result<Vec<Tensor>> {
-        let kl = kl_std_normal(mu, logvar)?.sum(2)?.mean(1)?; // (K)
+        let kl = self.prior.kl(mu, logvar)?.sum(2)?.mean(1)?; // (K)
         (0..self.k).map(|j| kl.get(j)).collect()
     }
 }
@@ -241,6 +247,11 @@ impl BandElbo for LatentOde {
             dims,
             encoder: BandGruCell::new(k, dims, h, vb.pp("encoder"))?,
             posterior: BandLinear::new(k, h, 2 * l, vb.pp("posterior"))?,
+            prior: if cfg.learned_prior {
+                BandPrior::learned(k, l, vb.pp("prior"))?
+            } else {
+                BandPrior::standard(k, l)
+            },
             dynamics: Arc::new(Dynamics {
                 mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
                 rotation: if cfg.oscillator_hz == [0.0, 0.0] {
@@ -283,7 +294,7 @@ impl BandElbo for LatentOde {
         let log_px = log_density(&x, &m, &v)?.sum((1, 2))?; // (N)
         // log p(z0) - log q(z0 | x), summed over bands and latent dims; q's standardised residual is eps.
         let lv = repeat_each(&logvar, 1, samples)?;
-        let log_pz = (z0.sqr()? + LN_2PI)?.affine(-0.5, 0.0)?;
+        let log_pz = self.prior.log_density(&z0)?;
         let log_qz = ((eps.sqr()? + &lv)? + LN_2PI)?.affine(-0.5, 0.0)?;
         let w = (log_px + (log_pz - log_qz)?.sum((0, 2))?)?;
         w.reshape((batch.size(), samples))?.t()?.contiguous()
@@ -292,7 +303,7 @@ impl BandElbo for LatentOde {
     fn generate(&self, n: usize, frames: usize, fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians> {
         let dtype: DType = self.encoder.hidden.weight.dtype();
         let device: Device = self.encoder.hidden.weight.device().clone();
-        let z0 = ctx.rng.normal_tensor((self.k, n, self.cfg.latent), dtype, &device)?;
+        let z0 = self.prior.sample(n, &mut ctx.rng, dtype, &device)?;
         self.generate_from(&z0, frames, fps)
     }
 

@@ -10,9 +10,9 @@ use candle_nn::VarBuilder;
 use super::activation::fast_tanh;
 use super::linear::{BandLinear, Linear};
 
-/// The GRU update from input gates `gi` and hidden gates `gh` (both `(..., 3H)`, gates r, z, n on the last axis)
-/// and state `h` (`(..., H)`).
-fn update(gi: &Tensor, gh: &Tensor, h: &Tensor, hs: usize) -> Result<Tensor> {
+/// The GRU update from input gates `gi` and hidden gates `gh` (both `(..., 3H)`, gates r, z, n on the last axis,
+/// biases included) and state `h` (`(..., H)`): the next state, `(..., H)`.
+pub fn gru_update(gi: &Tensor, gh: &Tensor, h: &Tensor, hs: usize) -> Result<Tensor> {
     let axis = gi.rank() - 1;
     let rz = candle_nn::ops::sigmoid(&(gi.narrow(axis, 0, 2 * hs)? + gh.narrow(axis, 0, 2 * hs)?)?)?;
     let r = rz.narrow(axis, 0, hs)?;
@@ -56,7 +56,7 @@ impl GruCell {
 
     /// One step from precomputed input gates `gi` (`(B, 3H)`) and state `h` (`(B, H)`).
     pub fn step_gates(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
-        update(gi, &self.hidden.forward(h)?, h, self.size)
+        gru_update(gi, &self.hidden.forward(h)?, h, self.size)
     }
 
     /// One step: `(B, in)`, `(B, H)` -> `(B, H)`.
@@ -96,6 +96,6 @@ impl BandGruCell {
 
     /// One step: `(K, B, in)`, `(K, B, H)` -> `(K, B, H)`.
     pub fn step(&self, x: &Tensor, h: &Tensor) -> Result<Tensor> {
-        update(&self.input.forward(x)?, &self.hidden.forward(h)?, h, self.size)
+        gru_update(&self.input.forward(x)?, &self.hidden.forward(h)?, h, self.size)
     }
 }

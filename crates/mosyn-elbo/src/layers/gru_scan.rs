@@ -1,49 +1,46 @@
 //! A whole GRU sequence for `K` bands as one candle op with a hand-written backward (backpropagation through
-//! time), for GRUs that read data (encoders): one matmul for every step's input gates, then per step one hidden
-//! matmul and fused gate arithmetic, with no graph nodes per step. Same equations as [`super::BandGruCell`].
+//! time): the input gates of every step come in as one tensor (one big matmul outside the loop, or any tracked
+//! expression), then per step one hidden matmul and fused gate arithmetic, with no graph nodes per step. Same
+//! equations as [`super::BandGruCell`].
 //!
-//! The inputs are treated as constants (no gradient flows to them); the parameters get exact gradients.
+//! Gradients flow to the hidden weights and to the input gates (and through those to whatever made them).
 
 use std::any::Any;
 use std::sync::Mutex;
 
-use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
 use ndarray::linalg::general_mat_mul;
 
 use super::gru::BandGruCell;
+use super::linear::BandLinear;
 use super::real::{Real, values, view};
 
-/// Runs `cell` over `xs` (`(T, K, B, D)`, constant data) from a zero state, forwards in time or (`reverse`)
-/// backwards; returns every state, `(T, K, B, H)`, where entry `t` is the state after reading `x_t` (so with
-/// `reverse` the final state is entry 0). Differentiable in the cell's parameters.
+/// Runs `cell` over `xs` (`(K, T, B, D)`) from a zero state, forwards in time or (`reverse`) backwards; returns
+/// every state, `(K, T, B, H)`, where entry `t` is the state after reading `x_t` (so with `reverse` the final
+/// state is entry 0). Differentiable in the cell's parameters and in `xs`.
 pub fn band_gru_scan(cell: &BandGruCell, xs: &Tensor, reverse: bool) -> Result<Tensor> {
-    let (t, k, b, d) = xs.dims4()?;
-    let h = cell.size;
-    let dtype = cell.hidden.weight.dtype();
-    if cell.input.weight.dims() != [k, d, 3 * h] {
+    let (k, t, b, d) = xs.dims4()?;
+    let gi = cell.input.forward(&xs.reshape((k, t * b, d))?)?.reshape((k, t, b, 3 * cell.size))?;
+    band_gru_scan_gates(&cell.hidden, &gi, reverse)
+}
+
+/// The GRU recurrence from precomputed input gates `gi` (`(K, T, B, 3H)`: `x_t W_i + b_i`, gates r, z, n) and
+/// the hidden map `hidden` (`(K, H, 3H)`, `(K, 1, 3H)`), from a zero state: every state, `(K, T, B, H)`.
+pub fn band_gru_scan_gates(hidden: &BandLinear, gi: &Tensor, reverse: bool) -> Result<Tensor> {
+    let (k, t, b, g) = gi.dims4()?;
+    let h = g / 3;
+    if g % 3 != 0 || hidden.weight.dims() != [k, h, g] {
         candle_core::bail!(
-            "band_gru_scan: input of {:?} for weights {:?}",
-            xs.dims(),
-            cell.input.weight.dims()
+            "band_gru_scan: input gates {:?} for hidden weights {:?}",
+            gi.dims(),
+            hidden.weight.dims()
         );
     }
-    let packed = Tensor::cat(
-        &[
-            cell.input.weight.flatten_all()?,
-            cell.input.bias.flatten_all()?,
-            cell.hidden.weight.flatten_all()?,
-            cell.hidden.bias.flatten_all()?,
-        ],
-        0,
-    )?;
-    let op = ScanOp {
-        xs: xs.detach().to_dtype(dtype)?.contiguous()?,
-        dims: Dims { t, k, b, d, h },
-        reverse,
-        cache: Mutex::new(None),
-    };
-    packed.apply_op1(op)
+    let dtype = hidden.weight.dtype();
+    let packed = Tensor::cat(&[hidden.weight.flatten_all()?, hidden.bias.flatten_all()?], 0)?;
+    let op = ScanOp { dims: Dims { t, k, b, h }, reverse, cache: Mutex::new(None) };
+    packed.apply_op2(&gi.to_dtype(dtype)?.contiguous()?, op)
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -51,23 +48,27 @@ struct Dims {
     t: usize,
     k: usize,
     b: usize,
-    d: usize,
     h: usize,
 }
 
 impl Dims {
-    /// Offsets of `W_i`, `b_i`, `W_h`, `b_h` in the packed parameters.
-    fn offsets(&self) -> [usize; 4] {
-        let g = 3 * self.h;
-        let wi = 0;
-        let bi = wi + self.k * self.d * g;
-        let wh = bi + self.k * g;
-        let bh = wh + self.k * self.h * g;
-        [wi, bi, wh, bh]
+    /// Offset of `b_h` in the packed parameters (`W_h` starts at 0).
+    fn bias_offset(&self) -> usize {
+        self.k * self.h * 3 * self.h
     }
 
     fn packed_len(&self) -> usize {
-        self.offsets()[3] + self.k * 3 * self.h
+        self.bias_offset() + self.k * 3 * self.h
+    }
+
+    /// Elements of one band's gates, `(T, B, 3H)`.
+    fn band_gates(&self) -> usize {
+        self.t * self.b * 3 * self.h
+    }
+
+    /// Elements of one band's states, `(T, B, H)`.
+    fn band_states(&self) -> usize {
+        self.t * self.b * self.h
     }
 
     /// The step order: time index of step `s`.
@@ -77,7 +78,6 @@ impl Dims {
 }
 
 struct ScanOp {
-    xs: Tensor,
     dims: Dims,
     reverse: bool,
     /// The forward pass's gates (`Vec<Cache<T>>`), taken by the backward pass.
@@ -94,51 +94,20 @@ struct Cache<T> {
     ghn: Vec<T>,
 }
 
-/// Band `j`'s inputs gathered to `(T B, D)`.
-fn band_inputs<T: Real>(x: &[T], dm: Dims, j: usize) -> Vec<T> {
-    let (b, d) = (dm.b, dm.d);
-    let mut out = Vec::with_capacity(dm.t * b * d);
-    for t in 0..dm.t {
-        let at = (t * dm.k + j) * b * d;
-        out.extend_from_slice(&x[at..at + b * d]);
-    }
-    out
-}
-
-/// Forward pass of band `j`: writes its states into `states` (`(T, K, B, H)`); returns the cache when asked.
-fn forward_band<T: Real>(
-    p: &[T],
-    x: &[T],
-    dm: Dims,
-    j: usize,
-    reverse: bool,
-    states: &mut [T],
-    keep: bool,
-) -> Option<Cache<T>> {
-    let Dims { t: nt, k, b, d, h } = dm;
+/// Forward pass of one band from its gates `gi` (`(T, B, 3H)`): writes its states into `out` (`(T, B, H)`).
+fn forward_band<T: Real>(p: &[T], gi: &[T], dm: Dims, j: usize, reverse: bool, out: &mut [T]) -> Cache<T> {
+    let Dims { t: nt, b, h, .. } = dm;
     let g = 3 * h;
-    let [owi, obi, owh, obh] = dm.offsets();
-    let wi = view(&p[owi + j * d * g..owi + (j + 1) * d * g], d, g);
-    let bi = &p[obi + j * g..obi + (j + 1) * g];
-    let wh = view(&p[owh + j * h * g..owh + (j + 1) * h * g], h, g);
-    let bh = &p[obh + j * g..obh + (j + 1) * g];
-    // Input gates of every step at once: (T B, 3H).
-    let xj = band_inputs(x, dm, j);
-    let mut gi = vec![T::zero(); nt * b * g];
-    general_mat_mul(
-        T::one(),
-        &view(&xj, nt * b, d),
-        &wi,
-        T::zero(),
-        &mut ArrayViewMut2::from_shape((nt * b, g), &mut gi[..]).expect("size"),
-    );
-    let mut cache = keep.then(|| Cache {
+    let ob = dm.bias_offset();
+    let wh = view(&p[j * h * g..(j + 1) * h * g], h, g);
+    let bh = &p[ob + j * g..ob + (j + 1) * g];
+    let mut cc = Cache {
         h_prev: vec![T::zero(); nt * b * h],
         r: vec![T::zero(); nt * b * h],
         z: vec![T::zero(); nt * b * h],
         n: vec![T::zero(); nt * b * h],
         ghn: vec![T::zero(); nt * b * h],
-    });
+    };
     let mut hcur = vec![T::zero(); b * h];
     let mut gh = vec![T::zero(); b * g];
     for s in 0..nt {
@@ -150,51 +119,48 @@ fn forward_band<T: Real>(
             T::zero(),
             &mut ArrayViewMut2::from_shape((b, g), &mut gh[..]).expect("size"),
         );
-        let out = &mut states[(t * k + j) * b * h..(t * k + j + 1) * b * h];
+        let o = &mut out[t * b * h..(t + 1) * b * h];
         for row in 0..b {
             let gir = &gi[(t * b + row) * g..(t * b + row + 1) * g];
             let ghr = &gh[row * g..(row + 1) * g];
             for c in 0..h {
                 let i = row * h + c;
-                let r = (gir[c] + bi[c] + ghr[c] + bh[c]).sigmoid();
-                let z = (gir[h + c] + bi[h + c] + ghr[h + c] + bh[h + c]).sigmoid();
+                let r = (gir[c] + ghr[c] + bh[c]).sigmoid();
+                let z = (gir[h + c] + ghr[h + c] + bh[h + c]).sigmoid();
                 let ghn = ghr[2 * h + c] + bh[2 * h + c];
-                let n = (gir[2 * h + c] + bi[2 * h + c] + r * ghn).tanh();
+                let n = (gir[2 * h + c] + r * ghn).tanh();
                 let hp = hcur[i];
-                out[i] = n + z * (hp - n);
-                if let Some(cc) = cache.as_mut() {
-                    let at = t * b * h + i;
-                    cc.h_prev[at] = hp;
-                    cc.r[at] = r;
-                    cc.z[at] = z;
-                    cc.n[at] = n;
-                    cc.ghn[at] = ghn;
-                }
+                o[i] = n + z * (hp - n);
+                let at = t * b * h + i;
+                cc.h_prev[at] = hp;
+                cc.r[at] = r;
+                cc.z[at] = z;
+                cc.n[at] = n;
+                cc.ghn[at] = ghn;
             }
         }
-        hcur.copy_from_slice(out);
+        hcur.copy_from_slice(o);
     }
-    cache
+    cc
 }
 
-/// Backward pass of band `j` given `ds` (`(T, K, B, H)`, the loss gradient of every state); accumulates into the
-/// packed gradient `gp`.
+/// Backward pass of band `j` given `ds` (`(T, B, H)`, the loss gradient of its states): writes the gradient of
+/// its gates into `dgi` (`(T, B, 3H)`) and of its hidden weights into the packed gradient `gp`.
 #[allow(clippy::too_many_arguments)]
 fn backward_band<T: Real>(
     p: &[T],
-    x: &[T],
     dm: Dims,
     j: usize,
     reverse: bool,
     cc: &Cache<T>,
     ds: &[T],
+    dgi: &mut [T],
     gp: &mut [T],
 ) {
-    let Dims { t: nt, k, b, d, h } = dm;
+    let Dims { t: nt, b, h, .. } = dm;
     let g = 3 * h;
-    let [owi, obi, owh, obh] = dm.offsets();
-    let wh = view(&p[owh + j * h * g..owh + (j + 1) * h * g], h, g);
-    let mut dgi = vec![T::zero(); nt * b * g];
+    let ob = dm.bias_offset();
+    let wh = view(&p[j * h * g..(j + 1) * h * g], h, g);
     let mut dgh = vec![T::zero(); b * g];
     let mut dwh = vec![T::zero(); h * g];
     let mut dbh = vec![T::zero(); g];
@@ -203,7 +169,7 @@ fn backward_band<T: Real>(
     let one = T::one();
     for s in (0..nt).rev() {
         let t = dm.time(s, reverse);
-        let dst = &ds[(t * k + j) * b * h..(t * k + j + 1) * b * h];
+        let dst = &ds[t * b * h..(t + 1) * b * h];
         for row in 0..b {
             let dgir = &mut dgi[(t * b + row) * g..(t * b + row + 1) * g];
             let dghr = &mut dgh[row * g..(row + 1) * g];
@@ -250,92 +216,108 @@ fn backward_band<T: Real>(
         );
         std::mem::swap(&mut dh, &mut dh_prev);
     }
-    // dW_i = X^T dGI, db_i = column sums of dGI.
-    let xj = band_inputs(x, dm, j);
-    general_mat_mul(
-        one,
-        &view(&xj, nt * b, d).t(),
-        &view(&dgi, nt * b, g),
-        T::zero(),
-        &mut ArrayViewMut2::from_shape((d, g), &mut gp[owi + j * d * g..owi + (j + 1) * d * g])
-            .expect("size"),
-    );
-    let dbi = &mut gp[obi + j * g..obi + (j + 1) * g];
-    for row in 0..nt * b {
-        for (acc, v) in dbi.iter_mut().zip(&dgi[row * g..(row + 1) * g]) {
-            *acc += *v;
-        }
-    }
-    gp[owh + j * h * g..owh + (j + 1) * h * g].copy_from_slice(&dwh);
-    gp[obh + j * g..obh + (j + 1) * g].copy_from_slice(&dbh);
+    gp[j * h * g..(j + 1) * h * g].copy_from_slice(&dwh);
+    gp[ob + j * g..ob + (j + 1) * g].copy_from_slice(&dbh);
 }
 
 impl ScanOp {
-    fn run_fwd<T: Real + candle_core::WithDType>(&self, p: &[T]) -> Result<CpuStorage> {
+    fn run_fwd<T: Real + candle_core::WithDType>(&self, p: &[T], gi: &[T]) -> CpuStorage {
         let dm = self.dims;
-        let x = values::<T>(&self.xs)?;
-        let mut states = vec![T::zero(); dm.t * dm.k * dm.b * dm.h];
-        let caches: Vec<Cache<T>> = (0..dm.k)
-            .map(|j| forward_band(p, &x, dm, j, self.reverse, &mut states, true).expect("kept"))
+        let (ng, ns) = (dm.band_gates(), dm.band_states());
+        let mut states = vec![T::zero(); dm.k * ns];
+        let caches: Vec<Cache<T>> = states
+            .chunks_mut(ns)
+            .enumerate()
+            .map(|(j, out)| forward_band(p, &gi[j * ng..(j + 1) * ng], dm, j, self.reverse, out))
             .collect();
         // Kept for the backward pass (which would otherwise recompute them).
         if let Ok(mut slot) = self.cache.lock() {
             *slot = Some(Box::new(caches));
         }
-        Ok(T::storage(states))
+        T::storage(states)
     }
 
-    fn run_bwd<T: Real + candle_core::WithDType>(&self, arg: &Tensor, grad: &Tensor) -> Result<Tensor> {
+    fn run_bwd<T: Real + candle_core::WithDType>(
+        &self,
+        params: &Tensor,
+        gates: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Tensor, Tensor)> {
         let dm = self.dims;
-        let p = values::<T>(arg)?;
-        let x = values::<T>(&self.xs)?;
-        let ds = values::<T>(&grad.to_dtype(arg.dtype())?)?;
+        let (ng, ns) = (dm.band_gates(), dm.band_states());
+        let p = values::<T>(params)?;
+        let ds = values::<T>(&grad.to_dtype(params.dtype())?)?;
         let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
         let caches: Vec<Cache<T>> = match kept.and_then(|c| c.downcast::<Vec<Cache<T>>>().ok()) {
             Some(c) => *c,
             None => {
-                let mut scratch = vec![T::zero(); dm.t * dm.k * dm.b * dm.h];
+                let gi = values::<T>(gates)?;
+                let mut scratch = vec![T::zero(); ns];
                 (0..dm.k)
-                    .map(|j| forward_band(&p, &x, dm, j, self.reverse, &mut scratch, true).expect("kept"))
+                    .map(|j| forward_band(&p, &gi[j * ng..(j + 1) * ng], dm, j, self.reverse, &mut scratch))
                     .collect()
             }
         };
         let mut gp = vec![T::zero(); dm.packed_len()];
+        let mut dgi = vec![T::zero(); dm.k * ng];
         for (j, cc) in caches.iter().enumerate() {
-            backward_band(&p, &x, dm, j, self.reverse, cc, &ds, &mut gp);
+            let dgj = &mut dgi[j * ng..(j + 1) * ng];
+            backward_band(&p, dm, j, self.reverse, cc, &ds[j * ns..(j + 1) * ns], dgj, &mut gp);
         }
-        Tensor::from_vec(gp, dm.packed_len(), arg.device())
+        Ok((
+            Tensor::from_vec(gp, dm.packed_len(), params.device())?,
+            Tensor::from_vec(dgi, gates.shape(), gates.device())?,
+        ))
     }
 }
 
-impl CustomOp1 for ScanOp {
+/// The contiguous slice of a storage with `len` elements.
+fn slice_of<'a, T: Real>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> Result<&'a [T]> {
+    let Some(v) = T::slice(s) else { candle_core::bail!("band-gru-scan: {what} must be f32 or f64") };
+    match l.contiguous_offsets() {
+        Some((a, b)) if b - a == len => Ok(&v[a..b]),
+        _ => candle_core::bail!("band-gru-scan: {what} not contiguous"),
+    }
+}
+
+impl CustomOp2 for ScanOp {
     fn name(&self) -> &'static str {
         "band-gru-scan"
     }
 
-    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let dm = self.dims;
-        let range = layout.contiguous_offsets().filter(|(a, b)| b - a == dm.packed_len());
-        let Some((start, end)) = range else {
-            candle_core::bail!("band-gru-scan: parameters not contiguous");
-        };
-        let out = if let Some(p) = f32::slice(storage) {
-            self.run_fwd(&p[start..end])?
-        } else if let Some(p) = f64::slice(storage) {
-            self.run_fwd(&p[start..end])?
-        } else {
-            candle_core::bail!("band-gru-scan: f32 or f64 parameters only");
-        };
-        Ok((out, Shape::from((dm.t, dm.k, dm.b, dm.h))))
+        let (np, ng) = (dm.packed_len(), dm.k * dm.band_gates());
+        let out =
+            match s1 {
+                CpuStorage::F32(_) => self
+                    .run_fwd(slice_of::<f32>(s1, l1, np, "weights")?, slice_of::<f32>(s2, l2, ng, "gates")?),
+                CpuStorage::F64(_) => self
+                    .run_fwd(slice_of::<f64>(s1, l1, np, "weights")?, slice_of::<f64>(s2, l2, ng, "gates")?),
+                _ => candle_core::bail!("band-gru-scan: f32 or f64 parameters only"),
+            };
+        Ok((out, Shape::from((dm.k, dm.t, dm.b, dm.h))))
     }
 
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
-        let g = match arg.dtype() {
-            DType::F32 => self.run_bwd::<f32>(arg, grad_res)?,
-            DType::F64 => self.run_bwd::<f64>(arg, grad_res)?,
+    fn bwd(
+        &self,
+        params: &Tensor,
+        gates: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let (gp, gg) = match params.dtype() {
+            DType::F32 => self.run_bwd::<f32>(params, gates, grad)?,
+            DType::F64 => self.run_bwd::<f64>(params, gates, grad)?,
             other => candle_core::bail!("band-gru-scan: f32 or f64 only, got {other:?}"),
         };
-        Ok(Some(g))
+        Ok((Some(gp), Some(gg)))
     }
 }
 
@@ -345,36 +327,39 @@ mod tests {
     use crate::ParamStore;
     use candle_core::Device;
 
-    /// The fused scan against stepping the cell with candle ops: the same states and the same parameter
-    /// gradients (f64), forwards and backwards in time.
+    /// The fused scan against stepping the cell with candle ops: the same states, the same parameter gradients
+    /// and the same input gradients (f64), forwards and backwards in time.
     #[test]
     fn matches_the_stepped_cell_and_its_gradients() -> Result<()> {
         let (t, k, b, d, h) = (5, 2, 3, 4, 6);
         let dev = Device::Cpu;
         let store = ParamStore::new(3);
         let cell = BandGruCell::new(k, d, h, store.var_builder(DType::F64, &dev).pp("gru"))?;
-        let xs = Tensor::arange(0.0f64, (t * k * b * d) as f64, &dev)?
+        let xv = Tensor::arange(0.0f64, (k * t * b * d) as f64, &dev)?
             .affine(0.37, 0.0)?
             .sin()?
-            .reshape((t, k, b, d))?;
+            .reshape((k, t, b, d))?;
+        let xs = candle_core::Var::from_tensor(&xv)?;
         let weights = Tensor::arange(0.0f64, (t * k * b * h) as f64, &dev)?
             .affine(0.11, 0.3)?
             .cos()?
-            .reshape((t, k, b, h))?;
+            .reshape((k, t, b, h))?;
         for reverse in [false, true] {
             let fused = band_gru_scan(&cell, &xs, reverse)?;
             let mut hcur = Tensor::zeros((k, b, h), DType::F64, &dev)?;
             let mut states = vec![None; t];
             for s in 0..t {
                 let i = if reverse { t - 1 - s } else { s };
-                hcur = cell.step(&xs.get(i)?, &hcur)?;
+                hcur = cell.step(&xs.narrow(1, i, 1)?.squeeze(1)?, &hcur)?;
                 states[i] = Some(hcur.clone());
             }
-            let stepped = Tensor::stack(&states.into_iter().map(Option::unwrap).collect::<Vec<_>>(), 0)?;
+            let stepped = Tensor::stack(&states.into_iter().map(Option::unwrap).collect::<Vec<_>>(), 1)?;
             let diff = (&fused - &stepped)?.abs()?.max_all()?.to_scalar::<f64>()?;
             assert!(diff < 1e-12, "states differ by {diff}");
             let ga = (fused * &weights)?.sum_all()?.backward()?;
             let gb = (stepped * &weights)?.sum_all()?.backward()?;
+            let (a, b) = (ga.get(xs.as_tensor()).unwrap(), gb.get(xs.as_tensor()).unwrap());
+            assert!((a - b)?.abs()?.max_all()?.to_scalar::<f64>()? < 1e-12, "input gradients differ");
             for (name, v) in store.vars() {
                 let (a, b) = (ga.get(v.as_tensor()).unwrap(), gb.get(v.as_tensor()).unwrap());
                 let diff = (a - b)?.abs()?.max_all()?.to_scalar::<f64>()?;

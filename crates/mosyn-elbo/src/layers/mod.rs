@@ -1,4 +1,4 @@
-//! Shared layers (one file each): fast activations, linear and per-band linear maps, MLPs, a fused GRU cell, and a whole-sequence band GRU with a hand-written backward.
+//! Shared layers (one file each): fast activations, linear and per-band linear maps, MLPs, a per-band Gaussian prior, a fused GRU cell, and a whole-sequence band GRU with a hand-written backward.
 
 mod activation;
 mod fused_mlp;
@@ -6,11 +6,13 @@ mod gru;
 mod gru_scan;
 mod linear;
 mod mlp;
+mod prior;
 mod real;
 
 pub use activation::{Activation, fast_tanh};
 pub use fused_mlp::FusedBandMlp;
-pub use gru::{BandGruCell, GruCell};
-pub use gru_scan::band_gru_scan;
+pub use gru::{BandGruCell, GruCell, gru_update};
+pub use gru_scan::{band_gru_scan, band_gru_scan_gates};
 pub use linear::{BandLinear, Linear};
 pub use mlp::{BandMlp, Mlp};
+pub use prior::BandPrior;

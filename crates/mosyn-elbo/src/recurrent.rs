@@ -1,0 +1,138 @@
+//! What the recurrent band models (VRNN, STORN) share: band-major layouts `(K, T, N, ·)` (bands first, so every
+//! per-band map is one batched matmul, then time, then sequences), Gaussian heads, and the band and sequence
+//! ELBO terms from per-frame Gaussians.
+
+use candle_core::{Result, Tensor};
+
+use crate::batch::BandBatch;
+use crate::gaussian::{floored_variance, log_density};
+use crate::model::BandGaussians;
+use crate::terms::ElboTerms;
+
+/// `x` (`(B, ...)`) with each window repeated `s` times in place (window-major: `a, a, b, b` for `s = 2`).
+pub fn repeat_windows(x: &Tensor, s: usize) -> Result<Tensor> {
+    if s == 1 {
+        return Ok(x.clone());
+    }
+    let mut dims = x.dims().to_vec();
+    let mut expanded = dims.clone();
+    expanded.insert(1, s);
+    let y = x.unsqueeze(1)?.broadcast_as(expanded)?;
+    dims[0] *= s;
+    y.contiguous()?.reshape(dims)
+}
+
+/// The bands of a batch band-major, each window `s` times: `(K, T, B s, D)`.
+pub fn band_major(batch: &BandBatch, s: usize) -> Result<Tensor> {
+    repeat_windows(&batch.bands, s)?.permute((1, 2, 0, 3))?.contiguous()
+}
+
+/// `x_{t-1}` for every frame of `x` (`(K, T, N, D)`), zeros before the first: `(K, T, N, D)`.
+pub fn previous_frames(x: &Tensor) -> Result<Tensor> {
+    let (k, t, n, d) = x.dims4()?;
+    let zero = Tensor::zeros((k, 1, n, d), x.dtype(), x.device())?;
+    if t == 1 {
+        return Ok(zero);
+    }
+    Tensor::cat(&[&zero, &x.narrow(1, 0, t - 1)?], 1)
+}
+
+/// `f` (a per-band map on `(K, M, in)`) applied to every frame of `x` (`(K, T, N, in)`): `(K, T, N, out)`.
+pub fn per_frame(x: &Tensor, f: impl Fn(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
+    let (k, t, n, w) = x.dims4()?;
+    let y = f(&x.reshape((k, t * n, w))?)?;
+    let out = y.dims()[2];
+    y.reshape((k, t, n, out))
+}
+
+/// A Gaussian head's output `(..., 2 W)` as the mean (first half) and floored variance (softplus of the second
+/// half, plus `floor`), each `(..., W)`.
+pub fn gaussian_head(raw: &Tensor, floor: f64) -> Result<(Tensor, Tensor)> {
+    let axis = raw.rank() - 1;
+    let w = raw.dims()[axis] / 2;
+    Ok((raw.narrow(axis, 0, w)?, floored_variance(&raw.narrow(axis, w, w)?, floor)?))
+}
+
+/// Per-frame Gaussians of every band, band-major: `mean` and `var` are `(K, T, N, D)`.
+#[derive(Debug, Clone)]
+pub struct FrameGaussians {
+    /// Means.
+    pub mean: Tensor,
+    /// Variances.
+    pub var: Tensor,
+}
+
+impl FrameGaussians {
+    /// Per band, `log p(x^j)` summed over frames and dims, mean over sequences (`bands` `(K, T, N, D)`).
+    pub fn band_recon(&self, bands: &Tensor) -> Result<Vec<Tensor>> {
+        let ll = log_density(bands, &self.mean, &self.var)?.sum((1, 3))?.mean(1)?; // (K)
+        (0..ll.dims()[0]).map(|j| ll.get(j)).collect()
+    }
+
+    /// Per sequence, `log p(x)` of the windows `x` (`(T, N, D)`) under Eq. 4 (means and variances add over
+    /// bands): `(N)`.
+    pub fn sequence_log_density(&self, x: &Tensor) -> Result<Tensor> {
+        log_density(x, &self.mean.sum(0)?, &self.var.sum(0)?)?.sum((0, 2))
+    }
+
+    /// As [`BandGaussians`] (`(N, K, T, D)`).
+    pub fn into_band_gaussians(self) -> Result<BandGaussians> {
+        Ok(BandGaussians {
+            mean: self.mean.permute((2, 0, 1, 3))?.contiguous()?,
+            var: self.var.permute((2, 0, 1, 3))?.contiguous()?,
+        })
+    }
+}
+
+/// Per band, an elementwise KL `(K, T, N, Z)` summed over frames and latents, mean over sequences.
+pub fn band_kl(kl: &Tensor) -> Result<Vec<Tensor>> {
+    let k = kl.sum((1, 3))?.mean(1)?;
+    (0..k.dims()[0]).map(|j| k.get(j)).collect()
+}
+
+/// The band ELBO's terms (`sequence == false`) or the sequence ELBO's (Eq. 4) from the model's Gaussians for a
+/// batch whose windows were repeated `s` times, and its elementwise KL `(K, T, B s, Z)`.
+pub fn elbo_terms(
+    batch: &BandBatch,
+    s: usize,
+    g: &FrameGaussians,
+    kl: &Tensor,
+    sequence: bool,
+) -> Result<ElboTerms> {
+    let recon = if sequence {
+        let x = repeat_windows(&batch.x, s)?.permute((1, 0, 2))?;
+        vec![g.sequence_log_density(&x)?.mean(0)?]
+    } else {
+        g.band_recon(&band_major(batch, s)?)?
+    };
+    Ok(ElboTerms { recon, kl: band_kl(kl)?, frames: batch.frames(), dims: batch.dims() })
+}
+
+/// Importance weights `log p(x, z) - log q(z | x)` as `(s, B)` from the Gaussians of a batch repeated `s` times
+/// and the elementwise `log p(z) - log q(z | x)` (`(K, T, B s, Z)`).
+pub fn log_weights(batch: &BandBatch, s: usize, g: &FrameGaussians, log_pq: &Tensor) -> Result<Tensor> {
+    let x = repeat_windows(&batch.x, s)?.permute((1, 0, 2))?;
+    let w = (g.sequence_log_density(&x)? + log_pq.sum((0, 1, 3))?)?;
+    w.reshape((batch.size(), s))?.t()?.contiguous()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+
+    #[test]
+    fn layouts() -> Result<()> {
+        let dev = Device::Cpu;
+        let x = Tensor::arange(0f64, 2.0 * 3.0 * 2.0, &dev)?.reshape((2, 3, 1, 2))?; // (K, T, N, D)
+        let p = previous_frames(&x)?;
+        assert_eq!(p.narrow(1, 0, 1)?.sum_all()?.to_scalar::<f64>()?, 0.0);
+        let diff = (p.narrow(1, 1, 2)? - x.narrow(1, 0, 2)?)?.abs()?.sum_all()?.to_scalar::<f64>()?;
+        assert_eq!(diff, 0.0);
+        let r = repeat_windows(&Tensor::new(&[[1f64], [2.0]], &dev)?, 2)?;
+        assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
+        let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
+        assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
+        Ok(())
+    }
+}

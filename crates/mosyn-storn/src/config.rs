@@ -1,0 +1,77 @@
+//! Hyperparameters of the banded STORN, with presets from minutes-on-two-cores to larger than DVAE's.
+
+use mosyn_elbo::ModelConfig;
+use mosyn_elbo::layers::Activation;
+
+/// The banded STORN's hyperparameters (sizes are per band).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StornConfig {
+    /// State of the generative GRU.
+    pub hidden: usize,
+    /// State of the inference GRU.
+    pub inference_hidden: usize,
+    /// Latent `z_t`.
+    pub latent: usize,
+    /// Hidden width of the decoder MLP.
+    pub mlp_hidden: usize,
+    /// Nonlinearity of the decoder.
+    pub activation: Activation,
+    /// Smallest variance of every Gaussian (latent and output), added to a softplus.
+    pub var_floor: f64,
+}
+
+impl Default for StornConfig {
+    /// Small sizes that train in minutes on two cores.
+    fn default() -> Self {
+        StornConfig {
+            hidden: 64,
+            inference_hidden: 64,
+            latent: 8,
+            mlp_hidden: 32,
+            activation: Activation::Tanh,
+            var_floor: 1e-4,
+        }
+    }
+}
+
+impl StornConfig {
+    /// DVAE-style sizes (Girin et al.): recurrent states 64, latent 16.
+    pub fn dvae() -> Self {
+        StornConfig { latent: 16, mlp_hidden: 64, ..Self::default() }
+    }
+
+    /// Larger: states 256, latent 32.
+    pub fn large() -> Self {
+        StornConfig { hidden: 256, inference_hidden: 256, latent: 32, mlp_hidden: 128, ..Self::default() }
+    }
+
+    /// A preset by name: `small` (the default), `dvae`, `large`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "small" => Some(Self::default()),
+            "dvae" => Some(Self::dvae()),
+            "large" => Some(Self::large()),
+            _ => None,
+        }
+    }
+}
+
+impl ModelConfig for StornConfig {
+    fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("hidden", self.hidden),
+            ("inference_hidden", self.inference_hidden),
+            ("latent", self.latent),
+            ("mlp_hidden", self.mlp_hidden),
+        ] {
+            if v == 0 {
+                return Err(format!("storn: {name} must be at least 1"));
+            }
+        }
+        if !(self.var_floor.is_finite() && self.var_floor > 0.0) {
+            return Err(format!("storn: var_floor must be positive, got {}", self.var_floor));
+        }
+        Ok(())
+    }
+}

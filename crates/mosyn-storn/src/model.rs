@@ -1,0 +1,175 @@
+//! The banded STORN: for every band `j` an inference GRU and a generative GRU, run for all bands at once on
+//! `(K, ·)`-batched tensors.
+//!
+//! Conditioning, per band and frame `t`:
+//! - inference: `s_t = GRU_q(x_t, s_{t-1})` reads the band forwards, `q(z_t | x_{<=t}) = N(μ(s_t), σ²(s_t))`;
+//! - prior: `p(z_t) = N(0, I)`, the same at every frame;
+//! - generative: `h_t = GRU_g([z_t, x_{t-1}], h_{t-1})` (`x_0 = 0`), `p(x_t | z_{<=t}, x_{<t}) = N(μ(h_t), σ²(h_t))`
+//!   from an MLP; every variance is a softplus plus a floor.
+//!
+//! Training needs no per-frame graph: both GRUs are whole-sequence ops with a hand-written backward
+//! ([`band_gru_scan`]), and the maps around them are batched over all frames. Generation feeds each frame's
+//! mean back as `x_{t-1}`.
+
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::VarBuilder;
+use mosyn_bands::BandSpec;
+use mosyn_elbo::gaussian::kl_std_normal;
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan};
+use mosyn_elbo::recurrent::{
+    FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+
+use crate::config::StornConfig;
+
+/// The model.
+#[derive(Debug)]
+pub struct Storn {
+    cfg: StornConfig,
+    k: usize,
+    dims: usize,
+    /// `GRU_q`: `D -> H_q`.
+    inference: BandGruCell,
+    /// `s_t -> [μ, raw σ²]`: `H_q -> 2Z`.
+    posterior: BandLinear,
+    /// `GRU_g`: `Z + D -> H`.
+    generative: BandGruCell,
+    /// `h_t -> [μ_x, raw σ_x²]`: `H -> M -> 2D`.
+    decoder: BandMlp,
+}
+
+/// The posterior of a batch and its draw, band-major `(K, T, N, Z)`, and the noise that made the draw.
+struct Posterior {
+    mu: Tensor,
+    var: Tensor,
+    z: Tensor,
+    eps: Tensor,
+}
+
+impl Storn {
+    /// The configuration.
+    pub fn config(&self) -> &StornConfig {
+        &self.cfg
+    }
+
+    /// `q(z_t | x_{<=t})` for every frame of `xs` (`(K, T, N, D)`), and a draw.
+    fn infer(&self, xs: &Tensor, rng: &mut SeededRng) -> Result<Posterior> {
+        let s = band_gru_scan(&self.inference, xs, false)?;
+        let (mu, var) = gaussian_head(&per_frame(&s, |x| self.posterior.forward(x))?, self.cfg.var_floor)?;
+        let eps = rng.normal_tensor(mu.shape(), mu.dtype(), mu.device())?;
+        let z = (&mu + (var.sqrt()? * &eps)?)?;
+        Ok(Posterior { mu, var, z, eps })
+    }
+
+    /// Every generative state for latents `z` and frames `xs` (teacher forcing on `x_{t-1}`): `(K, T, N, H)`.
+    fn states(&self, z: &Tensor, xs: &Tensor) -> Result<Tensor> {
+        band_gru_scan(&self.generative, &Tensor::cat(&[z, &previous_frames(xs)?], 3)?, false)
+    }
+
+    /// The output Gaussians of generative states `(K, ..., H)`.
+    fn emit(&self, h: &Tensor) -> Result<(Tensor, Tensor)> {
+        let raw = if h.rank() == 4 {
+            per_frame(h, |x| self.decoder.forward(x))?
+        } else {
+            self.decoder.forward(h)?
+        };
+        gaussian_head(&raw, self.cfg.var_floor)
+    }
+
+    fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
+        let xs = band_major(batch, s)?;
+        let q = self.infer(&xs, &mut ctx.rng)?;
+        let (mean, var) = self.emit(&self.states(&q.z, &xs)?)?;
+        Ok((FrameGaussians { mean, var }, q))
+    }
+
+    fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
+        let s = ctx.samples.max(1);
+        let (g, q) = self.forward(batch, s, ctx)?;
+        elbo_terms(batch, s, &g, &kl_std_normal(&q.mu, &q.var.log()?)?, sequence)
+    }
+
+    /// Ancestral sampling of `frames` frames from state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`).
+    fn run_prior(
+        &self,
+        mut h: Tensor,
+        mut x_prev: Tensor,
+        frames: usize,
+        rng: &mut SeededRng,
+    ) -> Result<FrameGaussians> {
+        let (mut means, mut vars) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let (k, n, _) = h.dims3()?;
+        for _ in 0..frames {
+            let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
+            h = self.generative.step(&Tensor::cat(&[&z, &x_prev], 2)?, &h)?.detach();
+            let (mean, var) = self.emit(&h)?;
+            x_prev = mean.detach();
+            means.push(x_prev.clone());
+            vars.push(var.detach());
+        }
+        Ok(FrameGaussians { mean: Tensor::stack(&means, 1)?, var: Tensor::stack(&vars, 1)? })
+    }
+}
+
+impl BandElbo for Storn {
+    type Config = StornConfig;
+    const NAME: &'static str = "storn";
+
+    fn new(cfg: &StornConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
+        cfg.validate().map_err(candle_core::Error::Msg)?;
+        let k = spec.bands;
+        Ok(Storn {
+            cfg: cfg.clone(),
+            k,
+            dims,
+            inference: BandGruCell::new(k, dims, cfg.inference_hidden, vb.pp("inference"))?,
+            posterior: BandLinear::new(k, cfg.inference_hidden, 2 * cfg.latent, vb.pp("posterior"))?,
+            generative: BandGruCell::new(k, cfg.latent + dims, cfg.hidden, vb.pp("generative"))?,
+            decoder: BandMlp::new(
+                k,
+                &[cfg.hidden, cfg.mlp_hidden, 2 * dims],
+                cfg.activation,
+                vb.pp("decoder"),
+            )?,
+        })
+    }
+
+    fn elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        self.terms(batch, ctx, false)
+    }
+
+    fn sequence_elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        self.terms(batch, ctx, true)
+    }
+
+    fn log_weights(&self, batch: &BandBatch, samples: usize, ctx: &mut ElboCtx) -> Result<Tensor> {
+        let (g, q) = self.forward(batch, samples, ctx)?;
+        // log N(z; 0, I) - log q(z | x) = (eps^2 + ln var - z^2) / 2 (q's standardised residual is eps).
+        let log_pq = ((q.eps.sqr()? + q.var.log()?)? - q.z.sqr()?)?.affine(0.5, 0.0)?;
+        log_weights(batch, samples, &g, &log_pq)
+    }
+
+    fn generate(&self, n: usize, frames: usize, _fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians> {
+        let w = &self.generative.hidden.weight;
+        let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
+        let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
+        let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
+        self.run_prior(h, x, frames, &mut ctx.rng)?.into_band_gaussians()
+    }
+
+    fn predict(
+        &self,
+        context: &BandBatch,
+        horizon: usize,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<BandGaussians> {
+        let xs = band_major(context, samples)?;
+        let c = xs.dims()[1];
+        let q = self.infer(&xs, &mut ctx.rng)?;
+        let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
+        let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
+        self.run_prior(h, x, horizon, &mut ctx.rng)?.into_band_gaussians()
+    }
+}

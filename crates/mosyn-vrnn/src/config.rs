@@ -1,0 +1,77 @@
+//! Hyperparameters of the banded VRNN, with presets from minutes-on-two-cores to larger than DVAE's.
+
+use mosyn_elbo::ModelConfig;
+use mosyn_elbo::layers::Activation;
+
+/// The banded VRNN's hyperparameters (sizes are per band).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VrnnConfig {
+    /// GRU state `h_t`.
+    pub hidden: usize,
+    /// Latent `z_t`.
+    pub latent: usize,
+    /// Width of the feature extractors `φ^x`, `φ^z`.
+    pub features: usize,
+    /// Hidden width of the prior, encoder and decoder MLPs.
+    pub mlp_hidden: usize,
+    /// Nonlinearity of the MLPs.
+    pub activation: Activation,
+    /// Smallest variance of every Gaussian (latent and output), added to a softplus.
+    pub var_floor: f64,
+}
+
+impl Default for VrnnConfig {
+    /// Small sizes that train in minutes on two cores.
+    fn default() -> Self {
+        VrnnConfig {
+            hidden: 64,
+            latent: 8,
+            features: 32,
+            mlp_hidden: 32,
+            activation: Activation::Tanh,
+            var_floor: 1e-4,
+        }
+    }
+}
+
+impl VrnnConfig {
+    /// DVAE-style sizes (Girin et al.): recurrent state 64, latent 16.
+    pub fn dvae() -> Self {
+        VrnnConfig { hidden: 64, latent: 16, features: 64, mlp_hidden: 64, ..Self::default() }
+    }
+
+    /// Larger: state 256, latent 32.
+    pub fn large() -> Self {
+        VrnnConfig { hidden: 256, latent: 32, features: 128, mlp_hidden: 128, ..Self::default() }
+    }
+
+    /// A preset by name: `small` (the default), `dvae`, `large`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "small" => Some(Self::default()),
+            "dvae" => Some(Self::dvae()),
+            "large" => Some(Self::large()),
+            _ => None,
+        }
+    }
+}
+
+impl ModelConfig for VrnnConfig {
+    fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("hidden", self.hidden),
+            ("latent", self.latent),
+            ("features", self.features),
+            ("mlp_hidden", self.mlp_hidden),
+        ] {
+            if v == 0 {
+                return Err(format!("vrnn: {name} must be at least 1"));
+            }
+        }
+        if !(self.var_floor.is_finite() && self.var_floor > 0.0) {
+            return Err(format!("vrnn: var_floor must be positive, got {}", self.var_floor));
+        }
+        Ok(())
+    }
+}

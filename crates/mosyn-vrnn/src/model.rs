@@ -1,0 +1,208 @@
+//! The banded VRNN: for every band `j` a VRNN (Chung et al. 2015) with a GRU recurrence, run for all bands at
+//! once on `(K, N, ·)` tensors (every per-band map is one batched matmul).
+//!
+//! Per band and frame, with `h_{t-1}` the state before frame `t`:
+//! - prior `[μ, σ²] = φ^prior(h_{t-1})`; posterior `[μ_z, σ_z²] = φ^enc(φ^x(x_t), h_{t-1})`;
+//! - `z_t = μ_z + σ_z ε`; decoder `[μ_x, σ_x²] = φ^dec(φ^z(z_t), h_{t-1})`;
+//! - `h_t = GRU([φ^x(x_t), φ^z(z_t)], h_{t-1})`; every variance is a softplus plus a floor.
+//!
+//! Only what the recurrence needs runs inside the time loop (the encoder, the sample, `φ^z`, the GRU); the
+//! prior and the decoder read the stacked states afterwards, as one batched map over all frames.
+
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::VarBuilder;
+use mosyn_bands::BandSpec;
+use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
+use mosyn_elbo::layers::{BandLinear, BandMlp, gru_update};
+use mosyn_elbo::recurrent::{FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+
+use crate::config::VrnnConfig;
+
+/// The model.
+#[derive(Debug)]
+pub struct Vrnn {
+    cfg: VrnnConfig,
+    k: usize,
+    /// `φ^x`: `D -> F -> F` (activation after each layer).
+    phi_x: BandMlp,
+    /// `φ^z`: `Z -> F`.
+    phi_z: BandMlp,
+    /// `φ^x(x_t)` into the encoder's first layer and the GRU's input gates: `F -> M + 3H`.
+    from_x: BandLinear,
+    /// `h_{t-1}` into the encoder's first layer and the GRU's hidden gates: `H -> M + 3H`.
+    from_h: BandLinear,
+    /// `φ^z(z_t)` into the GRU's input gates: `F -> 3H`.
+    from_z: BandLinear,
+    /// The encoder's output layer: `M -> 2Z`.
+    enc_out: BandLinear,
+    /// `φ^prior`: `H -> M -> 2Z`.
+    prior: BandMlp,
+    /// `φ^dec`: `F + H -> M -> 2D`.
+    decoder: BandMlp,
+}
+
+/// What filtering a sequence through the posterior recurrence leaves, band-major `(K, T, N, ·)`.
+struct Filtered {
+    /// The state before each frame.
+    h_prev: Tensor,
+    /// `φ^z(z_t)`.
+    fz: Tensor,
+    /// Posterior means and variances, and the draws.
+    mu: Tensor,
+    var: Tensor,
+    z: Tensor,
+    /// The state after the last frame, `(K, N, H)`.
+    h_last: Tensor,
+}
+
+impl Vrnn {
+    /// The configuration.
+    pub fn config(&self) -> &VrnnConfig {
+        &self.cfg
+    }
+
+    fn features(&self, mlp: &BandMlp, x: &Tensor) -> Result<Tensor> {
+        self.cfg.activation.apply(&mlp.forward(x)?)
+    }
+
+    /// One GRU step from the projections `a = from_x(φ^x(x_t))` and `hh = from_h(h)` and `φ^z(z_t)`.
+    fn recur(&self, a: &Tensor, hh: &Tensor, fz: &Tensor, h: &Tensor) -> Result<Tensor> {
+        let (m, g) = (self.cfg.mlp_hidden, 3 * self.cfg.hidden);
+        let gi = (a.narrow(2, m, g)? + self.from_z.forward(fz)?)?;
+        gru_update(&gi, &hh.narrow(2, m, g)?, h, self.cfg.hidden)
+    }
+
+    /// Runs the posterior recurrence over `xs` (`(K, T, N, D)`) from `h0` (`(K, N, H)`) with the noise `eps`
+    /// (`(K, T, N, Z)`).
+    fn filter(&self, xs: &Tensor, eps: &Tensor, h0: &Tensor) -> Result<Filtered> {
+        let t_len = xs.dims()[1];
+        let m = self.cfg.mlp_hidden;
+        let mut h = h0.clone();
+        let mut cols: [Vec<Tensor>; 5] = Default::default();
+        for t in 0..t_len {
+            let x = xs.narrow(1, t, 1)?.squeeze(1)?;
+            let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
+            let hh = self.from_h.forward(&h)?;
+            let e = self.cfg.activation.apply(&(a.narrow(2, 0, m)? + hh.narrow(2, 0, m)?)?)?;
+            let (mu, var) = gaussian_head(&self.enc_out.forward(&e)?, self.cfg.var_floor)?;
+            let z = (&mu + (var.sqrt()? * eps.narrow(1, t, 1)?.squeeze(1)?)?)?;
+            let fz = self.features(&self.phi_z, &z)?;
+            let next = self.recur(&a, &hh, &fz, &h)?;
+            for (col, v) in cols.iter_mut().zip([h, fz, mu, var, z]) {
+                col.push(v);
+            }
+            h = next;
+        }
+        let [h_prev, fz, mu, var, z] = cols.map(|c| Tensor::stack(&c, 1));
+        Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: h })
+    }
+
+    /// The decoder's Gaussians from `φ^z(z_t)` and `h_{t-1}` (`(K, N, ·)`).
+    fn emit(&self, fz: &Tensor, h_prev: &Tensor) -> Result<(Tensor, Tensor)> {
+        gaussian_head(&self.decoder.forward(&Tensor::cat(&[fz, h_prev], 2)?)?, self.cfg.var_floor)
+    }
+
+    /// Filters a batch repeated `s` times: the frame Gaussians, the posterior, the prior, and the noise.
+    fn forward(
+        &self,
+        batch: &BandBatch,
+        s: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<(FrameGaussians, Filtered, (Tensor, Tensor), Tensor)> {
+        let xs = band_major(batch, s)?;
+        let (k, t, n, _) = xs.dims4()?;
+        let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
+        let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
+        let f = self.filter(&xs, &eps, &h0)?;
+        let dec = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward(x))?;
+        let (mean, var) = gaussian_head(&dec, self.cfg.var_floor)?;
+        let prior = gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward(h))?, self.cfg.var_floor)?;
+        Ok((FrameGaussians { mean, var }, f, prior, eps))
+    }
+
+    fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
+        let s = ctx.samples.max(1);
+        let (g, f, (pm, pv), _) = self.forward(batch, s, ctx)?;
+        elbo_terms(batch, s, &g, &kl_diag(&f.mu, &f.var, &pm, &pv)?, sequence)
+    }
+
+    /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`): band-major Gaussians.
+    fn run_prior(&self, mut h: Tensor, frames: usize, rng: &mut SeededRng) -> Result<FrameGaussians> {
+        let (mut means, mut vars) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let (k, n, _) = h.dims3()?;
+        for _ in 0..frames {
+            let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
+            let eps = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
+            let z = (pm + (pv.sqrt()? * eps)?)?;
+            let fz = self.features(&self.phi_z, &z)?;
+            let (mean, var) = self.emit(&fz, &h)?;
+            // The next state reads the generated frame's mean (the maximum-likelihood continuation).
+            let a = self.from_x.forward(&self.features(&self.phi_x, &mean)?)?;
+            h = self.recur(&a, &self.from_h.forward(&h)?, &fz, &h)?.detach();
+            means.push(mean.detach());
+            vars.push(var.detach());
+        }
+        Ok(FrameGaussians { mean: Tensor::stack(&means, 1)?, var: Tensor::stack(&vars, 1)? })
+    }
+}
+
+impl BandElbo for Vrnn {
+    type Config = VrnnConfig;
+    const NAME: &'static str = "vrnn";
+
+    fn new(cfg: &VrnnConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
+        cfg.validate().map_err(candle_core::Error::Msg)?;
+        let k = spec.bands;
+        let (h, z, f, m, act) = (cfg.hidden, cfg.latent, cfg.features, cfg.mlp_hidden, cfg.activation);
+        Ok(Vrnn {
+            cfg: cfg.clone(),
+            k,
+            phi_x: BandMlp::new(k, &[dims, f, f], act, vb.pp("phi_x"))?,
+            phi_z: BandMlp::new(k, &[z, f], act, vb.pp("phi_z"))?,
+            from_x: BandLinear::new(k, f, m + 3 * h, vb.pp("from_x"))?,
+            from_h: BandLinear::new(k, h, m + 3 * h, vb.pp("from_h"))?,
+            from_z: BandLinear::new(k, f, 3 * h, vb.pp("from_z"))?,
+            enc_out: BandLinear::new(k, m, 2 * z, vb.pp("enc_out"))?,
+            prior: BandMlp::new(k, &[h, m, 2 * z], act, vb.pp("prior"))?,
+            decoder: BandMlp::new(k, &[f + h, m, 2 * dims], act, vb.pp("decoder"))?,
+        })
+    }
+
+    fn elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        self.terms(batch, ctx, false)
+    }
+
+    fn sequence_elbo(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        self.terms(batch, ctx, true)
+    }
+
+    fn log_weights(&self, batch: &BandBatch, samples: usize, ctx: &mut ElboCtx) -> Result<Tensor> {
+        let (g, f, (pm, pv), eps) = self.forward(batch, samples, ctx)?;
+        let log_q = ((eps.sqr()? + f.var.log()?)? + LN_2PI)?.affine(-0.5, 0.0)?;
+        let log_p = log_density(&f.z, &pm, &pv)?;
+        log_weights(batch, samples, &g, &(log_p - log_q)?)
+    }
+
+    fn generate(&self, n: usize, frames: usize, _fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians> {
+        let w = &self.from_h.weight;
+        let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
+        let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
+        self.run_prior(h, frames, &mut ctx.rng)?.into_band_gaussians()
+    }
+
+    fn predict(
+        &self,
+        context: &BandBatch,
+        horizon: usize,
+        samples: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<BandGaussians> {
+        let xs = band_major(context, samples)?;
+        let (k, t, n, _) = xs.dims4()?;
+        let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
+        let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
+        let h = self.filter(&xs, &eps, &h0)?.h_last.detach();
+        self.run_prior(h, horizon, &mut ctx.rng)?.into_band_gaussians()
+    }
+}
