@@ -102,10 +102,24 @@ pub trait BandElbo: Sized {
         Ok(())
     }
 
+    /// The posterior means of every latent for `batch`, per band: `(K, M, L)`, where `M` counts the latent vectors
+    /// (one per window, or one per window and frame); for counting active units. `None`: not reported.
+    fn posterior_means(&self, _batch: &BandBatch) -> Result<Option<Tensor>> {
+        Ok(None)
+    }
+
     /// Work of the last call that is worth logging (ODE function evaluations); 0 when not applicable.
     fn last_nfe(&self) -> usize {
         0
     }
+}
+
+/// Per band, the latent units whose posterior mean varies across the data (variance over `means`'s rows above
+/// `threshold`, Burda et al.'s 0.01): a collapsed band has none. `means` is `(K, M, L)`.
+pub fn active_units(means: &Tensor, threshold: f64) -> Result<Vec<usize>> {
+    let m = means.to_dtype(candle_core::DType::F64)?;
+    let var = m.broadcast_sub(&m.mean_keepdim(1)?)?.sqr()?.mean(1)?.to_vec2::<f64>()?; // (K, L)
+    Ok(var.iter().map(|band| band.iter().filter(|v| **v > threshold).count()).collect())
 }
 
 /// The importance-weighted bound `log (1/S) sum_s w_s` (Burda et al.), batch mean, in nats per window.

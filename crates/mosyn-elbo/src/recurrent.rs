@@ -6,7 +6,9 @@ use candle_core::{Result, Tensor};
 
 use crate::batch::BandBatch;
 use crate::gaussian::{floored_variance, log_density};
+use crate::layers::gaussian_head_log_density;
 use crate::model::BandGaussians;
+use crate::rng::SeededRng;
 use crate::terms::ElboTerms;
 
 /// `x` (`(B, ...)`) with each window repeated `s` times in place (window-major: `a, a, b, b` for `s = 2`).
@@ -53,33 +55,53 @@ pub fn gaussian_head(raw: &Tensor, floor: f64) -> Result<(Tensor, Tensor)> {
     Ok((raw.narrow(axis, 0, w)?, floored_variance(&raw.narrow(axis, w, w)?, floor)?))
 }
 
-/// Per-frame Gaussians of every band, band-major: `mean` and `var` are `(K, T, N, D)`.
+/// A draw from the Gaussians of a head's raw output `(..., 2D)` (see [`gaussian_head`]): `(..., D)`. Ancestral
+/// sampling feeds these draws back as the next frame's input.
+pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
+    let (mean, var) = gaussian_head(raw, floor)?;
+    let eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
+    mean + (var.sqrt()? * eps)?
+}
+
+/// Per-frame Gaussians of every band, band-major, as the decoder heads' raw output `(K, T, N, 2D)`: means, then
+/// raw variances (see [`gaussian_head`]).
 #[derive(Debug, Clone)]
 pub struct FrameGaussians {
-    /// Means.
-    pub mean: Tensor,
-    /// Variances.
-    pub var: Tensor,
+    /// The heads' output.
+    pub raw: Tensor,
+    /// The variance floor.
+    pub floor: f64,
 }
 
 impl FrameGaussians {
-    /// Per band, `log p(x^j)` summed over frames and dims, mean over sequences (`bands` `(K, T, N, D)`).
+    /// Means and variances, each `(K, T, N, D)`.
+    pub fn mean_var(&self) -> Result<(Tensor, Tensor)> {
+        gaussian_head(&self.raw, self.floor)
+    }
+
+    /// Per band, `log p(x^j)` summed over frames and dims, mean over sequences (`bands` `(K, T, N, D)`); one
+    /// fused op ([`gaussian_head_log_density`]).
     pub fn band_recon(&self, bands: &Tensor) -> Result<Vec<Tensor>> {
-        let ll = log_density(bands, &self.mean, &self.var)?.sum((1, 3))?.mean(1)?; // (K)
-        (0..ll.dims()[0]).map(|j| ll.get(j)).collect()
+        let (k, t, n, w) = self.raw.dims4()?;
+        let raw = self.raw.reshape((k, t * n, w))?;
+        let ll = gaussian_head_log_density(&raw, &bands.reshape((k, t * n, w / 2))?, self.floor)?;
+        let ll = ll.affine(1.0 / n as f64, 0.0)?; // (K)
+        (0..k).map(|j| ll.get(j)).collect()
     }
 
     /// Per sequence, `log p(x)` of the windows `x` (`(T, N, D)`) under Eq. 4 (means and variances add over
     /// bands): `(N)`.
     pub fn sequence_log_density(&self, x: &Tensor) -> Result<Tensor> {
-        log_density(x, &self.mean.sum(0)?, &self.var.sum(0)?)?.sum((0, 2))
+        let (mean, var) = self.mean_var()?;
+        log_density(x, &mean.sum(0)?, &var.sum(0)?)?.sum((0, 2))
     }
 
     /// As [`BandGaussians`] (`(N, K, T, D)`).
     pub fn into_band_gaussians(self) -> Result<BandGaussians> {
+        let (mean, var) = self.mean_var()?;
         Ok(BandGaussians {
-            mean: self.mean.permute((2, 0, 1, 3))?.contiguous()?,
-            var: self.var.permute((2, 0, 1, 3))?.contiguous()?,
+            mean: mean.permute((2, 0, 1, 3))?.contiguous()?,
+            var: var.permute((2, 0, 1, 3))?.contiguous()?,
         })
     }
 }

@@ -333,6 +333,10 @@ impl BandElbo for LatentOde {
         var.set(&raw.to_dtype(var.dtype())?)
     }
 
+    fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
+        Ok(Some(self.encode(&batch.bands)?.0.detach()))
+    }
+
     fn last_nfe(&self) -> usize {
         self.nfe.get()
     }

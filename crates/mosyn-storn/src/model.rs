@@ -17,7 +17,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan};
 use mosyn_elbo::recurrent::{
-    FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -67,21 +67,11 @@ impl Storn {
         band_gru_scan(&self.generative, &Tensor::cat(&[z, &previous_frames(xs)?], 3)?, false)
     }
 
-    /// The output Gaussians of generative states `(K, ..., H)`.
-    fn emit(&self, h: &Tensor) -> Result<(Tensor, Tensor)> {
-        let raw = if h.rank() == 4 {
-            per_frame(h, |x| self.decoder.forward(x))?
-        } else {
-            self.decoder.forward(h)?
-        };
-        gaussian_head(&raw, self.cfg.var_floor)
-    }
-
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
-        let (mean, var) = self.emit(&self.states(&q.z, &xs)?)?;
-        Ok((FrameGaussians { mean, var }, q))
+        let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward(h))?;
+        Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, q))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -98,17 +88,16 @@ impl Storn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let (mut means, mut vars) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let mut raws = Vec::with_capacity(frames);
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
             h = self.generative.step(&Tensor::cat(&[&z, &x_prev], 2)?, &h)?.detach();
-            let (mean, var) = self.emit(&h)?;
-            x_prev = mean.detach();
-            means.push(x_prev.clone());
-            vars.push(var.detach());
+            let raw = self.decoder.forward(&h)?.detach();
+            x_prev = draw(&raw, self.cfg.var_floor, rng)?;
+            raws.push(raw);
         }
-        Ok(FrameGaussians { mean: Tensor::stack(&means, 1)?, var: Tensor::stack(&vars, 1)? })
+        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor })
     }
 }
 
@@ -156,6 +145,13 @@ impl BandElbo for Storn {
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
         self.run_prior(h, x, frames, &mut ctx.rng)?.into_band_gaussians()
+    }
+
+    /// `E_q[z_t]` of every window and frame.
+    fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
+        let q = self.infer(&band_major(batch, 1)?, &mut SeededRng::new(0))?;
+        let (k, t, n, z) = q.mu.dims4()?;
+        Ok(Some(q.mu.detach().reshape((k, t * n, z))?))
     }
 
     fn predict(

@@ -1,9 +1,9 @@
 //! Evaluation of a model on windows: band ELBO, sequence ELBO and (optionally) the IWAE bound, in nats per
 //! frame-dimension, with a fixed noise stream so that numbers are reproducible.
 
-use candle_core::{DType, Device, Result};
+use candle_core::{DType, Device, Result, Tensor};
 use mosyn_bands::BandSpec;
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, SeededRng, iwae_bound};
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, SeededRng, active_units, iwae_bound};
 use ndarray::Array2;
 
 use crate::records::EvalReport;
@@ -28,6 +28,7 @@ pub fn evaluate<M: BandElbo>(
     let (mut band, mut seq, mut iw) = (0.0, 0.0, 0.0);
     let mut recon = vec![0.0; k];
     let mut kl = vec![0.0; k];
+    let mut means = Vec::new();
     for (i, chunk) in windows.chunks(batch.max(1)).enumerate() {
         let views: Vec<_> = chunk.iter().map(|a| a.view()).collect();
         let b = BandBatch::from_windows(&views, spec, fps, dtype, device)?;
@@ -39,6 +40,9 @@ pub fn evaluate<M: BandElbo>(
             train: false,
         };
         let e = model.elbo(&b, &mut ctx)?.values()?;
+        if let Some(m) = model.posterior_means(&b)? {
+            means.push(m);
+        }
         band += e.elbo_per_frame_dim * w;
         for j in 0..k {
             recon[j] += e.recon[j] * w;
@@ -52,7 +56,10 @@ pub fn evaluate<M: BandElbo>(
         }
     }
     let n = windows.len() as f64;
+    let means = if means.is_empty() { None } else { Some(Tensor::cat(&means, 1)?) };
     Ok(EvalReport {
+        active_units: means.as_ref().map(|m| active_units(m, 0.01)).transpose()?,
+        latent_units: means.as_ref().map(|m| m.dims()[2]),
         windows: windows.len(),
         band_elbo: band / n,
         sequence_elbo: seq / n,

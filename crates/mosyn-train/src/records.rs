@@ -45,6 +45,13 @@ pub struct EvalReport {
     pub band_kl: Vec<f64>,
     /// Importance-weighted bound on `log p(x)` per frame-dimension, when computed.
     pub iwae: Option<f64>,
+    /// Per band, the active latent units (posterior-mean variance over the data above 0.01), when the model
+    /// reports its posterior means.
+    #[serde(default)]
+    pub active_units: Option<Vec<usize>>,
+    /// Latent units per band (the denominator of `active_units`).
+    #[serde(default)]
+    pub latent_units: Option<usize>,
 }
 
 /// One finished epoch.

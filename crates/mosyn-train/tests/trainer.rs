@@ -1,5 +1,6 @@
-//! The trainer on real embedded CMU windows with a small banded latent ODE: training lowers the validation loss
-//! and beats a per-dimension Gaussian; an interrupted and resumed run equals an uninterrupted one bitwise; the
+//! The trainer on real embedded CMU windows with each model (latent ODE, VRNN, STORN): training lowers the
+//! validation loss and beats a per-dimension Gaussian; an interrupted and resumed run equals an uninterrupted one
+//! bitwise, and the same seed gives the same run; the
 //! non-finite guard skips a step poisoned by an injected NaN, lowers the rate, and aborts after too many in a row
 //! while keeping finite weights on disk.
 #![allow(clippy::print_stdout)] // the loss test prints its figures (shown with --nocapture)
@@ -12,7 +13,9 @@ use mosyn_bands::BandSpec;
 use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
+use mosyn_storn::{Storn, StornConfig};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer, evaluate, gaussian_baseline};
+use mosyn_vrnn::{Vrnn, VrnnConfig};
 use ndarray::Array2;
 
 /// Windows of `frames` frames from the embedded CMU set at 30 fps, 3 bands.
@@ -63,20 +66,20 @@ fn metrics(dir: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-#[test]
-fn training_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
+/// Trains the model's default configuration for `steps` steps on 32-frame windows: the validation sequence ELBO
+/// must rise by 0.1 nats per frame-dim and end above the per-dimension Gaussian's.
+fn lowers_validation_loss_and_beats_the_gaussian<M: BandElbo>(steps: usize) {
     let d = data(32, 8);
     assert!(d.train.len() > 100 && !d.valid.is_empty(), "{} train windows", d.train.len());
     let tc = TrainConfig {
-        steps: Some(300),
+        steps: Some(steps),
         batch_size: 32,
         lr: 3e-3,
         kl_warmup_steps: 100,
         ..TrainConfig::default()
     };
-    // The default model (what `mosyn train` trains).
-    let cfg = LatentOdeConfig::default();
-    let mut t = Trainer::<LatentOde>::new(&cfg, d.clone(), tc, None, serde_json::json!({})).unwrap();
+    // The default model (what `mosyn train --model NAME` trains).
+    let mut t = Trainer::<M>::new(&M::Config::default(), d.clone(), tc, None, serde_json::json!({})).unwrap();
     let before = evaluate(&t.model, &d.valid, &d.spec, d.fps, 32, 0, 1, DType::F32, &Device::Cpu)
         .unwrap()
         .sequence_elbo;
@@ -84,7 +87,8 @@ fn training_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
     let after = s.valid.as_ref().unwrap().sequence_elbo;
     let base = gaussian_baseline(&d.train, &d.valid, 1e-6).unwrap();
     println!(
-        "valid sequence ELBO {before:.4} -> {after:.4}; per-dim Gaussian {base:.4} (nats per frame-dim)"
+        "{}: valid sequence ELBO {before:.4} -> {after:.4}; per-dim Gaussian {base:.4} (nats per frame-dim)",
+        M::NAME
     );
     assert_eq!(s.valid_baseline, Some(base));
     assert!(after > before + 0.1, "validation did not improve: {before} -> {after}");
@@ -93,7 +97,23 @@ fn training_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
 }
 
 #[test]
-fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
+fn the_latent_ode_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
+    lowers_validation_loss_and_beats_the_gaussian::<LatentOde>(300);
+}
+
+#[test]
+fn the_vrnn_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
+    lowers_validation_loss_and_beats_the_gaussian::<Vrnn>(150);
+}
+
+#[test]
+fn the_storn_lowers_validation_loss_and_beats_a_per_dimension_gaussian() {
+    lowers_validation_loss_and_beats_the_gaussian::<Storn>(150);
+}
+
+/// Trains `cfg` straight to 8 steps, and to 4 then resumed to 8: the metrics lines and every weight and
+/// optimiser file must be bitwise equal; a second straight run with the same seed must be too.
+fn resumed_equals_uninterrupted<M: BandElbo>(cfg: &M::Config, name: &str) {
     let mut d = data(16, 16);
     d.train.truncate(40);
     d.valid.truncate(8);
@@ -106,26 +126,36 @@ fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
         log_every: 1,
         ..TrainConfig::default()
     };
-    let (straight, split) = (run_dir("straight"), run_dir("split"));
-    let cfg = serde_json::json!({});
-    Trainer::<LatentOde>::new(&model(), d.clone(), tc(8), Some(&straight), cfg.clone())
-        .unwrap()
-        .run(&mut Quiet)
-        .unwrap();
-    Trainer::<LatentOde>::new(&model(), d.clone(), tc(4), Some(&split), cfg.clone())
-        .unwrap()
-        .run(&mut Quiet)
-        .unwrap();
-    let mut resumed = Trainer::<LatentOde>::resume(&model(), d, tc(8), &split, cfg).unwrap();
+    let dir = |what: &str| run_dir(&format!("{name}-{what}"));
+    let (straight, again, split) = (dir("straight"), dir("again"), dir("split"));
+    let json = serde_json::json!({});
+    for out in [&straight, &again] {
+        Trainer::<M>::new(cfg, d.clone(), tc(8), Some(out), json.clone()).unwrap().run(&mut Quiet).unwrap();
+    }
+    Trainer::<M>::new(cfg, d.clone(), tc(4), Some(&split), json.clone()).unwrap().run(&mut Quiet).unwrap();
+    let mut resumed = Trainer::<M>::resume(cfg, d, tc(8), &split, json).unwrap();
     assert_eq!(resumed.state().step, 4);
     resumed.run(&mut Quiet).unwrap();
     let (a, b) = (metrics(&straight), metrics(&split));
     assert_eq!(a.len(), 8 + 2, "8 steps and 2 epochs: {a:?}");
-    assert_eq!(a, b, "the resumed run logged different losses");
+    assert_eq!(a, b, "{name}: the resumed run logged different losses");
+    assert_eq!(a, metrics(&again), "{name}: the same seed gave different losses");
     for f in ["model.safetensors", "checkpoint/model.safetensors", "checkpoint/optimizer.safetensors"] {
-        let (x, y) = (std::fs::read(straight.join(f)).unwrap(), std::fs::read(split.join(f)).unwrap());
-        assert!(x == y, "{f} differs");
+        for other in [&split, &again] {
+            let (x, y) = (std::fs::read(straight.join(f)).unwrap(), std::fs::read(other.join(f)).unwrap());
+            assert!(x == y, "{name}: {f} differs in {}", other.display());
+        }
     }
+}
+
+#[test]
+fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
+    resumed_equals_uninterrupted::<LatentOde>(&model(), "latent-ode");
+    let vrnn = VrnnConfig { hidden: 16, latent: 4, features: 16, mlp_hidden: 16, ..VrnnConfig::default() };
+    resumed_equals_uninterrupted::<Vrnn>(&vrnn, "vrnn");
+    let storn =
+        StornConfig { hidden: 16, inference_hidden: 16, latent: 4, mlp_hidden: 16, ..StornConfig::default() };
+    resumed_equals_uninterrupted::<Storn>(&storn, "storn");
 }
 
 /// A latent ODE whose training ELBO turns NaN on the chosen calls (1-based), to exercise the guard.

@@ -14,7 +14,9 @@ use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{BandLinear, BandMlp, gru_update};
-use mosyn_elbo::recurrent::{FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame};
+use mosyn_elbo::recurrent::{
+    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame,
+};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
 use crate::config::VrnnConfig;
@@ -98,11 +100,6 @@ impl Vrnn {
         Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: h })
     }
 
-    /// The decoder's Gaussians from `φ^z(z_t)` and `h_{t-1}` (`(K, N, ·)`).
-    fn emit(&self, fz: &Tensor, h_prev: &Tensor) -> Result<(Tensor, Tensor)> {
-        gaussian_head(&self.decoder.forward(&Tensor::cat(&[fz, h_prev], 2)?)?, self.cfg.var_floor)
-    }
-
     /// Filters a batch repeated `s` times: the frame Gaussians, the posterior, the prior, and the noise.
     fn forward(
         &self,
@@ -115,10 +112,9 @@ impl Vrnn {
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let f = self.filter(&xs, &eps, &h0)?;
-        let dec = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward(x))?;
-        let (mean, var) = gaussian_head(&dec, self.cfg.var_floor)?;
+        let raw = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward(x))?;
         let prior = gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward(h))?, self.cfg.var_floor)?;
-        Ok((FrameGaussians { mean, var }, f, prior, eps))
+        Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, f, prior, eps))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -129,21 +125,21 @@ impl Vrnn {
 
     /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`): band-major Gaussians.
     fn run_prior(&self, mut h: Tensor, frames: usize, rng: &mut SeededRng) -> Result<FrameGaussians> {
-        let (mut means, mut vars) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let mut raws = Vec::with_capacity(frames);
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
             let eps = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
             let z = (pm + (pv.sqrt()? * eps)?)?;
             let fz = self.features(&self.phi_z, &z)?;
-            let (mean, var) = self.emit(&fz, &h)?;
-            // The next state reads the generated frame's mean (the maximum-likelihood continuation).
-            let a = self.from_x.forward(&self.features(&self.phi_x, &mean)?)?;
+            let raw = self.decoder.forward(&Tensor::cat(&[&fz, &h], 2)?)?.detach();
+            // The next state reads a draw of the generated frame (ancestral sampling).
+            let x = draw(&raw, self.cfg.var_floor, rng)?;
+            let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
             h = self.recur(&a, &self.from_h.forward(&h)?, &fz, &h)?.detach();
-            means.push(mean.detach());
-            vars.push(var.detach());
+            raws.push(raw);
         }
-        Ok(FrameGaussians { mean: Tensor::stack(&means, 1)?, var: Tensor::stack(&vars, 1)? })
+        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor })
     }
 }
 
@@ -189,6 +185,13 @@ impl BandElbo for Vrnn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         self.run_prior(h, frames, &mut ctx.rng)?.into_band_gaussians()
+    }
+
+    /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
+    fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
+        let (_, f, _, _) = self.forward(batch, 1, &mut ElboCtx::eval(0))?;
+        let (k, t, n, z) = f.mu.dims4()?;
+        Ok(Some(f.mu.detach().reshape((k, t * n, z))?))
     }
 
     fn predict(

@@ -15,7 +15,7 @@ use ndarray::Array2;
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RunConfig {
-    /// Model name (`latent-ode`).
+    /// Model name (`latent-ode`, `vrnn`, `storn`).
     pub model: String,
     /// The model's own configuration.
     pub model_config: serde_json::Value,
@@ -176,7 +176,15 @@ macro_rules! with_model {
                 type $M = mosyn_latent_ode::LatentOde;
                 $body
             }
-            other => anyhow::bail!("unknown model '{other}': expected latent-ode"),
+            "vrnn" => {
+                type $M = mosyn_vrnn::Vrnn;
+                $body
+            }
+            "storn" => {
+                type $M = mosyn_storn::Storn;
+                $body
+            }
+            other => anyhow::bail!("unknown model '{other}': expected latent-ode, vrnn or storn"),
         }
     };
 }

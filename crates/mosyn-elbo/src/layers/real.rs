@@ -18,6 +18,12 @@ pub(crate) trait Real:
     fn storage(v: Vec<Self>) -> CpuStorage;
     /// `exp`.
     fn exp(self) -> Self;
+    /// Natural logarithm.
+    fn ln(self) -> Self;
+    /// From an `f64` constant.
+    fn from_f64(v: f64) -> Self;
+    /// As `f64` (for accumulation).
+    fn to_f64(self) -> f64;
 }
 
 impl Real for f32 {
@@ -37,6 +43,15 @@ impl Real for f32 {
     fn exp(self) -> Self {
         f32::exp(self)
     }
+    fn ln(self) -> Self {
+        f32::ln(self)
+    }
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
 }
 
 impl Real for f64 {
@@ -54,6 +69,15 @@ impl Real for f64 {
     }
     fn exp(self) -> Self {
         f64::exp(self)
+    }
+    fn ln(self) -> Self {
+        f64::ln(self)
+    }
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        self
     }
 }
 

@@ -50,9 +50,20 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report });
     write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));
+    let kl: Vec<String> = report.band_kl.iter().map(|v| format!("{v:.1}")).collect();
+    let au = match (&report.active_units, report.latent_units) {
+        (Some(au), Some(l)) => {
+            let au: Vec<String> = au.iter().map(|u| format!("{u}/{l}")).collect();
+            format!("; active units per band {}", au.join(", "))
+        }
+        _ => String::new(),
+    };
     crate::emit(&format!(
-        "test ({} windows): band ELBO {:.4}, sequence ELBO {:.4}{iwae} nats per frame-dimension\n",
-        report.windows, report.band_elbo, report.sequence_elbo
+        "test ({} windows): band ELBO {:.4}, sequence ELBO {:.4}{iwae} nats per frame-dimension; KL per band {} nats per window{au}\n",
+        report.windows,
+        report.band_elbo,
+        report.sequence_elbo,
+        kl.join(", ")
     ))
 }
 

@@ -16,7 +16,7 @@ use crate::with_model;
 /// Arguments of `train`.
 #[derive(clap::Args, Debug, Default)]
 pub struct Args {
-    /// Model: latent-ode.
+    /// Model: latent-ode, vrnn or storn.
     #[arg(long)]
     pub model: Option<String>,
     /// Data folder (CMU layout or BVH folder); default: the embedded CMU set.
@@ -70,7 +70,7 @@ pub struct Args {
     /// Seed of weights, batches and noise.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Model size preset: small, paper, seed.
+    /// Model size preset: small, paper, seed (latent-ode); small, dvae, large (vrnn, storn).
     #[arg(long)]
     pub preset: Option<String>,
     /// A JSON run configuration (any of the fields of config.json); flags override it.
@@ -90,6 +90,16 @@ fn preset(model: &str, name: &str) -> Result<serde_json::Value> {
             let cfg = mosyn_latent_ode::LatentOdeConfig::preset(name).with_context(|| {
                 format!("unknown latent-ode preset '{name}': expected small, paper or seed")
             })?;
+            Ok(serde_json::to_value(cfg)?)
+        }
+        "vrnn" => {
+            let cfg = mosyn_vrnn::VrnnConfig::preset(name)
+                .with_context(|| format!("unknown vrnn preset '{name}': expected small, dvae or large"))?;
+            Ok(serde_json::to_value(cfg)?)
+        }
+        "storn" => {
+            let cfg = mosyn_storn::StornConfig::preset(name)
+                .with_context(|| format!("unknown storn preset '{name}': expected small, dvae or large"))?;
             Ok(serde_json::to_value(cfg)?)
         }
         other => bail!("no presets for model '{other}'"),
