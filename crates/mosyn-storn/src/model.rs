@@ -56,7 +56,8 @@ impl Storn {
     /// `q(z_t | x_{<=t})` for every frame of `xs` (`(K, T, N, D)`), and a draw.
     fn infer(&self, xs: &Tensor, rng: &mut SeededRng) -> Result<Posterior> {
         let s = band_gru_scan(&self.inference, xs, false)?;
-        let (mu, var) = gaussian_head(&per_frame(&s, |x| self.posterior.forward(x))?, self.cfg.var_floor)?;
+        let post = BandMlp::from(self.posterior.clone());
+        let (mu, var) = gaussian_head(&per_frame(&s, |x| post.forward_fused(x))?, self.cfg.var_floor)?;
         let eps = rng.normal_tensor(mu.shape(), mu.dtype(), mu.device())?;
         let z = (&mu + (var.sqrt()? * &eps)?)?;
         Ok(Posterior { mu, var, z, eps })
@@ -70,7 +71,7 @@ impl Storn {
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
-        let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward(h))?;
+        let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, q))
     }
 

@@ -112,8 +112,9 @@ impl Vrnn {
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let f = self.filter(&xs, &eps, &h0)?;
-        let raw = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward(x))?;
-        let prior = gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward(h))?, self.cfg.var_floor)?;
+        let raw = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward_fused(x))?;
+        let prior =
+            gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, f, prior, eps))
     }
 

@@ -64,7 +64,15 @@ impl FusedBandMlp {
                 self.widths[0]
             );
         }
-        let op = FusedOp { widths: self.widths.clone(), k, n, act: self.act, linear: self.linear.clone() };
+        let op = FusedOp {
+            widths: self.widths.clone(),
+            k,
+            n,
+            act: self.act,
+            linear: self.linear.clone(),
+            // Data inputs (untracked) need no gradient: skip that matmul.
+            input_grad: x.track_op(),
+        };
         x.contiguous()?.apply_op2(&self.packed, op)
     }
 }
@@ -75,6 +83,7 @@ struct FusedOp {
     n: usize,
     act: Activation,
     linear: Option<Arc<CpuStorage>>,
+    input_grad: bool,
 }
 
 fn act_fwd<T: Real>(act: Activation, a: T) -> T {
@@ -137,13 +146,21 @@ impl FusedOp {
             .collect()
     }
 
-    /// Band `j`: every layer's output (activated, except the last) for rows `x_j` (`(N, in)`).
-    fn forward_band<T: Real>(&self, p: &[T], xj: &[T], a: Option<&[T]>, j: usize) -> Vec<Vec<T>> {
+    /// Band `j`: the outputs of the first `upto` layers (activated, except the last layer's) for rows `x_j`
+    /// (`(N, in)`).
+    fn forward_band<T: Real>(
+        &self,
+        p: &[T],
+        xj: &[T],
+        a: Option<&[T]>,
+        j: usize,
+        upto: usize,
+    ) -> Vec<Vec<T>> {
         let n = self.n;
         let offs = self.offsets();
         let layers = offs.len();
         let mut outs: Vec<Vec<T>> = Vec::with_capacity(layers);
-        for (i, (&(wo, bo), w)) in offs.iter().zip(self.widths.windows(2)).enumerate() {
+        for (i, (&(wo, bo), w)) in offs.iter().zip(self.widths.windows(2)).enumerate().take(upto) {
             let (fi, fo) = (w[0], w[1]);
             let input: &[T] = if i == 0 { xj } else { &outs[i - 1] };
             let mut y = Vec::with_capacity(n * fo);
@@ -183,7 +200,7 @@ impl FusedOp {
         let a = self.linear.as_deref().and_then(T::slice);
         let mut out = Vec::with_capacity(k * n * out_w);
         for j in 0..k {
-            let mut outs = self.forward_band(p, &x[j * n * d..(j + 1) * n * d], a, j);
+            let mut outs = self.forward_band(p, &x[j * n * d..(j + 1) * n * d], a, j, self.widths.len() - 1);
             out.append(outs.last_mut().expect("layers"));
         }
         Ok(T::storage(out))
@@ -207,10 +224,11 @@ impl FusedOp {
         let one = T::one();
         for j in 0..k {
             let xj = &xs[j * n * d..(j + 1) * n * d];
-            let outs = self.forward_band(&p, xj, a, j);
+            // The backward pass reads the hidden layers' outputs only (not the last layer's).
+            let outs = self.forward_band(&p, xj, a, j, offs.len() - 1);
             let mut g: Vec<T> = g_out[j * n * out_w..(j + 1) * n * out_w].to_vec();
             let gxj = &mut gx[j * n * d..(j + 1) * n * d];
-            if let Some(a) = a {
+            if let (Some(a), true) = (a, self.input_grad) {
                 general_mat_mul(
                     one,
                     &view(&g, n, d),
@@ -242,6 +260,9 @@ impl FusedOp {
                 }
                 let w = view(&p[wo + j * fi * fo..wo + (j + 1) * fi * fo], fi, fo);
                 if i == 0 {
+                    if !self.input_grad {
+                        break;
+                    }
                     general_mat_mul(
                         one,
                         &view(&g, n, fo),
@@ -307,7 +328,7 @@ impl CustomOp2 for FusedOp {
             DType::F64 => self.run_bwd::<f64>(x, packed, grad_res)?,
             other => candle_core::bail!("fused MLP: f32 or f64 only, got {other:?}"),
         };
-        Ok((Some(gx), Some(gp)))
+        Ok((self.input_grad.then_some(gx), Some(gp)))
     }
 }
 

@@ -14,6 +14,7 @@ use ndarray::linalg::general_mat_mul;
 
 use super::gru::BandGruCell;
 use super::linear::BandLinear;
+use super::mlp::BandMlp;
 use super::real::{Real, values, view};
 
 /// Runs `cell` over `xs` (`(K, T, B, D)`) from a zero state, forwards in time or (`reverse`) backwards; returns
@@ -21,7 +22,8 @@ use super::real::{Real, values, view};
 /// state is entry 0). Differentiable in the cell's parameters and in `xs`.
 pub fn band_gru_scan(cell: &BandGruCell, xs: &Tensor, reverse: bool) -> Result<Tensor> {
     let (k, t, b, d) = xs.dims4()?;
-    let gi = cell.input.forward(&xs.reshape((k, t * b, d))?)?.reshape((k, t, b, 3 * cell.size))?;
+    let input = BandMlp::from(cell.input.clone());
+    let gi = input.forward_fused(&xs.reshape((k, t * b, d))?)?.reshape((k, t, b, 3 * cell.size))?;
     band_gru_scan_gates(&cell.hidden, &gi, reverse)
 }
 
@@ -161,8 +163,8 @@ fn backward_band<T: Real>(
     let g = 3 * h;
     let ob = dm.bias_offset();
     let wh = view(&p[j * h * g..(j + 1) * h * g], h, g);
-    let mut dgh = vec![T::zero(); b * g];
-    let mut dwh = vec![T::zero(); h * g];
+    // Every step's hidden-gate gradient (time index order), for one weight-gradient GEMM at the end.
+    let mut dgh_all = vec![T::zero(); nt * b * g];
     let mut dbh = vec![T::zero(); g];
     let mut dh = vec![T::zero(); b * h];
     let mut dh_prev = vec![T::zero(); b * h];
@@ -172,7 +174,7 @@ fn backward_band<T: Real>(
         let dst = &ds[t * b * h..(t + 1) * b * h];
         for row in 0..b {
             let dgir = &mut dgi[(t * b + row) * g..(t * b + row + 1) * g];
-            let dghr = &mut dgh[row * g..(row + 1) * g];
+            let dghr = &mut dgh_all[(t * b + row) * g..(t * b + row + 1) * g];
             for c in 0..h {
                 let i = row * h + c;
                 let at = t * b * h + i;
@@ -192,18 +194,11 @@ fn backward_band<T: Real>(
                 dghr[2 * h + c] = dnp * r;
             }
         }
-        let hprev = &cc.h_prev[t * b * h..(t + 1) * b * h];
-        let dgh_v = view(&dgh, b, g);
-        // dW_h += h_prev^T dGH; db_h += sum over rows; dh_prev += dGH W_h^T.
-        general_mat_mul(
-            one,
-            &view(hprev, b, h).t(),
-            &dgh_v,
-            one,
-            &mut ArrayViewMut2::from_shape((h, g), &mut dwh[..]).expect("size"),
-        );
-        for row in 0..b {
-            for (acc, v) in dbh.iter_mut().zip(&dgh[row * g..(row + 1) * g]) {
+        let dgh = &dgh_all[t * b * g..(t + 1) * b * g];
+        let dgh_v = view(dgh, b, g);
+        // db_h += sum over rows; dh_prev += dGH W_h^T.
+        for row in dgh.chunks_exact(g) {
+            for (acc, v) in dbh.iter_mut().zip(row) {
                 *acc += *v;
             }
         }
@@ -216,7 +211,14 @@ fn backward_band<T: Real>(
         );
         std::mem::swap(&mut dh, &mut dh_prev);
     }
-    gp[j * h * g..(j + 1) * h * g].copy_from_slice(&dwh);
+    // dW_h = sum over steps of h_prev^T dGH, as one GEMM over all steps' rows.
+    general_mat_mul(
+        one,
+        &view(&cc.h_prev, nt * b, h).t(),
+        &view(&dgh_all, nt * b, g),
+        T::zero(),
+        &mut ArrayViewMut2::from_shape((h, g), &mut gp[j * h * g..(j + 1) * h * g]).expect("size"),
+    );
     gp[ob + j * g..ob + (j + 1) * g].copy_from_slice(&dbh);
 }
 

@@ -4,6 +4,7 @@ use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
 use super::activation::Activation;
+use super::fused_mlp::FusedBandMlp;
 use super::linear::{BandLinear, Linear};
 
 /// `widths[0] -> ... -> widths[n]` with `act` between layers (none after the last).
@@ -72,5 +73,18 @@ impl BandMlp {
     /// `(K, B, in) -> (K, B, out)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         chain(x, &self.layers, self.act, |l, h| l.forward(h))
+    }
+
+    /// The same map as one op with a hand-written backward ([`FusedBandMlp`]): for large inputs, where candle's
+    /// separate matmul, bias and activation nodes (and their backward passes) cost more than the arithmetic.
+    pub fn forward_fused(&self, x: &Tensor) -> Result<Tensor> {
+        FusedBandMlp::new(self, None)?.forward(x)
+    }
+}
+
+impl From<BandLinear> for BandMlp {
+    /// One affine layer as a (one-layer) MLP.
+    fn from(l: BandLinear) -> BandMlp {
+        BandMlp { layers: vec![l], act: Activation::default() }
     }
 }

@@ -26,13 +26,36 @@ pub(crate) trait Real:
     fn to_f64(self) -> f64;
 }
 
+/// `e^x` in f32 without branches (so loops over it vectorise): Cody–Waite range reduction to
+/// `x = n ln 2 + r`, `|r| <= ln 2 / 2`, Cephes' degree-6 polynomial for `e^r`, and `2^n` from the exponent
+/// bits. Within 2 ulp of libm's `expf` on `[-87, 88]`; clamped outside (0 and `e^88` limits).
+#[inline]
+pub(crate) fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.clamp(-87.0, 88.0);
+    // Round to nearest by the 1.5 * 2^23 trick (|x log2 e| < 2^22).
+    let n = (x * LOG2E + 12_582_912.0) - 12_582_912.0;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let mut p = 1.987_569_1e-4_f32;
+    p = p * r + 1.398_199_9e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 1.666_666_5e-1;
+    p = p * r + 5.000_000_1e-1;
+    let e = p * r * r + r + 1.0;
+    // n is in [-126, 127]: a normal power of two.
+    f32::from_bits(((n as i32 + 127) as u32) << 23) * e
+}
+
 impl Real for f32 {
     fn sigmoid(self) -> Self {
-        1.0 / (1.0 + (-self).exp())
+        1.0 / (1.0 + exp_f32(-self))
     }
     fn tanh(self) -> Self {
         // 2 sigmoid(2x) - 1: one exp, faster than libm's tanhf (as in `fast_tanh`).
-        2.0 / (1.0 + (-2.0 * self).exp()) - 1.0
+        2.0 / (1.0 + exp_f32(-2.0 * self)) - 1.0
     }
     fn slice(s: &CpuStorage) -> Option<&[Self]> {
         if let CpuStorage::F32(v) = s { Some(v) } else { None }
@@ -41,7 +64,7 @@ impl Real for f32 {
         CpuStorage::F32(v)
     }
     fn exp(self) -> Self {
-        f32::exp(self)
+        exp_f32(self)
     }
     fn ln(self) -> Self {
         f32::ln(self)
@@ -89,4 +112,22 @@ pub(crate) fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_,
 /// The contiguous values of a CPU tensor.
 pub(crate) fn values<T: Real + candle_core::WithDType>(x: &Tensor) -> Result<Vec<T>> {
     x.flatten_all()?.to_vec1::<T>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_f32;
+
+    #[test]
+    fn the_fast_exp_is_within_two_ulp_of_libm() {
+        let mut worst = 0.0f64;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let (a, b) = (exp_f32(x), x.exp());
+            worst = worst.max(((a - b) / b).abs() as f64);
+            x += 0.001_37;
+        }
+        assert!(worst < 2.5e-7, "relative error {worst}");
+        assert!(exp_f32(-200.0) < 1e-37 && exp_f32(200.0).is_finite() && exp_f32(0.0) == 1.0);
+    }
 }
