@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
+use super::gemm::gemm;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
-use ndarray::linalg::general_mat_mul;
 
 use super::activation::Activation;
 use super::mlp::BandMlp;
@@ -168,7 +168,7 @@ impl FusedOp {
             for _ in 0..n {
                 y.extend_from_slice(bias);
             }
-            general_mat_mul(
+            gemm(
                 T::one(),
                 &view(input, n, fi),
                 &view(&p[wo + j * fi * fo..wo + (j + 1) * fi * fo], fi, fo),
@@ -181,7 +181,7 @@ impl FusedOp {
                 }
             } else if let Some(a) = a {
                 let d = self.widths[0];
-                general_mat_mul(
+                gemm(
                     T::one(),
                     &view(xj, n, d),
                     &view(&a[j * d * d..(j + 1) * d * d], d, d),
@@ -229,7 +229,7 @@ impl FusedOp {
             let mut g: Vec<T> = g_out[j * n * out_w..(j + 1) * n * out_w].to_vec();
             let gxj = &mut gx[j * n * d..(j + 1) * n * d];
             if let (Some(a), true) = (a, self.input_grad) {
-                general_mat_mul(
+                gemm(
                     one,
                     &view(&g, n, d),
                     &view(&a[j * d * d..(j + 1) * d * d], d, d).t(),
@@ -241,7 +241,7 @@ impl FusedOp {
                 let (wo, bo) = offs[i];
                 let (fi, fo) = (self.widths[i], self.widths[i + 1]);
                 let input: &[T] = if i == 0 { xj } else { &outs[i - 1] };
-                general_mat_mul(
+                gemm(
                     one,
                     &view(input, n, fi).t(),
                     &view(&g, n, fo),
@@ -263,7 +263,7 @@ impl FusedOp {
                     if !self.input_grad {
                         break;
                     }
-                    general_mat_mul(
+                    gemm(
                         one,
                         &view(&g, n, fo),
                         &w.t(),
@@ -272,7 +272,7 @@ impl FusedOp {
                     );
                 } else {
                     let mut gi = vec![T::zero(); n * fi];
-                    general_mat_mul(
+                    gemm(
                         one,
                         &view(&g, n, fo),
                         &w.t(),

@@ -8,9 +8,9 @@
 use std::any::Any;
 use std::sync::Mutex;
 
+use super::gemm::gemm;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
-use ndarray::linalg::general_mat_mul;
 
 use super::gru::BandGruCell;
 use super::linear::BandLinear;
@@ -114,7 +114,7 @@ fn forward_band<T: Real>(p: &[T], gi: &[T], dm: Dims, j: usize, reverse: bool, o
     let mut gh = vec![T::zero(); b * g];
     for s in 0..nt {
         let t = dm.time(s, reverse);
-        general_mat_mul(
+        gemm(
             T::one(),
             &view(&hcur, b, h),
             &wh,
@@ -202,7 +202,7 @@ fn backward_band<T: Real>(
                 *acc += *v;
             }
         }
-        general_mat_mul(
+        gemm(
             one,
             &dgh_v,
             &wh.t(),
@@ -212,7 +212,7 @@ fn backward_band<T: Real>(
         std::mem::swap(&mut dh, &mut dh_prev);
     }
     // dW_h = sum over steps of h_prev^T dGH, as one GEMM over all steps' rows.
-    general_mat_mul(
+    gemm(
         one,
         &view(&cc.h_prev, nt * b, h).t(),
         &view(&dgh_all, nt * b, g),

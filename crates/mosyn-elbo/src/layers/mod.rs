@@ -3,6 +3,7 @@
 mod activation;
 mod fused_mlp;
 mod gaussian_nll;
+mod gemm;
 mod gru;
 mod gru_scan;
 mod linear;

@@ -2,7 +2,7 @@
 //! candle storage as ndarray matrices.
 
 use candle_core::{CpuStorage, Result, Tensor};
-use ndarray::{ArrayView2, LinalgScalar};
+use ndarray::{ArrayView2, ArrayViewMut2, LinalgScalar};
 
 /// The float types the fused kernels run in.
 pub(crate) trait Real:
@@ -24,6 +24,14 @@ pub(crate) trait Real:
     fn from_f64(v: f64) -> Self;
     /// As `f64` (for accumulation).
     fn to_f64(self) -> f64;
+    /// `c = alpha a b + beta c`.
+    fn gemm(
+        alpha: Self,
+        a: &ArrayView2<'_, Self>,
+        b: &ArrayView2<'_, Self>,
+        beta: Self,
+        c: &mut ArrayViewMut2<'_, Self>,
+    );
 }
 
 /// `e^x` in f32 without branches (so loops over it vectorise): Cody–Waite range reduction to
@@ -49,6 +57,22 @@ pub(crate) fn exp_f32(x: f32) -> f32 {
     f32::from_bits(((n as i32 + 127) as u32) << 23) * e
 }
 
+/// `ln x` in f32 without branches, for positive normal `x`: `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, then
+/// `ln m = 2 atanh(s)`, `s = (m - 1) / (m + 1)`, `|s| <= 0.172`, by its odd series to `s^9`. Within 2.5e-7
+/// relative of libm's `logf` (absolute 1e-7 near `x = 1`).
+#[inline]
+pub(crate) fn ln_f32(x: f32) -> f32 {
+    let bits = x.to_bits();
+    // Exponent and mantissa, shifted so the mantissa lands in [sqrt(1/2), sqrt(2)).
+    let shifted = bits.wrapping_sub(0x3f35_04f3);
+    let e = (shifted as i32 >> 23) as f32;
+    let m = f32::from_bits((shifted & 0x007f_ffff).wrapping_add(0x3f35_04f3));
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let p = s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0 + s2 * (1.0 / 9.0))));
+    e * std::f32::consts::LN_2 + 2.0 * (s + s * p)
+}
+
 impl Real for f32 {
     fn sigmoid(self) -> Self {
         1.0 / (1.0 + exp_f32(-self))
@@ -67,13 +91,22 @@ impl Real for f32 {
         exp_f32(self)
     }
     fn ln(self) -> Self {
-        f32::ln(self)
+        ln_f32(self)
     }
     fn from_f64(v: f64) -> Self {
         v as f32
     }
     fn to_f64(self) -> f64 {
         f64::from(self)
+    }
+    fn gemm(
+        alpha: Self,
+        a: &ArrayView2<'_, Self>,
+        b: &ArrayView2<'_, Self>,
+        beta: Self,
+        c: &mut ArrayViewMut2<'_, Self>,
+    ) {
+        super::gemm::gemm_f32(alpha, a, b, beta, c);
     }
 }
 
@@ -102,6 +135,15 @@ impl Real for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    fn gemm(
+        alpha: Self,
+        a: &ArrayView2<'_, Self>,
+        b: &ArrayView2<'_, Self>,
+        beta: Self,
+        c: &mut ArrayViewMut2<'_, Self>,
+    ) {
+        ndarray::linalg::general_mat_mul(alpha, a, b, beta, c);
+    }
 }
 
 /// `rows x cols` row-major view of `s`.
@@ -116,7 +158,20 @@ pub(crate) fn values<T: Real + candle_core::WithDType>(x: &Tensor) -> Result<Vec
 
 #[cfg(test)]
 mod tests {
-    use super::exp_f32;
+    use super::{exp_f32, ln_f32};
+
+    #[test]
+    fn the_fast_ln_matches_libm() {
+        let mut worst = 0.0f64;
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            let (a, b) = (ln_f32(x), x.ln());
+            worst = worst.max(((a - b).abs() / b.abs().max(1.0)) as f64);
+            x *= 1.000_73;
+        }
+        assert!(worst < 2.5e-7, "error {worst}");
+        assert_eq!(ln_f32(1.0), 0.0);
+    }
 
     #[test]
     fn the_fast_exp_is_within_two_ulp_of_libm() {
