@@ -1,0 +1,16 @@
+//! `mosyn-eval`: the published CMU motion-prediction protocol, reproduced exactly.
+//!
+//! - [`RandomState`]: numpy's legacy generator (MT19937, `init_genrand` seeding) and its `randint`, so the
+//!   protocol's window starts are the ones the published numbers used.
+//! - [`protocol`]: the test actions, the window starts, the Euler-angle error at the published horizons.
+//! - [`baseline`]: the zero-velocity baseline (repeat the last context frame).
+//!
+//! This crate knows motion rows and numbers; it knows nothing of tensors or models.
+
+pub mod baseline;
+mod error;
+mod mt19937;
+pub mod protocol;
+
+pub use error::EvalError;
+pub use mt19937::RandomState;
