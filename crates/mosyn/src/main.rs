@@ -28,7 +28,7 @@ enum Command {
     Decompose(cmd::decompose::Args),
     /// Convert a motion file to BVH, Euler angles, exponential maps, quaternions or joint positions.
     Convert(cmd::convert::Args),
-    /// Train a banded generative model (latent ODE) into a run folder.
+    /// Train a banded generative model (latent ODE, VRNN, STORN) into a run folder.
     Train(Box<cmd::train::Args>),
     /// Evaluate a run on its test takes: band ELBO, sequence ELBO, IWAE bound.
     Eval(cmd::eval::Args),
@@ -36,6 +36,8 @@ enum Command {
     Sample(cmd::sample::Args),
     /// Continue the first frames of a take with a run (BVH, CSV, PNG).
     Predict(cmd::predict::Args),
+    /// The CMU motion-prediction protocol: Euler-angle errors of the zero-velocity baseline and of a run.
+    Benchmark(cmd::benchmark::Args),
 }
 
 /// Writes `text` to stdout; a closed pipe (`mosyn inspect F | head`) ends output quietly.
@@ -97,6 +99,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(&a),
         Command::Sample(a) => cmd::sample::run(&a),
         Command::Predict(a) => cmd::predict::run(&a),
+        Command::Benchmark(a) => cmd::benchmark::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -163,3 +163,63 @@ fn bad_training_options_are_one_line_errors() {
     let r = mosyn(&["eval", "/no/such/run", "--out", "/tmp/never.json"]);
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("/no/such/run"));
 }
+
+/// `mosyn benchmark`: the zero-velocity errors equal numpy's (fixtures/reference/protocol.json) on the embedded
+/// set; a run at the protocol's rate gets its mean and best-of-N errors; a run at another rate is refused.
+#[test]
+fn benchmark_reproduces_the_protocol_and_scores_a_run() {
+    let out = dir("bench").join("zv.json");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    ok(&mosyn(&["benchmark", "--out", s(&out)]));
+    let got = json(&out);
+    let want = json(&mosyn_data::paths::fixtures_dir().unwrap().join("reference/protocol.json"));
+    assert_eq!(got["absent"], want["absent"]);
+    for (action, errs) in want["zero_velocity"].as_object().unwrap() {
+        let g = got["errors"][action]["zero-velocity"].as_array().unwrap();
+        for (a, b) in g.iter().zip(errs.as_array().unwrap()) {
+            let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+            assert!((a - b).abs() < 1e-9, "{action}: {a} vs {b}");
+        }
+        assert_eq!(got["windows"][action]["starts"], want["windows"][action]["starts"]);
+    }
+
+    let run = dir("bench-run");
+    let cfg = run.with_extension("json");
+    std::fs::write(&cfg, r#"{"model": "storn", "model_config": {"hidden": 8, "inference_hidden": 8, "latent": 2, "mlp_hidden": 8}}"#).unwrap();
+    ok(&mosyn(&[
+        "train",
+        "--config",
+        s(&cfg),
+        "--downsample",
+        "1",
+        "--window",
+        "16",
+        "--stride",
+        "16",
+        "--steps",
+        "5",
+        "--batch",
+        "8",
+        "--out",
+        s(&run),
+    ]));
+    let scored = run.join("bench.json");
+    ok(&mosyn(&["benchmark", s(&run), "--samples", "2", "--out", s(&scored)]));
+    let b = json(&scored);
+    for action in ["walking", "running"] {
+        for method in ["storn mean of 2", "storn best of 2"] {
+            let e =
+                b["errors"][action][method].as_array().unwrap_or_else(|| panic!("{action} {method}: {b}"));
+            assert_eq!(e.len(), 25);
+            assert!(e.iter().all(|v| v.as_f64().unwrap().is_finite() && v.as_f64().unwrap() >= 0.0));
+        }
+    }
+    // The same run claiming another frame rate is refused with the fix in the message.
+    let slow = dir("bench-slow");
+    std::fs::create_dir_all(&slow).unwrap();
+    let mut c = json(&run.join("config.json"));
+    c["dataset"]["downsample"] = 4.into();
+    std::fs::write(slow.join("config.json"), c.to_string()).unwrap();
+    let r = mosyn(&["benchmark", s(&slow), "--out", s(&slow.join("refused.json"))]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("--downsample 1"), "{r:?}");
+}

@@ -1,5 +1,6 @@
 //! The subcommands.
 
+pub mod benchmark;
 pub mod convert;
 pub mod decompose;
 pub mod eval;

@@ -1,0 +1,197 @@
+//! `mosyn benchmark [RUN] [--data DIR] [--windows N] [--samples N] --out results.json`: the CMU motion-prediction
+//! protocol (`mosyn-eval`). Per test action, the Euler-angle error at the published horizons of the
+//! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
+//! and of its best continuation of `--samples` (per window, the one with the least mean error).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, ensure};
+use candle_core::Device;
+use mosyn_data::{Manifest, Take};
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
+use mosyn_eval::baseline::zero_velocity;
+use mosyn_eval::protocol::{
+    ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_error, mean_error,
+};
+use ndarray::{Array2, s};
+
+use crate::run::{RunConfig, data_dir};
+use crate::with_model;
+
+/// Arguments of `benchmark`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A run folder to evaluate (without one: the zero-velocity baseline only).
+    pub run: Option<PathBuf>,
+    /// Data folder in the CMU layout (default: the embedded set).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Windows per action (8 published; more gives steadier numbers).
+    #[arg(long, default_value_t = 8)]
+    pub windows: usize,
+    /// Continuations per window for the mean and best-of-N predictions.
+    #[arg(long, default_value_t = 16)]
+    pub samples: usize,
+    /// Seed of the continuations.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Use the last checkpoint's weights instead of the best validation weights.
+    #[arg(long)]
+    pub last: bool,
+    /// Where to write the JSON results.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Per-frame mean errors (`horizon` values) of each method for one action.
+type Errors = BTreeMap<String, Vec<f64>>;
+
+/// The protocol for a data folder: files already downsampled by 2 (the embedded set's manifest says so) are
+/// read as they are.
+fn protocol(a: &Args, dir: &std::path::Path) -> Result<Protocol> {
+    let manifest = dir.join("manifest.json");
+    let stored = if manifest.is_file() { Manifest::read(&manifest)?.downsampled_by } else { 1 };
+    ensure!(
+        stored <= 2,
+        "{}: downsampled by {stored}, the protocol needs every 2nd frame",
+        manifest.display()
+    );
+    Ok(Protocol { windows: a.windows.max(1), downsample: 2 / stored, ..Protocol::default() })
+}
+
+/// The run's mean and best-of-N continuation errors for one action's windows.
+fn model_errors<M: BandElbo>(
+    a: &Args,
+    c: &RunConfig,
+    p: &Protocol,
+    aw: &ActionWindows,
+    model: &M,
+    data: &mosyn_data::Dataset,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let source = Take::read(&aw.path, None)?;
+    let fps = source.fps / p.downsample as f64;
+    let prepared: Vec<Array2<f64>> = aw
+        .windows
+        .iter()
+        .map(|w| {
+            let take = Take { values: w.clone(), fps, ..source.clone() };
+            data.prepare(&take).with_context(|| aw.path.display().to_string())
+        })
+        .collect::<Result<_>>()?;
+    let contexts: Vec<_> = prepared.iter().map(|x| x.slice(s![..p.context, ..])).collect();
+    let batch = BandBatch::from_windows(&contexts, &c.bands, fps, c.dtype(), &Device::Cpu)?;
+    let mut ctx = ElboCtx::eval(a.seed);
+    let n = a.samples.max(1);
+    let g = model.predict(&batch, p.horizon, n, &mut ctx)?;
+    let (mean, _) = g.combined()?; // (windows n, horizon, D)
+    let mean = mean.to_dtype(candle_core::DType::F64)?.to_vec3::<f64>()?;
+    let rows = |m: &[Vec<f64>]| -> Result<Array2<f64>> {
+        let flat: Vec<f64> = m.iter().flatten().copied().collect();
+        let x = Array2::from_shape_vec((m.len(), m[0].len()), flat)?;
+        Ok(data.to_take("prediction", fps, x.view())?.values)
+    };
+    let (mut avg, mut best) = (vec![0.0; p.horizon], vec![0.0; p.horizon]);
+    for (w, window) in aw.windows.iter().enumerate() {
+        let draws = &mean[w * n..(w + 1) * n];
+        // The mean prediction: the average continuation in model space.
+        let mut m = vec![vec![0.0; draws[0][0].len()]; p.horizon];
+        for d in draws {
+            for (row, src) in m.iter_mut().zip(d) {
+                for (v, s) in row.iter_mut().zip(src) {
+                    *v += s / n as f64;
+                }
+            }
+        }
+        let e = euler_error(rows(&m)?.view(), window.view(), p.context)?;
+        let mut best_e: Option<Vec<f64>> = None;
+        for d in draws {
+            let e = euler_error(rows(d)?.view(), window.view(), p.context)?;
+            let score = |v: &Vec<f64>| v.iter().sum::<f64>();
+            if best_e.as_ref().is_none_or(|b| score(&e) < score(b)) {
+                best_e = Some(e);
+            }
+        }
+        for t in 0..p.horizon {
+            avg[t] += e[t] / aw.windows.len() as f64;
+            best[t] += best_e.as_ref().map_or(0.0, |b| b[t]) / aw.windows.len() as f64;
+        }
+    }
+    Ok((avg, best))
+}
+
+fn with_run<M: BandElbo>(
+    a: &Args,
+    c: &RunConfig,
+    p: &Protocol,
+    set: &TestSet,
+    out: &mut BTreeMap<String, Errors>,
+) -> Result<()> {
+    ensure!(
+        c.dataset.downsample == p.downsample,
+        "the run keeps every {} frame(s) of its data, the protocol every {} of these files: train with --downsample {}",
+        c.dataset.downsample,
+        p.downsample,
+        p.downsample
+    );
+    let mut data = c.dataset(a.data.as_deref())?;
+    let run = a.run.as_ref().expect("run");
+    let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
+    data.config.downsample = 1; // the protocol's windows are already at the run's rate
+    for aw in &set.actions {
+        let (mean, best) = model_errors(a, c, p, aw, &model, &data)?;
+        let e = out.entry(aw.action.clone()).or_default();
+        e.insert(format!("{} mean of {}", c.model, a.samples), mean);
+        e.insert(format!("{} best of {}", c.model, a.samples), best);
+    }
+    Ok(())
+}
+
+/// Runs the benchmark.
+pub fn run(a: &Args) -> Result<()> {
+    let dir = data_dir(a.data.as_deref())?;
+    let p = protocol(a, &dir)?;
+    let set = p.test_set(&dir)?;
+    let mut errors: BTreeMap<String, Errors> = BTreeMap::new();
+    for aw in &set.actions {
+        let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
+        errors.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), zv);
+    }
+    let run_config = match &a.run {
+        Some(r) => {
+            let c = RunConfig::load(r)?;
+            with_model!(c.model.as_str(), M => with_run::<M>(a, &c, &p, &set, &mut errors))?;
+            Some(c)
+        }
+        None => None,
+    };
+    let mut text = format!(
+        "CMU motion-prediction protocol: {} windows per action, {} context + {} predicted frames; Euler-angle error at {}\n",
+        p.windows,
+        p.context,
+        p.horizon,
+        REPORTED_MS.map(|m| format!("{m} ms")).join(", ")
+    );
+    for (action, methods) in &errors {
+        for (method, e) in methods {
+            let at: Vec<String> = REPORTED_FRAMES.iter().map(|&f| format!("{:.3}", e[f])).collect();
+            text.push_str(&format!("{action:<12} {method:<28} {}\n", at.join("  ")));
+        }
+    }
+    for action in &set.absent {
+        text.push_str(&format!("{action:<12} absent (no test file)\n"));
+    }
+    let json = serde_json::json!({
+        "protocol": p,
+        "data": dir,
+        "run": a.run,
+        "model": run_config.as_ref().map(|c| c.model.clone()),
+        "reported_frames": REPORTED_FRAMES,
+        "reported_ms": REPORTED_MS,
+        "windows": set.actions.iter().map(|aw| (aw.action.clone(), serde_json::json!({"frames": aw.frames, "starts": aw.starts}))).collect::<BTreeMap<_, _>>(),
+        "absent": set.absent,
+        "errors": errors,
+    });
+    mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
+    crate::emit(&text)
+}
