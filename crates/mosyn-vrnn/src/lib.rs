@@ -5,6 +5,7 @@
 //! - [`Vrnn`]: the model, a [`mosyn_elbo::BandElbo`].
 
 mod config;
+mod fused;
 mod model;
 
 pub use config::VrnnConfig;

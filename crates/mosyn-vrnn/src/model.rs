@@ -13,13 +13,14 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
-use mosyn_elbo::layers::{BandLinear, BandMlp, gru_update};
+use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
     FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
 use crate::config::VrnnConfig;
+use crate::fused::{FilterOp, Sizes};
 
 /// The model.
 #[derive(Debug)]
@@ -54,8 +55,8 @@ struct Filtered {
     mu: Tensor,
     var: Tensor,
     z: Tensor,
-    /// The state after the last frame, `(K, N, H)`.
-    h_last: Tensor,
+    /// The state after the last frame, `(K, N, H)` (from the stepped filter).
+    h_last: Option<Tensor>,
 }
 
 impl Vrnn {
@@ -97,7 +98,45 @@ impl Vrnn {
             h = next;
         }
         let [h_prev, fz, mu, var, z] = cols.map(|c| Tensor::stack(&c, 1));
-        Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: h })
+        Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: Some(h) })
+    }
+
+    /// [`Self::filter`] from a zero state as one op with a hand-written backward ([`FilterOp`]), for the tanh
+    /// activation (the default); the same values.
+    fn filter_fused(&self, xs: &Tensor, eps: &Tensor) -> Result<Filtered> {
+        let (k, t, n, _) = xs.dims4()?;
+        let c = &self.cfg;
+        let sizes = Sizes { k, t, n, h: c.hidden, m: c.mlp_hidden, z: c.latent, f: c.features };
+        // a_t = from_x(φ^x(x_t)) for every frame at once: φ^x's layers and from_x as one MLP (tanh between).
+        let proj = BandMlp {
+            layers: self.phi_x.layers.iter().cloned().chain([self.from_x.clone()]).collect(),
+            act: c.activation,
+        };
+        let a = per_frame(xs, |x| proj.forward_fused(x))?;
+        let lin = &self.phi_z.layers[0];
+        let parts = [
+            &self.from_h.weight,
+            &self.from_h.bias,
+            &self.enc_out.weight,
+            &self.enc_out.bias,
+            &lin.weight,
+            &lin.bias,
+            &self.from_z.weight,
+            &self.from_z.bias,
+        ];
+        let packed = Tensor::cat(&parts.iter().map(|p| p.flatten_all()).collect::<Result<Vec<_>>>()?, 0)?;
+        let eps = eps.to_dtype(packed.dtype())?.contiguous()?;
+        let out = packed.apply_op3(&a.contiguous()?, &eps, FilterOp::new(sizes, c.var_floor))?;
+        let (h, f, z) = (c.hidden, c.features, c.latent);
+        let col = |from: usize, len: usize| out.narrow(3, from, len);
+        Ok(Filtered {
+            h_prev: col(0, h)?,
+            fz: col(h, f)?,
+            mu: col(h + f, z)?,
+            var: col(h + f + z, z)?,
+            z: col(h + f + 2 * z, z)?,
+            h_last: None,
+        })
     }
 
     /// Filters a batch repeated `s` times: the frame Gaussians, the posterior, the prior, and the noise.
@@ -111,7 +150,11 @@ impl Vrnn {
         let (k, t, n, _) = xs.dims4()?;
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
-        let f = self.filter(&xs, &eps, &h0)?;
+        let f = if self.cfg.activation == Activation::Tanh {
+            self.filter_fused(&xs, &eps)?
+        } else {
+            self.filter(&xs, &eps, &h0)?
+        };
         let raw = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
@@ -206,7 +249,57 @@ impl BandElbo for Vrnn {
         let (k, t, n, _) = xs.dims4()?;
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
-        let h = self.filter(&xs, &eps, &h0)?.h_last.detach();
+        let h = self.filter(&xs, &eps, &h0)?.h_last.expect("the stepped filter keeps it").detach();
         self.run_prior(h, horizon, &mut ctx.rng)?.into_band_gaussians()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosyn_elbo::ParamStore;
+
+    /// The fused filter against the stepped candle graph (f64): every output and every parameter gradient.
+    #[test]
+    fn the_fused_filter_matches_the_stepped_one() -> Result<()> {
+        let dev = Device::Cpu;
+        let (k, t, n, d) = (2, 6, 3, 5);
+        let cfg = VrnnConfig { hidden: 4, latent: 3, features: 5, mlp_hidden: 6, ..VrnnConfig::default() };
+        let store = ParamStore::new(7);
+        let model = Vrnn::new(&cfg, &BandSpec::with_bands(k), d, store.var_builder(DType::F64, &dev))?;
+        let xs = Tensor::arange(0.0f64, (k * t * n * d) as f64, &dev)?
+            .affine(0.31, 0.2)?
+            .sin()?
+            .reshape((k, t, n, d))?;
+        let eps = ElboCtx::eval(2).rng.normal_tensor((k, t, n, cfg.latent), DType::F64, &dev)?;
+        let h0 = Tensor::zeros((k, n, cfg.hidden), DType::F64, &dev)?;
+        let a = model.filter(&xs, &eps, &h0)?;
+        let b = model.filter_fused(&xs, &eps)?;
+        let mut la = Tensor::zeros((), DType::F64, &dev)?;
+        let mut lb = la.clone();
+        for (i, (x, y)) in
+            [(&a.h_prev, &b.h_prev), (&a.fz, &b.fz), (&a.mu, &b.mu), (&a.var, &b.var), (&a.z, &b.z)]
+                .into_iter()
+                .enumerate()
+        {
+            let diff = (x - y)?.abs()?.max_all()?.to_scalar::<f64>()?;
+            assert!(diff < 1e-12, "output {i} differs by {diff}");
+            let w = x.ones_like()?.affine(0.3 * (i as f64 + 1.0), 0.1)?;
+            la = (la + (x.sin()? * &w)?.sum_all()?)?;
+            lb = (lb + (y.sin()? * &w)?.sum_all()?)?;
+        }
+        let (ga, gb) = (la.backward()?, lb.backward()?);
+        for (name, v) in store.vars() {
+            let (x, y) = (ga.get(v.as_tensor()), gb.get(v.as_tensor()));
+            match (x, y) {
+                (Some(x), Some(y)) => {
+                    let diff = (x - y)?.abs()?.max_all()?.to_scalar::<f64>()?;
+                    assert!(diff < 1e-10, "{name}: gradients differ by {diff}");
+                }
+                (None, None) => {}
+                _ => panic!("{name}: a gradient on one side only"),
+            }
+        }
+        Ok(())
     }
 }

@@ -18,7 +18,7 @@ const MR: usize = 12;
 const NR: usize = 32;
 
 /// `c = alpha a b + beta c` (any strides), through the AVX-512 kernel for `f32` where the CPU has it.
-pub(crate) fn gemm<T: Real>(
+pub fn gemm<T: Real>(
     alpha: T,
     a: &ArrayView2<'_, T>,
     b: &ArrayView2<'_, T>,

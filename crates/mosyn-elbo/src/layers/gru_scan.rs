@@ -15,7 +15,7 @@ use ndarray::ArrayViewMut2;
 use super::gru::BandGruCell;
 use super::linear::BandLinear;
 use super::mlp::BandMlp;
-use super::real::{Real, values, view};
+use super::real::{Real, transposed, values, view};
 
 /// Runs `cell` over `xs` (`(K, T, B, D)`) from a zero state, forwards in time or (`reverse`) backwards; returns
 /// every state, `(K, T, B, H)`, where entry `t` is the state after reading `x_t` (so with `reverse` the final
@@ -162,7 +162,9 @@ fn backward_band<T: Real>(
     let Dims { t: nt, b, h, .. } = dm;
     let g = 3 * h;
     let ob = dm.bias_offset();
-    let wh = view(&p[j * h * g..(j + 1) * h * g], h, g);
+    // W_h^T by rows, once: the per-step products then read it without a copy.
+    let wht = transposed(&p[j * h * g..(j + 1) * h * g], h, g);
+    let wh_t = view(&wht, g, h);
     // Every step's hidden-gate gradient (time index order), for one weight-gradient GEMM at the end.
     let mut dgh_all = vec![T::zero(); nt * b * g];
     let mut dbh = vec![T::zero(); g];
@@ -205,7 +207,7 @@ fn backward_band<T: Real>(
         gemm(
             one,
             &dgh_v,
-            &wh.t(),
+            &wh_t,
             one,
             &mut ArrayViewMut2::from_shape((b, h), &mut dh_prev[..]).expect("size"),
         );

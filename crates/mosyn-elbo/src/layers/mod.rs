@@ -19,3 +19,10 @@ pub use gru_scan::{band_gru_scan, band_gru_scan_gates};
 pub use linear::{BandLinear, Linear};
 pub use mlp::{BandMlp, Mlp};
 pub use prior::BandPrior;
+
+/// The pieces of the fused CPU kernels, for model crates that write their own (the VRNN's fused cell): the float
+/// types, views of storage, and the product.
+pub mod kernels {
+    pub use super::gemm::gemm;
+    pub use super::real::{Real, transposed, values, view};
+}

@@ -5,7 +5,7 @@ use candle_core::{CpuStorage, Result, Tensor};
 use ndarray::{ArrayView2, ArrayViewMut2, LinalgScalar};
 
 /// The float types the fused kernels run in.
-pub(crate) trait Real:
+pub trait Real:
     LinalgScalar + PartialOrd + std::ops::AddAssign + std::ops::MulAssign + Send + Sync + std::fmt::Debug
 {
     /// `1 / (1 + exp(-x))`.
@@ -20,6 +20,8 @@ pub(crate) trait Real:
     fn exp(self) -> Self;
     /// Natural logarithm.
     fn ln(self) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
     /// From an `f64` constant.
     fn from_f64(v: f64) -> Self;
     /// As `f64` (for accumulation).
@@ -74,31 +76,44 @@ pub(crate) fn ln_f32(x: f32) -> f32 {
 }
 
 impl Real for f32 {
+    #[inline]
     fn sigmoid(self) -> Self {
         1.0 / (1.0 + exp_f32(-self))
     }
+    #[inline]
     fn tanh(self) -> Self {
         // 2 sigmoid(2x) - 1: one exp, faster than libm's tanhf (as in `fast_tanh`).
         2.0 / (1.0 + exp_f32(-2.0 * self)) - 1.0
     }
+    #[inline]
     fn slice(s: &CpuStorage) -> Option<&[Self]> {
         if let CpuStorage::F32(v) = s { Some(v) } else { None }
     }
+    #[inline]
     fn storage(v: Vec<Self>) -> CpuStorage {
         CpuStorage::F32(v)
     }
+    #[inline]
     fn exp(self) -> Self {
         exp_f32(self)
     }
+    #[inline]
     fn ln(self) -> Self {
         ln_f32(self)
     }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    #[inline]
     fn from_f64(v: f64) -> Self {
         v as f32
     }
+    #[inline]
     fn to_f64(self) -> f64 {
         f64::from(self)
     }
+    #[inline]
     fn gemm(
         alpha: Self,
         a: &ArrayView2<'_, Self>,
@@ -111,30 +126,43 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
+    #[inline]
     fn sigmoid(self) -> Self {
         1.0 / (1.0 + (-self).exp())
     }
+    #[inline]
     fn tanh(self) -> Self {
         2.0 / (1.0 + (-2.0 * self).exp()) - 1.0
     }
+    #[inline]
     fn slice(s: &CpuStorage) -> Option<&[Self]> {
         if let CpuStorage::F64(v) = s { Some(v) } else { None }
     }
+    #[inline]
     fn storage(v: Vec<Self>) -> CpuStorage {
         CpuStorage::F64(v)
     }
+    #[inline]
     fn exp(self) -> Self {
         f64::exp(self)
     }
+    #[inline]
     fn ln(self) -> Self {
         f64::ln(self)
     }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline]
     fn from_f64(v: f64) -> Self {
         v
     }
+    #[inline]
     fn to_f64(self) -> f64 {
         self
     }
+    #[inline]
     fn gemm(
         alpha: Self,
         a: &ArrayView2<'_, Self>,
@@ -147,12 +175,24 @@ impl Real for f64 {
 }
 
 /// `rows x cols` row-major view of `s`.
-pub(crate) fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_, T> {
+pub fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_, T> {
     ArrayView2::from_shape((rows, cols), s).expect("sizes checked by the caller")
 }
 
+/// `w` (`rows x cols`, row-major) transposed, row-major: products with `W^T` then read B by rows, with no copy
+/// per call.
+pub fn transposed<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
+    let mut out = vec![T::zero(); rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            out[c * rows + r] = w[r * cols + c];
+        }
+    }
+    out
+}
+
 /// The contiguous values of a CPU tensor.
-pub(crate) fn values<T: Real + candle_core::WithDType>(x: &Tensor) -> Result<Vec<T>> {
+pub fn values<T: Real + candle_core::WithDType>(x: &Tensor) -> Result<Vec<T>> {
     x.flatten_all()?.to_vec1::<T>()
 }
 

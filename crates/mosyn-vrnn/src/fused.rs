@@ -1,0 +1,511 @@
+//! The VRNN's per-frame recurrence for all frames of all bands as one candle op with a hand-written backward
+//! through time: per band and frame, from `h_{t-1}` and the frame's projections `a_t = from_x(φ^x(x_t))`,
+//! `hh = from_h(h)`, `e = tanh(a_t[..M] + hh[..M])`, `[μ, r] = enc_out(e)`, `σ² = softplus(r) + floor`,
+//! `z = μ + σ ε`, `φ^z = tanh(φ^z_lin(z))`, `gi = a_t[M..] + from_z(φ^z)`, and the GRU update from `gi` and
+//! `hh[M..]`. The op returns, per frame, `[h_{t-1}, φ^z, μ, σ², z]`; the prior and the decoder read those after
+//! it. Same values as the stepped candle graph (`Vrnn::filter`, tanh activations), tested to 1e-10.
+//!
+//! One op instead of ~40 graph nodes per frame forward and backward; the weight gradients are one product over
+//! all frames each.
+
+use std::any::Any;
+use std::sync::Mutex;
+
+use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
+use mosyn_elbo::layers::kernels::{Real, gemm, transposed, values, view};
+use ndarray::ArrayViewMut2;
+
+/// Sizes: bands, frames, rows, GRU state, encoder width, latent, features.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sizes {
+    pub k: usize,
+    pub t: usize,
+    pub n: usize,
+    pub h: usize,
+    pub m: usize,
+    pub z: usize,
+    pub f: usize,
+}
+
+impl Sizes {
+    /// `from_h`'s output width, `M + 3H`.
+    fn w(&self) -> usize {
+        self.m + 3 * self.h
+    }
+    /// The output row: `[h, φ^z, μ, σ², z]`.
+    pub fn out(&self) -> usize {
+        self.h + self.f + 3 * self.z
+    }
+    /// `(rows, cols)` of the eight packed parameters, per band, in order: `W_h, b_h, W_q, b_q, W_z, b_z, W_g, b_g`.
+    fn shapes(&self) -> [(usize, usize); 8] {
+        let (h, m, z, f, w) = (self.h, self.m, self.z, self.f, self.w());
+        [(h, w), (1, w), (m, 2 * z), (1, 2 * z), (z, f), (1, f), (f, 3 * h), (1, 3 * h)]
+    }
+    /// Offsets of the eight parameters (each `K` bands long) in the packed vector, and its length.
+    fn offsets(&self) -> ([usize; 8], usize) {
+        let mut o = [0; 8];
+        let mut at = 0;
+        for (i, (r, c)) in self.shapes().iter().enumerate() {
+            o[i] = at;
+            at += self.k * r * c;
+        }
+        (o, at)
+    }
+}
+
+/// The op; `floor` is the variance floor.
+pub(crate) struct FilterOp {
+    pub sizes: Sizes,
+    pub floor: f64,
+    cache: Mutex<Option<Box<dyn Any + Send>>>,
+}
+
+impl FilterOp {
+    pub fn new(sizes: Sizes, floor: f64) -> FilterOp {
+        FilterOp { sizes, floor, cache: Mutex::new(None) }
+    }
+}
+
+/// One band's parameters as slices.
+struct Band<'a, T> {
+    wh: &'a [T],
+    bh: &'a [T],
+    wq: &'a [T],
+    bq: &'a [T],
+    wz: &'a [T],
+    bz: &'a [T],
+    wg: &'a [T],
+    bg: &'a [T],
+}
+
+fn band<'a, T: Real>(p: &'a [T], s: &Sizes, j: usize) -> Band<'a, T> {
+    let (o, _) = s.offsets();
+    let sh = s.shapes();
+    let part = |i: usize| {
+        let len = sh[i].0 * sh[i].1;
+        &p[o[i] + j * len..o[i] + (j + 1) * len]
+    };
+    Band {
+        wh: part(0),
+        bh: part(1),
+        wq: part(2),
+        bq: part(3),
+        wz: part(4),
+        bz: part(5),
+        wg: part(6),
+        bg: part(7),
+    }
+}
+
+/// What the backward pass keeps of one band's forward pass, all frames in order: `hh` (`T N x W`), `e`
+/// (`T N x M`), the raw variances (`T N x Z`), `σ` (`T N x Z`), and the gates `r`, `u`, `n` (`T N x H` each).
+struct Cache<T> {
+    hh: Vec<T>,
+    e: Vec<T>,
+    raw: Vec<T>,
+    sd: Vec<T>,
+    r: Vec<T>,
+    u: Vec<T>,
+    nn: Vec<T>,
+}
+
+/// `y = x W + b` for `rows` rows into `y` (`rows x cols`).
+fn affine<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, cols: usize, y: &mut [T]) {
+    for row in y.chunks_exact_mut(cols) {
+        row.copy_from_slice(b);
+    }
+    gemm(
+        T::one(),
+        &view(x, rows, inner),
+        &view(w, inner, cols),
+        T::one(),
+        &mut ArrayViewMut2::from_shape((rows, cols), y).expect("size"),
+    );
+}
+
+fn softplus<T: Real>(r: T) -> T {
+    let zero = T::zero();
+    let (a, neg_abs) = if r > zero { (r, zero - r) } else { (zero, r) };
+    a + (T::one() + neg_abs.exp()).ln()
+}
+
+/// The forward pass of band `j`: writes its `(T, N, O)` output rows, returns the cache.
+fn forward_band<T: Real>(
+    p: &[T],
+    a: &[T],
+    eps: &[T],
+    s: &Sizes,
+    floor: T,
+    j: usize,
+    out: &mut [T],
+) -> Cache<T> {
+    let Sizes { t: nt, n, h, m, z, f, .. } = *s;
+    let (w, o) = (s.w(), s.out());
+    let b = band(p, s, j);
+    let mut c = Cache {
+        hh: vec![T::zero(); nt * n * w],
+        e: vec![T::zero(); nt * n * m],
+        raw: vec![T::zero(); nt * n * z],
+        sd: vec![T::zero(); nt * n * z],
+        r: vec![T::zero(); nt * n * h],
+        u: vec![T::zero(); nt * n * h],
+        nn: vec![T::zero(); nt * n * h],
+    };
+    let mut hcur = vec![T::zero(); n * h];
+    let (mut q, mut zs, mut fz, mut gz) = (
+        vec![T::zero(); n * 2 * z],
+        vec![T::zero(); n * z],
+        vec![T::zero(); n * f],
+        vec![T::zero(); n * 3 * h],
+    );
+    for t in 0..nt {
+        let at = &a[t * n * w..(t + 1) * n * w];
+        let hh = &mut c.hh[t * n * w..(t + 1) * n * w];
+        affine(&hcur, b.wh, b.bh, n, h, w, hh);
+        let e = &mut c.e[t * n * m..(t + 1) * n * m];
+        for row in 0..n {
+            for i in 0..m {
+                e[row * m + i] = (at[row * w + i] + hh[row * w + i]).tanh();
+            }
+        }
+        affine(e, b.wq, b.bq, n, m, 2 * z, &mut q);
+        let orow = &mut out[t * n * o..(t + 1) * n * o];
+        for row in 0..n {
+            for i in 0..z {
+                let raw = q[row * 2 * z + z + i];
+                let var = softplus(raw) + floor;
+                let sd = var.sqrt();
+                let mu = q[row * 2 * z + i];
+                let zi = mu + sd * eps[(t * n + row) * z + i];
+                let at_c = (t * n + row) * z + i;
+                c.raw[at_c] = raw;
+                c.sd[at_c] = sd;
+                zs[row * z + i] = zi;
+                let base = row * o + h + f;
+                orow[base + i] = mu;
+                orow[base + z + i] = var;
+                orow[base + 2 * z + i] = zi;
+            }
+        }
+        affine(&zs, b.wz, b.bz, n, z, f, &mut fz);
+        for v in &mut fz {
+            *v = v.tanh();
+        }
+        affine(&fz, b.wg, b.bg, n, f, 3 * h, &mut gz);
+        for row in 0..n {
+            orow[row * o..row * o + h].copy_from_slice(&hcur[row * h..(row + 1) * h]);
+            orow[row * o + h..row * o + h + f].copy_from_slice(&fz[row * f..(row + 1) * f]);
+            for i in 0..h {
+                let gi = |g: usize| at[row * w + m + g * h + i] + gz[row * 3 * h + g * h + i];
+                let gh = |g: usize| hh[row * w + m + g * h + i];
+                let r = (gi(0) + gh(0)).sigmoid();
+                let u = (gi(1) + gh(1)).sigmoid();
+                let nv = (gi(2) + r * gh(2)).tanh();
+                let k = (t * n + row) * h + i;
+                c.r[k] = r;
+                c.u[k] = u;
+                c.nn[k] = nv;
+                let hp = hcur[row * h + i];
+                hcur[row * h + i] = nv + u * (hp - nv);
+            }
+        }
+    }
+    c
+}
+
+/// `acc (rows x cols) = x^T y` summed over all frames' rows: `x` is `(R, rows)`, `y` is `(R, cols)`.
+fn weight_grad<T: Real>(x: &[T], y: &[T], r: usize, rows: usize, cols: usize, acc: &mut [T]) {
+    gemm(
+        T::one(),
+        &view(x, r, rows).t(),
+        &view(y, r, cols),
+        T::zero(),
+        &mut ArrayViewMut2::from_shape((rows, cols), acc).expect("size"),
+    );
+}
+
+fn col_sums<T: Real>(y: &[T], cols: usize, acc: &mut [T]) {
+    for row in y.chunks_exact(cols) {
+        for (a, v) in acc.iter_mut().zip(row) {
+            *a += *v;
+        }
+    }
+}
+
+/// `out (rows x inner) = g (rows x cols) W^T`, from `wt` = `W^T` by rows (`cols x inner`), accumulated when
+/// `add`.
+fn back<T: Real>(g: &[T], wt: &[T], rows: usize, inner: usize, cols: usize, add: bool, out: &mut [T]) {
+    let beta = if add { T::one() } else { T::zero() };
+    gemm(
+        T::one(),
+        &view(g, rows, cols),
+        &view(wt, cols, inner),
+        beta,
+        &mut ArrayViewMut2::from_shape((rows, inner), out).expect("size"),
+    );
+}
+
+/// The backward pass of band `j`: gradient of its `a` rows into `da`, of its parameters into `gp`.
+#[allow(clippy::too_many_arguments)]
+fn backward_band<T: Real>(
+    p: &[T],
+    out: &[T],
+    eps: &[T],
+    s: &Sizes,
+    c: &Cache<T>,
+    g: &[T],
+    j: usize,
+    da: &mut [T],
+    gp: &mut [T],
+) {
+    let Sizes { t: nt, n, h, m, z, f, .. } = *s;
+    let (w, o) = (s.w(), s.out());
+    let b = band(p, s, j);
+    let one = T::one();
+    let half = T::from_f64(0.5);
+    let rn = nt * n;
+    // The transposed weights by rows, once per band.
+    let (wgt, wzt, wqt, wht) = (
+        transposed(b.wg, f, 3 * h),
+        transposed(b.wz, z, f),
+        transposed(b.wq, m, 2 * z),
+        transposed(b.wh, h, w),
+    );
+    // All frames' gradients of the maps' outputs, for one weight-gradient product each at the end.
+    let (mut dhh, mut dq, mut dfzp, mut dgz) = (
+        vec![T::zero(); rn * w],
+        vec![T::zero(); rn * 2 * z],
+        vec![T::zero(); rn * f],
+        vec![T::zero(); rn * 3 * h],
+    );
+    let mut dh = vec![T::zero(); n * h]; // gradient of the state after the current frame
+    let (mut dfz, mut dz, mut de) = (vec![T::zero(); n * f], vec![T::zero(); n * z], vec![T::zero(); n * m]);
+    let mut dh_prev = vec![T::zero(); n * h];
+    for t in (0..nt).rev() {
+        let orow = &out[t * n * o..(t + 1) * n * o];
+        let grow = &g[t * n * o..(t + 1) * n * o];
+        let hh = &c.hh[t * n * w..(t + 1) * n * w];
+        let dat = &mut da[t * n * w..(t + 1) * n * w];
+        let dhh_t = &mut dhh[t * n * w..(t + 1) * n * w];
+        let dgz_t = &mut dgz[t * n * 3 * h..(t + 1) * n * 3 * h];
+        // GRU.
+        for row in 0..n {
+            for i in 0..h {
+                let k = (t * n + row) * h + i;
+                let (r, u, nv) = (c.r[k], c.u[k], c.nn[k]);
+                let hp = orow[row * o + i];
+                let dhi = dh[row * h + i];
+                let dn = dhi * (one - u);
+                let du = dhi * (hp - nv);
+                dh_prev[row * h + i] = dhi * u + grow[row * o + i];
+                let dnp = dn * (one - nv * nv);
+                let ghn = hh[row * w + m + 2 * h + i];
+                let drp = dnp * ghn * r * (one - r);
+                let dup = du * u * (one - u);
+                for (g_idx, v) in [drp, dup, dnp].into_iter().enumerate() {
+                    dat[row * w + m + g_idx * h + i] = v;
+                    dgz_t[row * 3 * h + g_idx * h + i] = v;
+                }
+                dhh_t[row * w + m + i] = drp;
+                dhh_t[row * w + m + h + i] = dup;
+                dhh_t[row * w + m + 2 * h + i] = dnp * r;
+            }
+        }
+        // φ^z and from_z: dfz = dgz W_g^T + upstream; through tanh.
+        back(dgz_t, &wgt, n, f, 3 * h, false, &mut dfz);
+        let dfzp_t = &mut dfzp[t * n * f..(t + 1) * n * f];
+        for row in 0..n {
+            for i in 0..f {
+                let fz = orow[row * o + h + i];
+                dfzp_t[row * f + i] = (dfz[row * f + i] + grow[row * o + h + i]) * (one - fz * fz);
+            }
+        }
+        back(dfzp_t, &wzt, n, z, f, false, &mut dz);
+        // The sample and the head.
+        let dq_t = &mut dq[t * n * 2 * z..(t + 1) * n * 2 * z];
+        for row in 0..n {
+            for i in 0..z {
+                let base = row * o + h + f;
+                let k = (t * n + row) * z + i;
+                let dzi = dz[row * z + i] + grow[base + 2 * z + i];
+                let dmu = dzi + grow[base + i];
+                let dvar = dzi * eps[k] * half / c.sd[k] + grow[base + z + i];
+                dq_t[row * 2 * z + i] = dmu;
+                dq_t[row * 2 * z + z + i] = dvar * c.raw[k].sigmoid();
+            }
+        }
+        back(dq_t, &wqt, n, m, 2 * z, false, &mut de);
+        let e = &c.e[t * n * m..(t + 1) * n * m];
+        for row in 0..n {
+            for i in 0..m {
+                let ev = e[row * m + i];
+                let d = de[row * m + i] * (one - ev * ev);
+                dat[row * w + i] = d;
+                dhh_t[row * w + i] = d;
+            }
+        }
+        // dh for the frame before: through from_h, plus the GRU's direct path and the output's h_{t-1}.
+        back(dhh_t, &wht, n, h, w, true, &mut dh_prev);
+        std::mem::swap(&mut dh, &mut dh_prev);
+    }
+    // Weight gradients, one product over all frames each.
+    let (offs, _) = s.offsets();
+    let sh = s.shapes();
+    let slot = |i: usize| {
+        let len = sh[i].0 * sh[i].1;
+        offs[i] + j * len..offs[i] + (j + 1) * len
+    };
+    let mut hs = vec![T::zero(); rn * h];
+    let mut zs = vec![T::zero(); rn * z];
+    let mut fzs = vec![T::zero(); rn * f];
+    for r in 0..rn {
+        hs[r * h..(r + 1) * h].copy_from_slice(&out[r * o..r * o + h]);
+        fzs[r * f..(r + 1) * f].copy_from_slice(&out[r * o + h..r * o + h + f]);
+        zs[r * z..(r + 1) * z].copy_from_slice(&out[r * o + h + f + 2 * z..r * o + h + f + 3 * z]);
+    }
+    weight_grad(&hs, &dhh, rn, h, w, &mut gp[slot(0)]);
+    col_sums(&dhh, w, &mut gp[slot(1)]);
+    weight_grad(&c.e, &dq, rn, m, 2 * z, &mut gp[slot(2)]);
+    col_sums(&dq, 2 * z, &mut gp[slot(3)]);
+    weight_grad(&zs, &dfzp, rn, z, f, &mut gp[slot(4)]);
+    col_sums(&dfzp, f, &mut gp[slot(5)]);
+    weight_grad(&fzs, &dgz, rn, f, 3 * h, &mut gp[slot(6)]);
+    col_sums(&dgz, 3 * h, &mut gp[slot(7)]);
+}
+
+impl FilterOp {
+    fn fwd<T: Real>(&self, p: &[T], a: &[T], eps: &[T]) -> Vec<T> {
+        let s = self.sizes;
+        let (ba, be, bo) = (s.t * s.n * s.w(), s.t * s.n * s.z, s.t * s.n * s.out());
+        let mut out = vec![T::zero(); s.k * bo];
+        let caches: Vec<Cache<T>> = out
+            .chunks_mut(bo)
+            .enumerate()
+            .map(|(j, o)| {
+                forward_band(
+                    p,
+                    &a[j * ba..(j + 1) * ba],
+                    &eps[j * be..(j + 1) * be],
+                    &s,
+                    <T as Real>::from_f64(self.floor),
+                    j,
+                    o,
+                )
+            })
+            .collect();
+        if let Ok(mut slot) = self.cache.lock() {
+            *slot = Some(Box::new(caches));
+        }
+        out
+    }
+
+    fn bwd_t<T: Real + candle_core::WithDType>(
+        &self,
+        p: &Tensor,
+        a: &Tensor,
+        eps: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Tensor, Tensor)> {
+        let s = self.sizes;
+        let (ba, be, bo) = (s.t * s.n * s.w(), s.t * s.n * s.z, s.t * s.n * s.out());
+        let (pv, av, ev) = (values::<T>(p)?, values::<T>(a)?, values::<T>(eps)?);
+        let (ov, gv) = (values::<T>(res)?, values::<T>(&grad.to_dtype(p.dtype())?)?);
+        let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
+        let caches: Vec<Cache<T>> = match kept.and_then(|c| c.downcast::<Vec<Cache<T>>>().ok()) {
+            Some(c) => *c,
+            None => {
+                let mut scratch = vec![T::zero(); bo];
+                (0..s.k)
+                    .map(|j| {
+                        forward_band(
+                            &pv,
+                            &av[j * ba..(j + 1) * ba],
+                            &ev[j * be..(j + 1) * be],
+                            &s,
+                            <T as Real>::from_f64(self.floor),
+                            j,
+                            &mut scratch,
+                        )
+                    })
+                    .collect()
+            }
+        };
+        let (_, plen) = s.offsets();
+        let mut gp = vec![T::zero(); plen];
+        let mut da = vec![T::zero(); s.k * ba];
+        for (j, c) in caches.iter().enumerate() {
+            let daj = &mut da[j * ba..(j + 1) * ba];
+            backward_band(
+                &pv,
+                &ov[j * bo..(j + 1) * bo],
+                &ev[j * be..(j + 1) * be],
+                &s,
+                c,
+                &gv[j * bo..(j + 1) * bo],
+                j,
+                daj,
+                &mut gp,
+            );
+        }
+        Ok((Tensor::from_vec(gp, plen, p.device())?, Tensor::from_vec(da, a.shape(), a.device())?))
+    }
+}
+
+fn contiguous<'a, T: Real>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [T]> {
+    let Some(v) = T::slice(s) else {
+        candle_core::bail!("vrnn filter: {what} must be f32 or f64 like the weights")
+    };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => candle_core::bail!("vrnn filter: {what} not contiguous"),
+    }
+}
+
+impl CustomOp3 for FilterOp {
+    fn name(&self) -> &'static str {
+        "vrnn-filter"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let s = self.sizes;
+        let out = match s1 {
+            CpuStorage::F32(_) => f32::storage(self.fwd(
+                contiguous::<f32>(s1, l1, "weights")?,
+                contiguous(s2, l2, "projections")?,
+                contiguous(s3, l3, "noise")?,
+            )),
+            CpuStorage::F64(_) => f64::storage(self.fwd(
+                contiguous::<f64>(s1, l1, "weights")?,
+                contiguous(s2, l2, "projections")?,
+                contiguous(s3, l3, "noise")?,
+            )),
+            _ => candle_core::bail!("vrnn filter: f32 or f64 only"),
+        };
+        Ok((out, Shape::from((s.k, s.t, s.n, s.out()))))
+    }
+
+    fn bwd(
+        &self,
+        p: &Tensor,
+        a: &Tensor,
+        eps: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (gp, ga) = match p.dtype() {
+            DType::F32 => self.bwd_t::<f32>(p, a, eps, res, grad)?,
+            DType::F64 => self.bwd_t::<f64>(p, a, eps, res, grad)?,
+            other => candle_core::bail!("vrnn filter: f32 or f64 only, got {other:?}"),
+        };
+        Ok((Some(gp), Some(ga), None))
+    }
+}
