@@ -15,7 +15,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan};
+use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
     FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
 };
@@ -65,7 +65,15 @@ impl Storn {
 
     /// Every generative state for latents `z` and frames `xs` (teacher forcing on `x_{t-1}`): `(K, T, N, H)`.
     fn states(&self, z: &Tensor, xs: &Tensor) -> Result<Tensor> {
-        band_gru_scan(&self.generative, &Tensor::cat(&[z, &previous_frames(xs)?], 3)?, false)
+        // The input gates [z_t, x_{t-1}] W + b as z W_z + b plus x_{t-1} W_x: no concatenation of a tracked
+        // tensor (whose backward copies strided columns), and no gradient for the data part's input.
+        let (w, zl) = (&self.generative.input, self.cfg.latent);
+        let from_z = BandMlp::from(BandLinear { weight: w.weight.narrow(1, 0, zl)?, bias: w.bias.clone() });
+        let wx = w.weight.narrow(1, zl, self.dims)?;
+        let from_x = BandMlp::from(BandLinear { bias: w.bias.zeros_like()?, weight: wx });
+        let gi = (per_frame(z, |x| from_z.forward_fused(x))?
+            + per_frame(&previous_frames(xs)?, |x| from_x.forward_fused(x))?)?;
+        band_gru_scan_gates(&self.generative.hidden, &gi, false)
     }
 
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {

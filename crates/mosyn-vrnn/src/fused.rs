@@ -12,7 +12,7 @@ use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::layers::kernels::{Real, gemm, transposed, values, view};
+use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, transposed, values, view};
 use ndarray::ArrayViewMut2;
 
 /// Sizes: bands, frames, rows, GRU state, encoder width, latent, features.
@@ -152,6 +152,8 @@ fn forward_band<T: Real>(
         nn: vec![T::zero(); nt * n * h],
     };
     let mut hcur = vec![T::zero(); n * h];
+    // from_h's bias already sits in `hh`; the GRU rows need no other.
+    let (no_bias, mut gi, mut ghn) = (vec![T::zero(); 3 * h], vec![T::zero(); 3 * h], vec![T::zero(); h]);
     let (mut q, mut zs, mut fz, mut gz) = (
         vec![T::zero(); n * 2 * z],
         vec![T::zero(); n * z],
@@ -195,19 +197,23 @@ fn forward_band<T: Real>(
         for row in 0..n {
             orow[row * o..row * o + h].copy_from_slice(&hcur[row * h..(row + 1) * h]);
             orow[row * o + h..row * o + h + f].copy_from_slice(&fz[row * f..(row + 1) * f]);
-            for i in 0..h {
-                let gi = |g: usize| at[row * w + m + g * h + i] + gz[row * 3 * h + g * h + i];
-                let gh = |g: usize| hh[row * w + m + g * h + i];
-                let r = (gi(0) + gh(0)).sigmoid();
-                let u = (gi(1) + gh(1)).sigmoid();
-                let nv = (gi(2) + r * gh(2)).tanh();
-                let k = (t * n + row) * h + i;
-                c.r[k] = r;
-                c.u[k] = u;
-                c.nn[k] = nv;
-                let hp = hcur[row * h + i];
-                hcur[row * h + i] = nv + u * (hp - nv);
+            for ((g, a), zz) in
+                gi.iter_mut().zip(&at[row * w + m..(row + 1) * w]).zip(&gz[row * 3 * h..(row + 1) * 3 * h])
+            {
+                *g = *a + *zz;
             }
+            let k = (t * n + row) * h..(t * n + row + 1) * h;
+            gru_row(
+                &gi,
+                &hh[row * w + m..(row + 1) * w],
+                &no_bias,
+                &orow[row * o..row * o + h],
+                &mut c.r[k.clone()],
+                &mut c.u[k.clone()],
+                &mut ghn,
+                &mut c.nn[k],
+                &mut hcur[row * h..(row + 1) * h],
+            );
         }
     }
     c

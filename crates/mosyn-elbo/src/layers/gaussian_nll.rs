@@ -36,6 +36,19 @@ fn softplus<T: Real>(r: T) -> T {
     a + (T::one() + neg_abs.exp()).ln()
 }
 
+/// The sum of `v` in 8 interleaved partial sums (vectorisable, unlike one running sum).
+fn lane_sum<T: Real>(v: &[T]) -> T {
+    let mut lanes = [T::zero(); 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (l, x) in lanes.iter_mut().zip(c) {
+            *l += *x;
+        }
+    }
+    lanes.iter().chain(rest).fold(T::zero(), |a, b| a + *b)
+}
+
 impl HeadOp {
     fn fwd<T: Real>(&self, raw: &[T], x: &[T]) -> Vec<T> {
         let (d, floor) = (self.d, T::from_f64(self.floor));
@@ -44,15 +57,17 @@ impl HeadOp {
         (0..self.k)
             .map(|j| {
                 let mut acc = 0.0f64;
+                // Elementwise into a row buffer (loops without a carried sum vectorise), then summed in lanes.
+                let mut ll = vec![T::zero(); d];
                 for row in j * self.m..(j + 1) * self.m {
                     let (r, xr) = (&raw[row * 2 * d..(row + 1) * 2 * d], &x[row * d..(row + 1) * d]);
-                    let mut s = T::zero();
-                    for i in 0..d {
-                        let v = softplus(r[d + i]) + floor;
-                        let e = xr[i] - r[i];
-                        s += half * (c + v.ln() + e * e / v);
+                    let (mu, rv) = r.split_at(d);
+                    for (((l, &m), &rr), &xv) in ll.iter_mut().zip(mu).zip(rv).zip(xr) {
+                        let v = softplus(rr) + floor;
+                        let e = xv - m;
+                        *l = half * (c + v.ln() + e * e / v);
                     }
-                    acc += s.to_f64();
+                    acc += lane_sum(&ll).to_f64();
                 }
                 T::from_f64(acc)
             })
@@ -65,16 +80,16 @@ impl HeadOp {
         let mut out = vec![T::zero(); raw.len()];
         for (j, &gj) in g.iter().enumerate().take(self.k) {
             for row in j * self.m..(j + 1) * self.m {
-                let r = &raw[row * 2 * d..(row + 1) * 2 * d];
+                let (mu, rv) = raw[row * 2 * d..(row + 1) * 2 * d].split_at(d);
                 let xr = &x[row * d..(row + 1) * d];
-                let o = &mut out[row * 2 * d..(row + 1) * 2 * d];
-                for i in 0..d {
-                    let v = softplus(r[d + i]) + floor;
+                let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
+                for ((((dm, dv), &m), &rr), &xv) in om.iter_mut().zip(ov.iter_mut()).zip(mu).zip(rv).zip(xr) {
+                    let v = softplus(rr) + floor;
                     let inv = one / v;
-                    let e = xr[i] - r[i];
-                    o[i] = gj * e * inv;
+                    let e = xv - m;
+                    *dm = gj * e * inv;
                     // d/dv = (e^2 / v^2 - 1 / v) / 2; dv/dr = sigmoid(r).
-                    o[d + i] = gj * half * (e * e * inv * inv - inv) * r[d + i].sigmoid();
+                    *dv = gj * half * (e * e * inv * inv - inv) * rr.sigmoid();
                 }
             }
         }

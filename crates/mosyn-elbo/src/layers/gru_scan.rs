@@ -15,7 +15,7 @@ use ndarray::ArrayViewMut2;
 use super::gru::BandGruCell;
 use super::linear::BandLinear;
 use super::mlp::BandMlp;
-use super::real::{Real, transposed, values, view};
+use super::real::{Real, gru_row, transposed, values, view};
 
 /// Runs `cell` over `xs` (`(K, T, B, D)`) from a zero state, forwards in time or (`reverse`) backwards; returns
 /// every state, `(K, T, B, H)`, where entry `t` is the state after reading `x_t` (so with `reverse` the final
@@ -122,24 +122,20 @@ fn forward_band<T: Real>(p: &[T], gi: &[T], dm: Dims, j: usize, reverse: bool, o
             &mut ArrayViewMut2::from_shape((b, g), &mut gh[..]).expect("size"),
         );
         let o = &mut out[t * b * h..(t + 1) * b * h];
+        cc.h_prev[t * b * h..(t + 1) * b * h].copy_from_slice(&hcur);
         for row in 0..b {
-            let gir = &gi[(t * b + row) * g..(t * b + row + 1) * g];
-            let ghr = &gh[row * g..(row + 1) * g];
-            for c in 0..h {
-                let i = row * h + c;
-                let r = (gir[c] + ghr[c] + bh[c]).sigmoid();
-                let z = (gir[h + c] + ghr[h + c] + bh[h + c]).sigmoid();
-                let ghn = ghr[2 * h + c] + bh[2 * h + c];
-                let n = (gir[2 * h + c] + r * ghn).tanh();
-                let hp = hcur[i];
-                o[i] = n + z * (hp - n);
-                let at = t * b * h + i;
-                cc.h_prev[at] = hp;
-                cc.r[at] = r;
-                cc.z[at] = z;
-                cc.n[at] = n;
-                cc.ghn[at] = ghn;
-            }
+            let at = (t * b + row) * h..(t * b + row + 1) * h;
+            gru_row(
+                &gi[(t * b + row) * g..(t * b + row + 1) * g],
+                &gh[row * g..(row + 1) * g],
+                bh,
+                &hcur[row * h..(row + 1) * h],
+                &mut cc.r[at.clone()],
+                &mut cc.z[at.clone()],
+                &mut cc.ghn[at.clone()],
+                &mut cc.n[at],
+                &mut o[row * h..(row + 1) * h],
+            );
         }
         hcur.copy_from_slice(o);
     }
