@@ -96,7 +96,7 @@ impl ExpmapSkeleton {
         if width == 117 {
             return Ok(Self::cmu().clone());
         }
-        if width < 6 || (width - 3) % 3 != 0 {
+        if width < 6 || !(width - 3).is_multiple_of(3) {
             return Err(Error::usage(format!("{width} values per row is not 3 + 3 * joints")));
         }
         let joints = (width - 3) / 3;

@@ -115,18 +115,16 @@ fn check_repr(layout: &Layout, repr: Representation) -> Result<()> {
             "a plain matrix has no rotations: representation {repr} needs a skeleton"
         )));
     }
-    if matches!(repr, Representation::Expmap | Representation::Quaternion) {
-        if let Layout::Bvh(s) = layout {
-            if let Some(j) =
-                s.joints.iter().find(|j| !j.rotation_axes().is_empty() && j.rotation_order().is_none())
-            {
-                return Err(Error::usage(format!(
-                    "joint {} has {} rotation channels: representation {repr} needs 3",
-                    j.name,
-                    j.rotation_axes().len()
-                )));
-            }
-        }
+    if matches!(repr, Representation::Expmap | Representation::Quaternion)
+        && let Layout::Bvh(s) = layout
+        && let Some(j) =
+            s.joints.iter().find(|j| !j.rotation_axes().is_empty() && j.rotation_order().is_none())
+    {
+        return Err(Error::usage(format!(
+            "joint {} has {} rotation channels: representation {repr} needs 3",
+            j.name,
+            j.rotation_axes().len()
+        )));
     }
     Ok(())
 }

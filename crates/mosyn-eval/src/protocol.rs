@@ -122,7 +122,7 @@ impl Protocol {
 /// `rotmat2euler`, then the first 6 values (root position and orientation) zeroed.
 pub fn euler_rows(x: ArrayView2<'_, f64>) -> Result<Array2<f64>, EvalError> {
     let w = x.ncols();
-    if w < 6 || w % 3 != 0 {
+    if w < 6 || !w.is_multiple_of(3) {
         return Err(EvalError::Width { what: "expmap rows".into(), width: w });
     }
     let mut out = x.to_owned();

@@ -119,22 +119,22 @@ impl SolveOptions {
         if self.method == Method::Dopri5 && self.rtol == 0.0 && self.atol == 0.0 {
             return bad("rtol and atol cannot both be 0".into());
         }
-        if let Some(h) = self.step_size {
-            if !positive(h) {
-                return bad(format!("step_size must be positive, got {h}"));
-            }
+        if let Some(h) = self.step_size
+            && !positive(h)
+        {
+            return bad(format!("step_size must be positive, got {h}"));
         }
         for (name, v) in [("min_step", self.min_step), ("max_step", self.max_step)] {
-            if let Some(v) = v {
-                if !positive(v) {
-                    return bad(format!("{name} must be positive, got {v}"));
-                }
+            if let Some(v) = v
+                && !positive(v)
+            {
+                return bad(format!("{name} must be positive, got {v}"));
             }
         }
-        if let (Some(lo), Some(hi)) = (self.min_step, self.max_step) {
-            if lo > hi {
-                return bad(format!("min_step {lo} > max_step {hi}"));
-            }
+        if let (Some(lo), Some(hi)) = (self.min_step, self.max_step)
+            && lo > hi
+        {
+            return bad(format!("min_step {lo} > max_step {hi}"));
         }
         if self.max_steps == 0 {
             return bad("max_steps must be at least 1".into());

@@ -76,10 +76,10 @@ impl TrainConfig {
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return Err(format!("train: lr must be positive, got {}", self.lr));
         }
-        if let Some(c) = self.clip_grad_norm {
-            if !(c.is_finite() && c > 0.0) {
-                return Err(format!("train: clip_grad_norm must be positive, got {c}"));
-            }
+        if let Some(c) = self.clip_grad_norm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(format!("train: clip_grad_norm must be positive, got {c}"));
         }
         let factor_ok = self.nonfinite_lr_factor > 0.0 && self.nonfinite_lr_factor <= 1.0;
         if !(0.0..=1.0).contains(&self.kl_start) || !factor_ok {

@@ -189,10 +189,10 @@ impl<M: BandElbo> Trainer<M> {
             gn = grad_norm(&params, &grads)?;
             skipped = !gn.is_finite();
             if !skipped {
-                if let Some(c) = cfg.clip_grad_norm {
-                    if gn > c {
-                        scale_grads(&params, &mut grads, c / gn)?;
-                    }
+                if let Some(c) = cfg.clip_grad_norm
+                    && gn > c
+                {
+                    scale_grads(&params, &mut grads, c / gn)?;
                 }
                 self.optimizer.step(&params, &grads, lr)?;
             }

@@ -36,10 +36,10 @@ impl FusedBandMlp {
             parts.push(l.weight.flatten_all()?);
             parts.push(l.bias.flatten_all()?);
         }
-        if let Some(a) = linear {
-            if a.dims() != [k, d_in, d_in] || widths.last() != Some(&d_in) {
-                candle_core::bail!("fused MLP: linear part {:?} for widths {widths:?}", a.dims());
-            }
+        if let Some(a) = linear
+            && (a.dims() != [k, d_in, d_in] || widths.last() != Some(&d_in))
+        {
+            candle_core::bail!("fused MLP: linear part {:?} for widths {widths:?}", a.dims());
         }
         let packed = Tensor::cat(&parts, 0)?;
         let linear = match linear {
