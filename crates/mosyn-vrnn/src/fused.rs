@@ -2,8 +2,9 @@
 //! through time: per band and frame, from `h_{t-1}` and the frame's projections `a_t = from_x(φ^x(x_t))`,
 //! `hh = from_h(h)`, `e = tanh(a_t[..M] + hh[..M])`, `[μ, r] = enc_out(e)`, `σ² = softplus(r) + floor`,
 //! `z = μ + σ ε`, `φ^z = tanh(φ^z_lin(z))`, `gi = a_t[M..] + from_z(φ^z)`, and the GRU update from `gi` and
-//! `hh[M..]`. The op returns, per frame, `[h_{t-1}, φ^z, μ, σ², z]`; the prior and the decoder read those after
-//! it. Same values as the stepped candle graph (`Vrnn::filter`, tanh activations), tested to 1e-10.
+//! `hh[M..]`. The op returns, as flat segments, the decoder's input `[φ^z, h_{t-1}]`, `h_{t-1}` again (the
+//! prior's input), `μ`, `σ²` and `z` of every frame; the prior and the decoder read those after it, with no
+//! concatenation or strided slicing of tracked tensors. Same values as the stepped candle graph (`Vrnn::filter`, tanh activations), tested to 1e-10.
 //!
 //! One op instead of ~40 graph nodes per frame forward and backward; the weight gradients are one product over
 //! all frames each.
@@ -36,6 +37,24 @@ impl Sizes {
     pub fn out(&self) -> usize {
         self.h + self.f + 3 * self.z
     }
+    /// Widths of the op's output segments: the decoder's input `[φ^z, h_{t-1}]`, `h_{t-1}` (the prior's input),
+    /// `μ`, `σ²`, `z`; each segment is `(K, T, N, width)`, one after another in a flat output.
+    pub fn segments(&self) -> [usize; 5] {
+        [self.f + self.h, self.h, self.z, self.z, self.z]
+    }
+
+    /// Offset of each segment in the flat output, and its length.
+    pub fn segment_offsets(&self) -> ([usize; 5], usize) {
+        let rows = self.k * self.t * self.n;
+        let mut o = [0; 5];
+        let mut at = 0;
+        for (i, w) in self.segments().iter().enumerate() {
+            o[i] = at;
+            at += rows * w;
+        }
+        (o, at)
+    }
+
     /// `(rows, cols)` of the eight packed parameters, per band, in order: `W_h, b_h, W_q, b_q, W_z, b_z, W_g, b_g`.
     fn shapes(&self) -> [(usize, usize); 8] {
         let (h, m, z, f, w) = (self.h, self.m, self.z, self.f, self.w());
@@ -399,10 +418,52 @@ impl FilterOp {
                 )
             })
             .collect();
+        let ext = self.scatter(&out);
         if let Ok(mut slot) = self.cache.lock() {
-            *slot = Some(Box::new(caches));
+            *slot = Some(Box::new((caches, out)));
         }
-        out
+        ext
+    }
+
+    /// The internal rows `[h, φ^z, μ, σ², z]` (`(K, T, N, out)`) as the flat segmented output.
+    fn scatter<T: Real>(&self, internal: &[T]) -> Vec<T> {
+        let s = self.sizes;
+        let (o, (h, f, z)) = (s.out(), (s.h, s.f, s.z));
+        let (off, len) = s.segment_offsets();
+        let mut ext = vec![T::zero(); len];
+        for (r, row) in internal.chunks_exact(o).enumerate() {
+            let (hp, rest) = row.split_at(h);
+            let (fz, rest) = rest.split_at(f);
+            ext[off[0] + r * (f + h)..off[0] + r * (f + h) + f].copy_from_slice(fz);
+            ext[off[0] + r * (f + h) + f..off[0] + (r + 1) * (f + h)].copy_from_slice(hp);
+            ext[off[1] + r * h..off[1] + (r + 1) * h].copy_from_slice(hp);
+            for p in 0..3 {
+                ext[off[2 + p] + r * z..off[2 + p] + (r + 1) * z].copy_from_slice(&rest[p * z..(p + 1) * z]);
+            }
+        }
+        ext
+    }
+
+    /// The gradient of the segmented output as internal rows (the two copies of `h_{t-1}` summed).
+    fn gather<T: Real>(&self, ext: &[T]) -> Vec<T> {
+        let s = self.sizes;
+        let (o, (h, f, z)) = (s.out(), (s.h, s.f, s.z));
+        let (off, _) = s.segment_offsets();
+        let rows = s.k * s.t * s.n;
+        let mut internal = vec![T::zero(); rows * o];
+        for (r, row) in internal.chunks_exact_mut(o).enumerate() {
+            let dec = &ext[off[0] + r * (f + h)..off[0] + (r + 1) * (f + h)];
+            let hp = &ext[off[1] + r * h..off[1] + (r + 1) * h];
+            for ((d, a), b) in row[..h].iter_mut().zip(&dec[f..]).zip(hp) {
+                *d = *a + *b;
+            }
+            row[h..h + f].copy_from_slice(&dec[..f]);
+            for p in 0..3 {
+                row[h + f + p * z..h + f + (p + 1) * z]
+                    .copy_from_slice(&ext[off[2 + p] + r * z..off[2 + p] + (r + 1) * z]);
+            }
+        }
+        internal
     }
 
     fn bwd_t<T: Real + candle_core::WithDType>(
@@ -416,27 +477,32 @@ impl FilterOp {
         let s = self.sizes;
         let (ba, be, bo) = (s.t * s.n * s.w(), s.t * s.n * s.z, s.t * s.n * s.out());
         let (pv, av, ev) = (values::<T>(p)?, values::<T>(a)?, values::<T>(eps)?);
-        let (ov, gv) = (values::<T>(res)?, values::<T>(&grad.to_dtype(p.dtype())?)?);
+        let _ = res;
+        let gv = self.gather(&values::<T>(&grad.to_dtype(p.dtype())?)?);
         let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
-        let caches: Vec<Cache<T>> = match kept.and_then(|c| c.downcast::<Vec<Cache<T>>>().ok()) {
-            Some(c) => *c,
-            None => {
-                let mut scratch = vec![T::zero(); bo];
-                (0..s.k)
-                    .map(|j| {
-                        forward_band(
-                            &pv,
-                            &av[j * ba..(j + 1) * ba],
-                            &ev[j * be..(j + 1) * be],
-                            &s,
-                            <T as Real>::from_f64(self.floor),
-                            j,
-                            &mut scratch,
-                        )
-                    })
-                    .collect()
-            }
-        };
+        let (caches, ov): (Vec<Cache<T>>, Vec<T>) =
+            match kept.and_then(|c| c.downcast::<(Vec<Cache<T>>, Vec<T>)>().ok()) {
+                Some(c) => *c,
+                None => {
+                    let mut ov = vec![T::zero(); s.k * bo];
+                    let caches = ov
+                        .chunks_mut(bo)
+                        .enumerate()
+                        .map(|(j, o)| {
+                            forward_band(
+                                &pv,
+                                &av[j * ba..(j + 1) * ba],
+                                &ev[j * be..(j + 1) * be],
+                                &s,
+                                <T as Real>::from_f64(self.floor),
+                                j,
+                                o,
+                            )
+                        })
+                        .collect();
+                    (caches, ov)
+                }
+            };
         let (_, plen) = s.offsets();
         let mut gp = vec![T::zero(); plen];
         let mut da = vec![T::zero(); s.k * ba];
@@ -496,7 +562,7 @@ impl CustomOp3 for FilterOp {
             )),
             _ => candle_core::bail!("vrnn filter: f32 or f64 only"),
         };
-        Ok((out, Shape::from((s.k, s.t, s.n, s.out()))))
+        Ok((out, Shape::from(s.segment_offsets().1)))
     }
 
     fn bwd(

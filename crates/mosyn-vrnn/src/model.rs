@@ -57,6 +57,8 @@ struct Filtered {
     z: Tensor,
     /// The state after the last frame, `(K, N, H)` (from the stepped filter).
     h_last: Option<Tensor>,
+    /// `[φ^z, h_{t-1}]`, the decoder's input, when the filter made it (the fused one).
+    dec_in: Option<Tensor>,
 }
 
 impl Vrnn {
@@ -98,7 +100,7 @@ impl Vrnn {
             h = next;
         }
         let [h_prev, fz, mu, var, z] = cols.map(|c| Tensor::stack(&c, 1));
-        Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: Some(h) })
+        Ok(Filtered { h_prev: h_prev?, fz: fz?, mu: mu?, var: var?, z: z?, h_last: Some(h), dec_in: None })
     }
 
     /// [`Self::filter`] from a zero state as one op with a hand-written backward ([`FilterOp`]), for the tanh
@@ -127,14 +129,16 @@ impl Vrnn {
         let packed = Tensor::cat(&parts.iter().map(|p| p.flatten_all()).collect::<Result<Vec<_>>>()?, 0)?;
         let eps = eps.to_dtype(packed.dtype())?.contiguous()?;
         let out = packed.apply_op3(&a.contiguous()?, &eps, FilterOp::new(sizes, c.var_floor))?;
-        let (h, f, z) = (c.hidden, c.features, c.latent);
-        let col = |from: usize, len: usize| out.narrow(3, from, len);
+        let (off, _) = sizes.segment_offsets();
+        let widths = sizes.segments();
+        let seg = |i: usize| out.narrow(0, off[i], k * t * n * widths[i])?.reshape((k, t, n, widths[i]));
         Ok(Filtered {
-            h_prev: col(0, h)?,
-            fz: col(h, f)?,
-            mu: col(h + f, z)?,
-            var: col(h + f + z, z)?,
-            z: col(h + f + 2 * z, z)?,
+            dec_in: Some(seg(0)?),
+            h_prev: seg(1)?,
+            fz: seg(0)?.narrow(3, 0, c.features)?,
+            mu: seg(2)?,
+            var: seg(3)?,
+            z: seg(4)?,
             h_last: None,
         })
     }
@@ -155,7 +159,11 @@ impl Vrnn {
         } else {
             self.filter(&xs, &eps, &h0)?
         };
-        let raw = per_frame(&Tensor::cat(&[&f.fz, &f.h_prev], 3)?, |x| self.decoder.forward_fused(x))?;
+        let dec_in = match &f.dec_in {
+            Some(d) => d.clone(),
+            None => Tensor::cat(&[&f.fz, &f.h_prev], 3)?,
+        };
+        let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, f, prior, eps))
