@@ -12,37 +12,17 @@ import argparse
 import json
 import math
 import pathlib
+import sys
 import time
 
 import numpy as np
 import torch
 import torchdiffeq
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from torch_layers import BandLinear, BandMlp  # noqa: E402
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-class BandLinear(torch.nn.Module):
-    def __init__(self, k, fi, fo):
-        super().__init__()
-        b = 1 / math.sqrt(fi)
-        self.w = torch.nn.Parameter(torch.empty(k, fi, fo).uniform_(-b, b))
-        self.b = torch.nn.Parameter(torch.empty(k, 1, fo).uniform_(-b, b))
-
-    def forward(self, x):  # (K, N, in) -> (K, N, out)
-        return torch.baddbmm(self.b, x, self.w)
-
-
-class BandMlp(torch.nn.Module):
-    def __init__(self, k, widths):
-        super().__init__()
-        self.layers = torch.nn.ModuleList(BandLinear(k, a, b) for a, b in zip(widths[:-1], widths[1:]))
-
-    def forward(self, x):
-        for i, l in enumerate(self.layers):
-            x = l(x)
-            if i + 1 < len(self.layers):
-                x = torch.tanh(x)
-        return x
 
 
 def oscillators(k, l, lo, hi):

@@ -61,6 +61,22 @@ pub trait ModelConfig:
     fn validate(&self) -> std::result::Result<(), String>;
 }
 
+/// The shared part of a model configuration's `validate`: every size at least 1, every named value finite and
+/// positive; the message names the model and the field.
+pub fn check_config(
+    model: &str,
+    sizes: &[(&str, usize)],
+    positive: &[(&str, f64)],
+) -> std::result::Result<(), String> {
+    if let Some((name, _)) = sizes.iter().find(|(_, v)| *v == 0) {
+        return Err(format!("{model}: {name} must be at least 1"));
+    }
+    if let Some((name, v)) = positive.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        return Err(format!("{model}: {name} must be positive, got {v}"));
+    }
+    Ok(())
+}
+
 /// A latent-variable model of banded motion (the paper's objective, per band).
 pub trait BandElbo: Sized {
     /// Its hyperparameters.

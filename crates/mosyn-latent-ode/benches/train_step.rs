@@ -9,7 +9,8 @@
 
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_data::Split;
+use mosyn_data::embedded::{embedded_windows, write_peer_batch};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
 
@@ -21,26 +22,15 @@ const BATCH: usize = 32;
 const FRAMES: usize = 64;
 
 fn batch() -> BandBatch {
-    let dir = mosyn_data::paths::embedded_cmu().unwrap();
-    let cfg = DatasetConfig { downsample: 2, window: FRAMES, stride: FRAMES, ..DatasetConfig::default() };
-    let d = Dataset::build(load_collection(&dir).unwrap(), cfg).unwrap();
-    let refs = d.windows(Split::Train);
-    let every = (refs.len() / BATCH).max(1);
-    let w: Vec<_> =
-        refs.into_iter().step_by(every).take(BATCH).map(|r| d.window(Split::Train, r).to_owned()).collect();
-    let views: Vec<_> = w.iter().map(|a| a.view()).collect();
+    let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
     let b =
-        BandBatch::from_windows(&views, &BandSpec::with_bands(3), d.train[0].fps, DType::F32, &Device::Cpu)
+        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(3), w.fps, DType::F32, &Device::Cpu)
             .unwrap();
-    // The peer's input: bands (B, K, T, D) as (B K, T, D) f64, plus the rate in the file name's sidecar.
-    let (n, k, t, dims) = b.bands.dims4().unwrap();
+    // The peer's input: bands (B, K, T, D) as (B K, T, D) f64, plus the rate in the sidecar.
     let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
+    let (n, k, t, d) = b.bands.dims4().unwrap();
     let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    std::fs::create_dir_all(&out).unwrap();
-    let a = ndarray::Array3::from_shape_vec((n * k, t, dims), v).unwrap();
-    mosyn_data::write_array3(&out.join("latent_ode_batch.npy"), &a).unwrap();
-    let meta = serde_json::json!({ "batch": n, "bands": k, "frames": t, "dims": dims, "fps": b.fps });
-    std::fs::write(out.join("latent_ode_batch.json"), meta.to_string()).unwrap();
+    write_peer_batch(&out, "latent_ode_batch", v, [n, k, t, d], b.fps).unwrap();
     b
 }
 

@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded latent ODE, with the paper's and the seed code's sizes as presets.
 
-use mosyn_elbo::ModelConfig;
 use mosyn_elbo::layers::Activation;
+use mosyn_elbo::{ModelConfig, check_config};
 
 /// The ODE method the model solves with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -141,25 +141,21 @@ impl LatentOdeConfig {
 
 impl ModelConfig for LatentOdeConfig {
     fn validate(&self) -> Result<(), String> {
-        let positive = [
-            ("latent", self.latent),
-            ("encoder_hidden", self.encoder_hidden),
-            ("ode_hidden", self.ode_hidden),
-        ];
-        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
-            return Err(format!("latent-ode: {name} must be at least 1"));
-        }
-        for (name, v) in [
-            ("rtol", self.rtol),
-            ("atol", self.atol),
-            ("step", self.step),
-            ("time_scale", self.time_scale),
-            ("var_floor", self.var_floor),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("latent-ode: {name} must be positive, got {v}"));
-            }
-        }
+        check_config(
+            "latent-ode",
+            &[
+                ("latent", self.latent),
+                ("encoder_hidden", self.encoder_hidden),
+                ("ode_hidden", self.ode_hidden),
+            ],
+            &[
+                ("rtol", self.rtol),
+                ("atol", self.atol),
+                ("step", self.step),
+                ("time_scale", self.time_scale),
+                ("var_floor", self.var_floor),
+            ],
+        )?;
         let [lo, hi] = self.oscillator_hz;
         let off = lo == 0.0 && hi == 0.0;
         let on = lo > 0.0 && hi >= lo && hi.is_finite();

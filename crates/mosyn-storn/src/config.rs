@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded STORN, with presets from minutes-on-two-cores to larger than DVAE's.
 
-use mosyn_elbo::ModelConfig;
 use mosyn_elbo::layers::Activation;
+use mosyn_elbo::{ModelConfig, check_config};
 
 /// The banded STORN's hyperparameters (sizes are per band).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -59,19 +59,15 @@ impl StornConfig {
 
 impl ModelConfig for StornConfig {
     fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("hidden", self.hidden),
-            ("inference_hidden", self.inference_hidden),
-            ("latent", self.latent),
-            ("mlp_hidden", self.mlp_hidden),
-        ] {
-            if v == 0 {
-                return Err(format!("storn: {name} must be at least 1"));
-            }
-        }
-        if !(self.var_floor.is_finite() && self.var_floor > 0.0) {
-            return Err(format!("storn: var_floor must be positive, got {}", self.var_floor));
-        }
-        Ok(())
+        check_config(
+            "storn",
+            &[
+                ("hidden", self.hidden),
+                ("inference_hidden", self.inference_hidden),
+                ("latent", self.latent),
+                ("mlp_hidden", self.mlp_hidden),
+            ],
+            &[("var_floor", self.var_floor)],
+        )
     }
 }

@@ -8,7 +8,7 @@
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
 use mosyn_data::Split;
-use mosyn_data::embedded::embedded_windows;
+use mosyn_data::embedded::{embedded_windows, write_peer_batch};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
@@ -23,18 +23,13 @@ const FRAMES: usize = 64;
 /// `BATCH` windows spread over the training set, banded; also written for the peer.
 fn batch() -> BandBatch {
     let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
-    let every = (w.windows.len() / BATCH).max(1);
-    let picked: Vec<_> = w.windows.iter().step_by(every).take(BATCH).map(|a| a.view()).collect();
     let b =
-        BandBatch::from_windows(&picked, &BandSpec::with_bands(3), w.fps, DType::F32, &Device::Cpu).unwrap();
-    let (n, k, t, dims) = b.bands.dims4().unwrap();
+        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(3), w.fps, DType::F32, &Device::Cpu)
+            .unwrap();
     let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
+    let (n, k, t, d) = b.bands.dims4().unwrap();
     let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    std::fs::create_dir_all(&out).unwrap();
-    let a = ndarray::Array3::from_shape_vec((n * k, t, dims), v).unwrap();
-    mosyn_data::write_array3(&out.join("recurrent_batch.npy"), &a).unwrap();
-    let meta = serde_json::json!({ "batch": n, "bands": k, "frames": t, "dims": dims, "fps": b.fps });
-    std::fs::write(out.join("recurrent_batch.json"), meta.to_string()).unwrap();
+    write_peer_batch(&out, "recurrent_batch", v, [n, k, t, d], b.fps).unwrap();
     b
 }
 

@@ -1,0 +1,91 @@
+//! The `BandElbo` contract for every model on real embedded CMU windows (`mosyn_elbo::conformance`): finite
+//! terms with KL >= 0, IWAE, generation and prediction shapes, reproducible draws; the one-band identity of the
+//! sequence ELBO; and the gradient of the whole band ELBO against finite differences (f64, tiny models).
+
+use candle_core::{DType, Device, Result};
+use mosyn_bands::BandSpec;
+use mosyn_data::Split;
+use mosyn_data::embedded::embedded_windows;
+use mosyn_elbo::conformance::{check_contract, check_gradient, check_one_band_sequence_elbo};
+use mosyn_elbo::{BandBatch, BandElbo, ParamStore};
+use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
+use mosyn_storn::{Storn, StornConfig};
+use mosyn_vrnn::{Vrnn, VrnnConfig};
+
+/// `n` training windows of `frames` frames (every 37th), their first `dims` dimensions, banded.
+fn batch(n: usize, frames: usize, dims: usize, bands: usize, dtype: DType) -> BandBatch {
+    let w = embedded_windows(frames, frames, Split::Train).unwrap();
+    let cut: Vec<_> = w
+        .windows
+        .iter()
+        .step_by(37)
+        .take(n)
+        .map(|a| a.slice(ndarray::s![.., ..dims.min(w.dims)]).to_owned())
+        .collect();
+    let views: Vec<_> = cut.iter().map(|a| a.view()).collect();
+    BandBatch::from_windows(&views, &BandSpec::with_bands(bands), w.fps, dtype, &Device::Cpu).unwrap()
+}
+
+fn model<M: BandElbo>(cfg: &M::Config, b: &BandBatch, seed: u64, dtype: DType) -> Result<(M, ParamStore)> {
+    let store = ParamStore::new(seed);
+    let m = M::new(cfg, &b.spec, b.dims(), store.var_builder(dtype, &Device::Cpu))?;
+    Ok((m, store))
+}
+
+/// The three checks: the default configuration's contract for 1 and 3 bands; for `tiny` in f64, the one-band
+/// identity and the gradient of the band ELBO (at least `min_checked` parameter entries).
+fn conforms<M: BandElbo>(tiny: &M::Config, min_checked: usize) -> Result<()> {
+    for bands in [1usize, 3] {
+        let b = batch(4, 12, usize::MAX, bands, DType::F32);
+        let (m, _) = model::<M>(&M::Config::default(), &b, 1, DType::F32)?;
+        check_contract(&m, &b)?;
+    }
+    let b = batch(3, 10, usize::MAX, 1, DType::F64);
+    check_one_band_sequence_elbo(&model::<M>(tiny, &b, 2, DType::F64)?.0, &b)?;
+    let b = batch(2, 8, 6, 2, DType::F64);
+    let (m, store) = model::<M>(tiny, &b, 5, DType::F64)?;
+    let checked = check_gradient(&m, &store, &b, 1e-6)?;
+    assert!(checked >= min_checked, "{}: {checked} entries", M::NAME);
+    Ok(())
+}
+
+fn tiny_latent_ode(learned_prior: bool) -> LatentOdeConfig {
+    LatentOdeConfig {
+        latent: 3,
+        encoder_hidden: 5,
+        ode_hidden: 6,
+        ode_layers: 1,
+        decoder_hidden: 4,
+        method: OdeMethod::Rk4,
+        step: 0.05,
+        learned_prior,
+        ..LatentOdeConfig::default()
+    }
+}
+
+/// Both priors: N(0, I), and the learned one (whose parameters are checked too); the solver reports its work.
+#[test]
+fn the_latent_ode_conforms() -> Result<()> {
+    conforms::<LatentOde>(&tiny_latent_ode(false), 30)?;
+    conforms::<LatentOde>(&tiny_latent_ode(true), 36)?;
+    let b = batch(2, 8, usize::MAX, 3, DType::F32);
+    let (m, _) = model::<LatentOde>(&LatentOdeConfig::default(), &b, 1, DType::F32)?;
+    m.elbo(&b, &mut mosyn_elbo::ElboCtx::eval(1))?;
+    assert!(m.last_nfe() > 0);
+    Ok(())
+}
+
+#[test]
+fn the_vrnn_conforms() -> Result<()> {
+    conforms::<Vrnn>(
+        &VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() },
+        30,
+    )
+}
+
+#[test]
+fn the_storn_conforms() -> Result<()> {
+    let tiny =
+        StornConfig { hidden: 5, inference_hidden: 4, latent: 3, mlp_hidden: 4, ..StornConfig::default() };
+    conforms::<Storn>(&tiny, 30)
+}
