@@ -33,6 +33,12 @@ pub struct DatasetConfig {
     pub test_fraction: f64,
     /// Seed of the take-level splits.
     pub split_seed: u64,
+    /// Frames dropped from the start of every take (before downsampling). The CMU benchmark files begin with a
+    /// rest pose: frame 0 differs from frame 1 by 1.4 rad in the median file, frame 1 from frame 2 by 0.05. Off
+    /// by default: dropping it (1) made every validation score worse, the per-dimension Gaussian's included
+    /// (-1.59 -> -1.75), because the rest poses widen the training statistics; see docs/training.md.
+    #[serde(default)]
+    pub skip_frames: usize,
 }
 
 impl Default for DatasetConfig {
@@ -47,6 +53,7 @@ impl Default for DatasetConfig {
             valid_fraction: 0.1,
             test_fraction: 0.2,
             split_seed: 0,
+            skip_frames: 0,
         }
     }
 }
@@ -146,6 +153,8 @@ impl Dataset {
             takes
                 .into_iter()
                 .map(|t| {
+                    let skip = config.skip_frames.min(t.values.nrows());
+                    let t = Take { values: t.values.slice(s![skip.., ..]).to_owned(), ..t };
                     let t = t.downsample(config.downsample)?;
                     let f = encode(&t.layout, t.values.view(), repr)?;
                     Ok((t, f))

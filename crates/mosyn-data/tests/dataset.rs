@@ -103,7 +103,11 @@ fn windows_and_the_way_back() {
         d.train.iter().map(|t| if t.x.nrows() >= 50 { (t.x.nrows() - 50) / 25 + 1 } else { 0 }).sum();
     assert_eq!(w.len(), expect);
     assert_eq!(d.window(Split::Train, w[3]).dim(), (50, d.space.dims()));
-    // Model space -> stored expmap: the same world positions (constant joints put back).
+    // Model space -> stored expmap: the same world positions (constant joints put back), from the first frame
+    // the dataset keeps.
+    let skip = d.config.skip_frames;
+    let original =
+        mosyn_data::Take { values: original.values.slice(ndarray::s![skip.., ..]).to_owned(), ..original };
     let i = d.test.iter().position(|t| t.name == "walking/walking_1").unwrap();
     let back = d.to_take("w", 60.0, d.test[i].x.view()).unwrap();
     assert!(matches!(back.layout, Layout::Expmap(_)));
@@ -145,5 +149,30 @@ fn config_is_validated_before_use() {
         DatasetConfig { constant_tolerance: f64::NAN, ..DatasetConfig::default() },
     ] {
         assert!(Dataset::build(c.clone(), bad).is_err());
+    }
+}
+
+/// `skip_frames` drops the first frames of every take before anything else: the CMU files' rest-pose frame 0
+/// (frame 0 to 1 is a jump of over a radian; frames 1 to 2 are not) is gone from every split.
+#[test]
+fn skip_frames_drops_the_rest_pose() {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let walking = c.test.iter().find(|t| t.name == "walking/walking_1").unwrap();
+    let v = &walking.values;
+    let jump = |a: usize, b: usize| (3..v.ncols()).map(|j| (v[[b, j]] - v[[a, j]]).abs()).fold(0.0, f64::max);
+    assert!(jump(0, 1) > 1.0 && jump(1, 2) < 0.2, "{} {}", jump(0, 1), jump(1, 2));
+    let cfg = |skip| DatasetConfig {
+        skip_frames: skip,
+        downsample: 1,
+        window: 16,
+        stride: 16,
+        ..DatasetConfig::default()
+    };
+    let (a, b) = (
+        Dataset::build(load_collection(&common::fixtures().join("cmu")).unwrap(), cfg(0)).unwrap(),
+        Dataset::build(c, cfg(1)).unwrap(),
+    );
+    for (x, y) in a.test.iter().zip(&b.test) {
+        assert_eq!(x.x.nrows(), y.x.nrows() + 1, "{}", x.name);
     }
 }
