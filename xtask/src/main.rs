@@ -1,6 +1,7 @@
 //! `cargo xtask`: project automation with no dependencies beyond std and clap.
 //!
 //! - `cargo xtask ci`: what CI runs — format check, clippy with warnings denied, the test suite.
+//! - `cargo xtask bench [--quick] [--peer] [--rounds N]`: the benchmark suite, next to PyTorch with `--peer`.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use std::path::PathBuf;
@@ -8,6 +9,8 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use clap::{Parser, Subcommand};
+
+mod bench;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "mosyn project automation")]
@@ -24,14 +27,27 @@ enum Task {
         #[arg(long)]
         tests_only: bool,
     },
+    /// The workspace benchmarks at one thread as one table (`target/bench/results.json`); with `--peer`, the
+    /// PyTorch / numpy peers of the same workloads in alternation, with ratios.
+    Bench {
+        /// Fewer samples per benchmark.
+        #[arg(long)]
+        quick: bool,
+        /// Run the peers too (needs `scripts/peer/setup.sh`).
+        #[arg(long)]
+        peer: bool,
+        /// Alternating rounds; medians over them.
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
+    },
 }
 
 /// The workspace root (xtask lives one level below it).
-fn root() -> PathBuf {
+pub(crate) fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn cargo() -> Command {
+pub(crate) fn cargo() -> Command {
     let mut c = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
     c.current_dir(root());
     c
@@ -69,6 +85,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Ci { tests_only } => ci(tests_only),
+        Task::Bench { quick, peer, rounds } => bench::bench(quick, peer, rounds),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,282 @@
+//! `cargo xtask bench [--quick] [--peer] [--rounds N]`: the workspace's divan benchmarks at one thread, parsed
+//! into one table, and with `--peer` the PyTorch / numpy peers of the same workloads run in alternation with
+//! them (mosyn, peer, mosyn, peer, ...; medians over rounds), with the peer / mosyn ratio. Writes
+//! `target/bench/results.json`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+use crate::{cargo, root};
+
+/// One benchmark of a divan table: its path (`group/case`), median in milliseconds, median throughput if any.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub bench: String,
+    pub name: String,
+    pub median_ms: f64,
+    pub throughput: Option<String>,
+}
+
+/// A time such as `3.954 s`, `110.7 ms`, `35.2 µs`, `900 ns` in milliseconds.
+fn millis(value: &str, unit: &str) -> Option<f64> {
+    let v: f64 = value.parse().ok()?;
+    let scale = match unit {
+        "s" => 1e3,
+        "ms" => 1.0,
+        "µs" | "us" => 1e-3,
+        "ns" => 1e-6,
+        _ => return None,
+    };
+    Some(v * scale)
+}
+
+/// The rows of divan's text table (stdout of one bench binary).
+pub fn parse_divan(bench: &str, text: &str) -> Vec<Row> {
+    let mut rows: Vec<Row> = Vec::new();
+    let mut groups: Vec<(usize, String)> = Vec::new();
+    for line in text.lines() {
+        // The tree prefix (`│  ├─ `) up to the first name or number character, then the `│`-separated columns.
+        let start = line.find(|c: char| c.is_alphanumeric()).unwrap_or(line.len());
+        let depth = line[..start].chars().count() / 3;
+        let fields: Vec<&str> = line[start..].split('│').collect();
+        if fields.len() < 4 {
+            continue;
+        }
+        let tokens: Vec<&str> = fields[0].split_whitespace().collect();
+        if tokens.len() == 2 && tokens[1].ends_with("/s") {
+            // A throughput line (`1.504 GB/s │ ...`) under the previous row: its median column.
+            if let Some(last) = rows.last_mut() {
+                let t = fields[2].trim();
+                if !t.is_empty() && last.throughput.is_none() {
+                    last.throughput = Some(t.to_string());
+                }
+            }
+            continue;
+        }
+        let n = tokens.len();
+        let timed = n >= 3 && millis(tokens[n - 2], tokens[n - 1]).is_some();
+        if !timed {
+            if n == 1 && depth > 0 {
+                groups.retain(|(d, _)| *d < depth);
+                groups.push((depth, tokens[0].to_string()));
+            }
+            continue;
+        }
+        let median: Vec<&str> = fields[2].split_whitespace().collect();
+        let Some(median_ms) = (median.len() == 2).then(|| millis(median[0], median[1])).flatten() else {
+            continue;
+        };
+        groups.retain(|(d, _)| *d < depth);
+        let mut name: Vec<String> = groups.iter().map(|(_, g)| g.clone()).collect();
+        name.push(tokens[..n - 2].join(" "));
+        rows.push(Row { bench: bench.to_string(), name: name.join("/"), median_ms, throughput: None });
+    }
+    rows
+}
+
+/// The benches: (crate, bench target).
+const BENCHES: [(&str, &str); 5] = [
+    ("mosyn-bands", "decompose"),
+    ("mosyn-data", "parse"),
+    ("mosyn-ode", "dopri5"),
+    ("mosyn-latent-ode", "train_step"),
+    ("mosyn-train", "recurrent_step"),
+];
+
+/// Peers: (script and arguments, the bench it shadows, pairs of (mosyn row, peer label)).
+type Peer = (&'static [&'static str], &'static str, &'static [(&'static str, &'static str)]);
+const PEERS: [Peer; 4] = [
+    (
+        &["scripts/peer/bands_scipy.py", "--bands", "4"],
+        "decompose",
+        &[("box3_reflect/4", "scipy box3 reflect bands=4")],
+    ),
+    (
+        &["scripts/peer/ode_torchdiffeq.py", "--threads", "1"],
+        "dopri5",
+        &[
+            ("forward", "torch threads=1 forward (no grad)"),
+            ("forward_backward", "torch threads=1 forward+backward"),
+            ("adjoint_forward_backward", "torch threads=1 adjoint forward+backward"),
+        ],
+    ),
+    (
+        &["scripts/peer/latent_ode_torch.py", "--threads", "1"],
+        "train_step",
+        &[("train_step_rk4", "torch rk4 threads 1"), ("train_step_dopri5", "torch dopri5 threads 1")],
+    ),
+    (
+        &["scripts/peer/recurrent_torch.py", "--threads", "1"],
+        "recurrent_step",
+        &[("vrnn_train_step", "torch vrnn threads 1"), ("storn_train_step", "torch storn threads 1")],
+    ),
+];
+
+/// The medians a peer printed: `label: ... median X ms`, by label.
+fn parse_peer(text: &str) -> Vec<(String, f64)> {
+    text.lines()
+        .filter_map(|l| {
+            let (label, rest) = l.split_once(':')?;
+            let at = rest.find("median ")? + "median ".len();
+            let v: f64 = rest[at..].split_whitespace().next()?.parse().ok()?;
+            Some((label.trim().to_string(), v))
+        })
+        .collect()
+}
+
+fn run_bench(krate: &str, bench: &str, quick: bool) -> Result<String, String> {
+    let mut c = cargo();
+    c.args(["bench", "--quiet", "-p", krate, "--bench", bench]);
+    if quick {
+        c.args(["--", "--sample-count", "3"]);
+    }
+    c.env("RAYON_NUM_THREADS", "1");
+    let out = c.output().map_err(|e| format!("cargo bench -p {krate}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "cargo bench -p {krate} --bench {bench} failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+fn run_peer(python: &Path, args: &[&str]) -> Result<String, String> {
+    let out = Command::new(python)
+        .args(args)
+        .current_dir(root())
+        .output()
+        .map_err(|e| format!("{}: {e}", python.display()))?;
+    if !out.status.success() {
+        return Err(format!("{} failed:\n{}", args[0], String::from_utf8_lossy(&out.stderr)));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+fn json_str(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+/// Runs the suite.
+pub fn bench(quick: bool, peer: bool, rounds: usize) -> Result<(), String> {
+    let python = root().join(".venv/bin/python");
+    if peer && !python.exists() {
+        return Err(
+            "--peer needs the PyTorch peers' environment: run scripts/peer/setup.sh (PyPI, ~5 GB)".into()
+        );
+    }
+    let rounds = rounds.max(1);
+    // Per (bench, row): mosyn medians over rounds; per (bench, peer label): the peer's.
+    let mut ours: Vec<(Row, Vec<f64>)> = Vec::new();
+    let mut theirs: Vec<(String, String, Vec<f64>)> = Vec::new();
+    for round in 0..rounds {
+        for (krate, b) in BENCHES {
+            eprintln!("[bench] round {}/{rounds}: cargo bench -p {krate} --bench {b}", round + 1);
+            for row in parse_divan(b, &run_bench(krate, b, quick)?) {
+                match ours.iter_mut().find(|(r, _)| r.bench == row.bench && r.name == row.name) {
+                    Some((_, v)) => v.push(row.median_ms),
+                    None => {
+                        let m = row.median_ms;
+                        ours.push((row, vec![m]));
+                    }
+                }
+            }
+            if !peer {
+                continue;
+            }
+            for (args, shadows, _) in PEERS.iter().filter(|p| p.1 == b) {
+                eprintln!("[bench] round {}/{rounds}: {}", round + 1, args.join(" "));
+                for (label, v) in parse_peer(&run_peer(&python, args)?) {
+                    match theirs.iter_mut().find(|(s, l, _)| s == shadows && *l == label) {
+                        Some((_, _, vs)) => vs.push(v),
+                        None => theirs.push((shadows.to_string(), label, vec![v])),
+                    }
+                }
+            }
+        }
+    }
+    let mut table = String::from(
+        "| bench | case | mosyn median | throughput | peer median | peer / mosyn |\n|---|---|---|---|---|---|\n",
+    );
+    let mut json = String::from("[\n");
+    let count = ours.len();
+    for (i, (row, v)) in ours.iter_mut().enumerate() {
+        let m = median(v);
+        let pair = PEERS
+            .iter()
+            .filter(|p| p.1 == row.bench)
+            .flat_map(|p| p.2.iter())
+            .find(|(ours_name, _)| *ours_name == row.name)
+            .and_then(|(_, label)| theirs.iter_mut().find(|(s, l, _)| *s == row.bench && l == label))
+            .map(|(_, label, vs)| (label.clone(), median(vs)));
+        let tp = row.throughput.clone().unwrap_or_default();
+        let (pm, ratio) = match &pair {
+            Some((_, p)) => (format!("{p:.2} ms"), format!("{:.2}x", p / m)),
+            None => (String::new(), String::new()),
+        };
+        let _ = writeln!(table, "| {} | {} | {m:.2} ms | {tp} | {pm} | {ratio} |", row.bench, row.name);
+        let peer_json = match &pair {
+            Some((l, p)) => format!(
+                ", \"peer\": {}, \"peer_median_ms\": {p}, \"peer_over_mosyn\": {}",
+                json_str(l),
+                p / m
+            ),
+            None => String::new(),
+        };
+        let _ = writeln!(
+            json,
+            "  {{\"bench\": {}, \"case\": {}, \"median_ms\": {m}, \"rounds\": {}, \"throughput\": {}{peer_json}}}{}",
+            json_str(&row.bench),
+            json_str(&row.name),
+            v.len(),
+            row.throughput.as_deref().map_or("null".to_string(), json_str),
+            if i + 1 < count { "," } else { "" }
+        );
+    }
+    json.push_str("]\n");
+    let dir = root().join("target/bench");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let path = dir.join("results.json");
+    std::fs::write(&path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("{table}\n(one thread; written to {})", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_divan_tables_with_groups_and_throughput() {
+        let text = "decompose             fastest       │ slowest       │ median        │ mean          │ samples │ iters
+├─ box3_reflect                     │               │               │               │         │
+│  ├─ 2               32.21 ms      │ 45.03 ms      │ 33.46 ms      │ 34.01 ms      │ 20      │ 20
+│  │                  1.562 GB/s    │ 1.117 GB/s    │ 1.504 GB/s    │ 1.479 GB/s    │         │
+│  ╰─ 4               80.37 ms      │ 110.9 ms      │ 91.94 ms      │ 94.57 ms      │ 20      │ 20
+╰─ forward_backward          94.59 ms      │ 145.9 ms      │ 110.7 ms      │ 112.5 ms      │ 10      │ 10
+";
+        let rows = parse_divan("decompose", text);
+        let got: Vec<(String, f64, Option<String>)> =
+            rows.iter().map(|r| (r.name.clone(), r.median_ms, r.throughput.clone())).collect();
+        assert_eq!(
+            got,
+            [
+                ("box3_reflect/2".to_string(), 33.46, Some("1.504 GB/s".to_string())),
+                ("box3_reflect/4".to_string(), 91.94, None),
+                ("forward_backward".to_string(), 110.7, None),
+            ]
+        );
+        let p = parse_peer(
+            "torch rk4 threads 1: 452904 parameters, loss 2.9688, nfe 252, fwd+bwd median 198.1 ms (min 192.5)\n",
+        );
+        assert_eq!(p, [("torch rk4 threads 1".to_string(), 198.1)]);
+        assert_eq!(millis("3.954", "s"), Some(3954.0));
+    }
+}
