@@ -151,17 +151,26 @@ pub fn euler_error(
     }
     let truth = euler_rows(window)?;
     let pred = euler_rows(prediction)?;
+    let used = varying_dims(truth.view());
+    Ok((0..horizon).map(|t| distance(pred.row(t), truth.row(context + t), &used)).collect())
+}
+
+/// The dimensions the protocol scores: those whose values (`frames x W`) vary, std > 1e-4 (population std,
+/// as numpy's).
+pub fn varying_dims(truth: ArrayView2<'_, f64>) -> Vec<usize> {
     let mean = truth.mean_axis(Axis(0)).expect("frames");
-    let used: Vec<usize> = (0..truth.ncols())
+    (0..truth.ncols())
         .filter(|&d| {
             let var =
                 truth.column(d).iter().map(|v| (v - mean[d]).powi(2)).sum::<f64>() / truth.nrows() as f64;
             var.sqrt() > 1e-4
         })
-        .collect();
-    Ok((0..horizon)
-        .map(|t| used.iter().map(|&d| (pred[[t, d]] - truth[[context + t, d]]).powi(2)).sum::<f64>().sqrt())
-        .collect())
+        .collect()
+}
+
+/// The Euclidean distance between two rows over the dimensions `used`.
+pub fn distance(a: ndarray::ArrayView1<'_, f64>, b: ndarray::ArrayView1<'_, f64>, used: &[usize]) -> f64 {
+    used.iter().map(|&d| (a[d] - b[d]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// The mean over an action's windows of the per-frame errors of `predict` (context rows -> `horizon x W`

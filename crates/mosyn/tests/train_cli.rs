@@ -213,6 +213,10 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
             assert_eq!(e.len(), 25);
             assert!(e.iter().all(|v| v.as_f64().unwrap().is_finite() && v.as_f64().unwrap() >= 0.0));
         }
+        let st = &b["stochastic"][action];
+        for k in ["apd", "ade", "fde"] {
+            assert!(st[k].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action} {k}: {st}");
+        }
     }
     // The same run claiming another frame rate is refused with the fix in the message.
     let slow = dir("bench-slow");

@@ -1,7 +1,8 @@
 //! `mosyn benchmark [RUN] [--data DIR] [--windows N] [--samples N] --out results.json`: the CMU motion-prediction
 //! protocol (`mosyn-eval`). Per test action, the Euler-angle error at the published horizons of the
 //! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
-//! and of its best continuation of `--samples` (per window, the one with the least mean error).
+//! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
+//! stochastic metrics APD, ADE and FDE of those continuations.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -12,8 +13,10 @@ use mosyn_data::{Manifest, Take};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use mosyn_eval::baseline::zero_velocity;
 use mosyn_eval::protocol::{
-    ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_error, mean_error,
+    ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_error, euler_rows, mean_error,
+    varying_dims,
 };
+use mosyn_eval::stochastic::{Stochastic, stochastic};
 use ndarray::{Array2, s};
 
 use crate::run::{RunConfig, data_dir};
@@ -68,7 +71,7 @@ fn model_errors<M: BandElbo>(
     aw: &ActionWindows,
     model: &M,
     data: &mosyn_data::Dataset,
-) -> Result<(Vec<f64>, Vec<f64>)> {
+) -> Result<(Vec<f64>, Vec<f64>, Stochastic)> {
     let source = Take::read(&aw.path, None)?;
     let fps = source.fps / p.downsample as f64;
     let prepared: Vec<Array2<f64>> = aw
@@ -92,6 +95,7 @@ fn model_errors<M: BandElbo>(
         Ok(data.to_take("prediction", fps, x.view())?.values)
     };
     let (mut avg, mut best) = (vec![0.0; p.horizon], vec![0.0; p.horizon]);
+    let mut st = Stochastic { apd: 0.0, ade: 0.0, fde: 0.0 };
     for (w, window) in aw.windows.iter().enumerate() {
         let draws = &mean[w * n..(w + 1) * n];
         // The mean prediction: the average continuation in model space.
@@ -104,6 +108,15 @@ fn model_errors<M: BandElbo>(
             }
         }
         let e = euler_error(rows(&m)?.view(), window.view(), p.context)?;
+        // APD / ADE / FDE in the protocol's space (the benchmark's Euler values, the dimensions it scores).
+        let truth = euler_rows(window.view())?;
+        let used = varying_dims(truth.view());
+        let eulers: Vec<Array2<f64>> =
+            draws.iter().map(|d| Ok(euler_rows(rows(d)?.view())?)).collect::<Result<_>>()?;
+        let views: Vec<_> = eulers.iter().map(|e| e.view()).collect();
+        let m = stochastic(&views, truth.slice(s![p.context.., ..]), &used);
+        let nw = aw.windows.len() as f64;
+        st = Stochastic { apd: st.apd + m.apd / nw, ade: st.ade + m.ade / nw, fde: st.fde + m.fde / nw };
         let mut best_e: Option<Vec<f64>> = None;
         for d in draws {
             let e = euler_error(rows(d)?.view(), window.view(), p.context)?;
@@ -117,10 +130,11 @@ fn model_errors<M: BandElbo>(
             best[t] += best_e.as_ref().map_or(0.0, |b| b[t]) / aw.windows.len() as f64;
         }
     }
-    Ok((avg, best))
+    Ok((avg, best, st))
 }
 
 fn with_run<M: BandElbo>(
+    stoch: &mut BTreeMap<String, Stochastic>,
     a: &Args,
     c: &RunConfig,
     p: &Protocol,
@@ -139,7 +153,8 @@ fn with_run<M: BandElbo>(
     let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
     data.config.downsample = 1; // the protocol's windows are already at the run's rate
     for aw in &set.actions {
-        let (mean, best) = model_errors(a, c, p, aw, &model, &data)?;
+        let (mean, best, st) = model_errors(a, c, p, aw, &model, &data)?;
+        stoch.insert(aw.action.clone(), st);
         let e = out.entry(aw.action.clone()).or_default();
         e.insert(format!("{} mean of {}", c.model, a.samples), mean);
         e.insert(format!("{} best of {}", c.model, a.samples), best);
@@ -157,10 +172,11 @@ pub fn run(a: &Args) -> Result<()> {
         let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
         errors.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), zv);
     }
+    let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
     let run_config = match &a.run {
         Some(r) => {
             let c = RunConfig::load(r)?;
-            with_model!(c.model.as_str(), M => with_run::<M>(a, &c, &p, &set, &mut errors))?;
+            with_model!(c.model.as_str(), M => with_run::<M>(&mut stoch, a, &c, &p, &set, &mut errors))?;
             Some(c)
         }
         None => None,
@@ -178,6 +194,12 @@ pub fn run(a: &Args) -> Result<()> {
             text.push_str(&format!("{action:<12} {method:<28} {}\n", at.join("  ")));
         }
     }
+    for (action, m) in &stoch {
+        text.push_str(&format!(
+            "{action:<12} {} samples: APD {:.3}, ADE {:.3}, FDE {:.3}\n",
+            a.samples, m.apd, m.ade, m.fde
+        ));
+    }
     for action in &set.absent {
         text.push_str(&format!("{action:<12} absent (no test file)\n"));
     }
@@ -191,6 +213,7 @@ pub fn run(a: &Args) -> Result<()> {
         "windows": set.actions.iter().map(|aw| (aw.action.clone(), serde_json::json!({"frames": aw.frames, "starts": aw.starts}))).collect::<BTreeMap<_, _>>(),
         "absent": set.absent,
         "errors": errors,
+        "stochastic": stoch,
     });
     mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     crate::emit(&text)

@@ -1,0 +1,61 @@
+//! Metrics of stochastic prediction over `N` sampled continuations of one context (Yuan & Kitani 2020; Mao et
+//! al. 2021), in the protocol's space (the benchmark's Euler values over the dimensions that vary in the
+//! window): APD, the mean distance between two different samples (diversity); ADE, the best sample's mean
+//! distance to the truth over the horizon; FDE, the best sample's distance at the last predicted frame.
+
+use ndarray::ArrayView2;
+
+use crate::protocol::distance;
+
+/// The three metrics of one window.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Stochastic {
+    /// Average pairwise distance between samples, over frames (0 for one sample).
+    pub apd: f64,
+    /// Minimum over samples of the mean distance to the truth.
+    pub ade: f64,
+    /// Minimum over samples of the distance to the truth at the last frame.
+    pub fde: f64,
+}
+
+/// The metrics of `samples` (each `horizon x W`) against `truth` (`horizon x W`) over the dimensions `used`.
+pub fn stochastic(samples: &[ArrayView2<'_, f64>], truth: ArrayView2<'_, f64>, used: &[usize]) -> Stochastic {
+    let h = truth.nrows();
+    let per_frame = |a: &ArrayView2<'_, f64>, b: &ArrayView2<'_, f64>| -> Vec<f64> {
+        (0..h).map(|t| distance(a.row(t), b.row(t), used)).collect()
+    };
+    let (mut ade, mut fde) = (f64::INFINITY, f64::INFINITY);
+    for s in samples {
+        let d = per_frame(s, &truth);
+        ade = ade.min(d.iter().sum::<f64>() / h as f64);
+        fde = fde.min(d[h - 1]);
+    }
+    let (mut apd, mut pairs) = (0.0, 0usize);
+    for i in 0..samples.len() {
+        for j in i + 1..samples.len() {
+            apd += per_frame(&samples[i], &samples[j]).iter().sum::<f64>() / h as f64;
+            pairs += 1;
+        }
+    }
+    Stochastic { apd: if pairs > 0 { apd / pairs as f64 } else { 0.0 }, ade, fde }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn closed_forms_on_small_cases() {
+        let truth = array![[0.0, 0.0, 5.0], [0.0, 0.0, 5.0]];
+        let a = array![[3.0, 4.0, 9.0], [0.0, 0.0, 9.0]]; // distances 5, 0 over dims 0, 1
+        let b = array![[0.0, 1.0, 9.0], [0.0, 2.0, 9.0]]; // distances 1, 2
+        let used = [0, 1];
+        let m = stochastic(&[a.view(), b.view()], truth.view(), &used);
+        assert_eq!(m.ade, 1.5); // min(2.5, 1.5)
+        assert_eq!(m.fde, 0.0); // min(0, 2)
+        // a - b: (3, 3) -> sqrt(18); (0, -2) -> 2.
+        assert!((m.apd - (18f64.sqrt() + 2.0) / 2.0).abs() < 1e-12);
+        assert_eq!(stochastic(&[a.view()], truth.view(), &used).apd, 0.0);
+    }
+}
