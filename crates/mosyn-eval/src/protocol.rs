@@ -150,9 +150,19 @@ pub fn euler_error(
         return Err(EvalError::Width { what: "prediction and window".into(), width: prediction.ncols() });
     }
     let truth = euler_rows(window)?;
-    let pred = euler_rows(prediction)?;
     let used = varying_dims(truth.view());
-    Ok((0..horizon).map(|t| distance(pred.row(t), truth.row(context + t), &used)).collect())
+    Ok(frame_errors(euler_rows(prediction)?.view(), truth.view(), context, &used))
+}
+
+/// Per predicted frame, the distance over `used` between predicted Euler rows (`horizon x W`) and the window's
+/// (`(context + horizon) x W`) after its context: [`euler_error`] for rows already converted.
+pub fn frame_errors(
+    pred: ArrayView2<'_, f64>,
+    truth: ArrayView2<'_, f64>,
+    context: usize,
+    used: &[usize],
+) -> Vec<f64> {
+    (0..pred.nrows()).map(|t| distance(pred.row(t), truth.row(context + t), used)).collect()
 }
 
 /// The dimensions the protocol scores: those whose values (`frames x W`) vary, std > 1e-4 (population std,

@@ -13,7 +13,7 @@ use mosyn_data::{Manifest, Take};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use mosyn_eval::baseline::zero_velocity;
 use mosyn_eval::protocol::{
-    ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_error, euler_rows, mean_error,
+    ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_rows, frame_errors, mean_error,
     varying_dims,
 };
 use mosyn_eval::stochastic::{Stochastic, stochastic};
@@ -107,27 +107,25 @@ fn model_errors<M: BandElbo>(
                 }
             }
         }
-        let e = euler_error(rows(&m)?.view(), window.view(), p.context)?;
-        // APD / ADE / FDE in the protocol's space (the benchmark's Euler values, the dimensions it scores).
+        // Every continuation converted once to the protocol's space (the benchmark's Euler values, the
+        // dimensions it scores), for its errors and for APD / ADE / FDE.
         let truth = euler_rows(window.view())?;
         let used = varying_dims(truth.view());
+        let e = frame_errors(euler_rows(rows(&m)?.view())?.view(), truth.view(), p.context, &used);
         let eulers: Vec<Array2<f64>> =
             draws.iter().map(|d| Ok(euler_rows(rows(d)?.view())?)).collect::<Result<_>>()?;
         let views: Vec<_> = eulers.iter().map(|e| e.view()).collect();
         let m = stochastic(&views, truth.slice(s![p.context.., ..]), &used);
         let nw = aw.windows.len() as f64;
         st = Stochastic { apd: st.apd + m.apd / nw, ade: st.ade + m.ade / nw, fde: st.fde + m.fde / nw };
-        let mut best_e: Option<Vec<f64>> = None;
-        for d in draws {
-            let e = euler_error(rows(d)?.view(), window.view(), p.context)?;
-            let score = |v: &Vec<f64>| v.iter().sum::<f64>();
-            if best_e.as_ref().is_none_or(|b| score(&e) < score(b)) {
-                best_e = Some(e);
-            }
-        }
+        let best_e = views
+            .iter()
+            .map(|v| frame_errors(*v, truth.view(), p.context, &used))
+            .min_by(|x, y| x.iter().sum::<f64>().total_cmp(&y.iter().sum::<f64>()))
+            .unwrap_or_default();
         for t in 0..p.horizon {
-            avg[t] += e[t] / aw.windows.len() as f64;
-            best[t] += best_e.as_ref().map_or(0.0, |b| b[t]) / aw.windows.len() as f64;
+            avg[t] += e[t] / nw;
+            best[t] += best_e.get(t).copied().unwrap_or(0.0) / nw;
         }
     }
     Ok((avg, best, st))
