@@ -13,7 +13,9 @@ use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, transposed, values, view};
+use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, storage_slice, transposed, values, view};
+
+const OP: &str = "vrnn filter";
 use ndarray::ArrayViewMut2;
 
 /// Sizes: bands, frames, rows, GRU state, encoder width, latent, features.
@@ -471,13 +473,11 @@ impl FilterOp {
         p: &Tensor,
         a: &Tensor,
         eps: &Tensor,
-        res: &Tensor,
         grad: &Tensor,
     ) -> Result<(Tensor, Tensor)> {
         let s = self.sizes;
         let (ba, be, bo) = (s.t * s.n * s.w(), s.t * s.n * s.z, s.t * s.n * s.out());
         let (pv, av, ev) = (values::<T>(p)?, values::<T>(a)?, values::<T>(eps)?);
-        let _ = res;
         let gv = self.gather(&values::<T>(&grad.to_dtype(p.dtype())?)?);
         let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
         let (caches, ov): (Vec<Cache<T>>, Vec<T>) =
@@ -524,16 +524,6 @@ impl FilterOp {
     }
 }
 
-fn contiguous<'a, T: Real>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [T]> {
-    let Some(v) = T::slice(s) else {
-        candle_core::bail!("vrnn filter: {what} must be f32 or f64 like the weights")
-    };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("vrnn filter: {what} not contiguous"),
-    }
-}
-
 impl CustomOp3 for FilterOp {
     fn name(&self) -> &'static str {
         "vrnn-filter"
@@ -551,14 +541,14 @@ impl CustomOp3 for FilterOp {
         let s = self.sizes;
         let out = match s1 {
             CpuStorage::F32(_) => f32::storage(self.fwd(
-                contiguous::<f32>(s1, l1, "weights")?,
-                contiguous(s2, l2, "projections")?,
-                contiguous(s3, l3, "noise")?,
+                storage_slice::<f32>(s1, l1, None, OP, "weights")?,
+                storage_slice(s2, l2, None, OP, "projections")?,
+                storage_slice(s3, l3, None, OP, "noise")?,
             )),
             CpuStorage::F64(_) => f64::storage(self.fwd(
-                contiguous::<f64>(s1, l1, "weights")?,
-                contiguous(s2, l2, "projections")?,
-                contiguous(s3, l3, "noise")?,
+                storage_slice::<f64>(s1, l1, None, OP, "weights")?,
+                storage_slice(s2, l2, None, OP, "projections")?,
+                storage_slice(s3, l3, None, OP, "noise")?,
             )),
             _ => candle_core::bail!("vrnn filter: f32 or f64 only"),
         };
@@ -570,12 +560,12 @@ impl CustomOp3 for FilterOp {
         p: &Tensor,
         a: &Tensor,
         eps: &Tensor,
-        res: &Tensor,
+        _res: &Tensor,
         grad: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (gp, ga) = match p.dtype() {
-            DType::F32 => self.bwd_t::<f32>(p, a, eps, res, grad)?,
-            DType::F64 => self.bwd_t::<f64>(p, a, eps, res, grad)?,
+            DType::F32 => self.bwd_t::<f32>(p, a, eps, grad)?,
+            DType::F64 => self.bwd_t::<f64>(p, a, eps, grad)?,
             other => candle_core::bail!("vrnn filter: f32 or f64 only, got {other:?}"),
         };
         Ok((Some(gp), Some(ga), None))

@@ -144,21 +144,27 @@ impl Vrnn {
     }
 
     /// Filters a batch repeated `s` times: the frame Gaussians, the posterior, the prior, and the noise.
+    /// The posterior recurrence over a batch repeated `s` times from a zero state (fused for tanh), and its
+    /// noise.
+    fn posterior(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(Filtered, Tensor)> {
+        let xs = band_major(batch, s)?;
+        let (k, t, n, _) = xs.dims4()?;
+        let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
+        let f = if self.cfg.activation == Activation::Tanh {
+            self.filter_fused(&xs, &eps)?
+        } else {
+            self.filter(&xs, &eps, &Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?)?
+        };
+        Ok((f, eps))
+    }
+
     fn forward(
         &self,
         batch: &BandBatch,
         s: usize,
         ctx: &mut ElboCtx,
     ) -> Result<(FrameGaussians, Filtered, (Tensor, Tensor), Tensor)> {
-        let xs = band_major(batch, s)?;
-        let (k, t, n, _) = xs.dims4()?;
-        let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
-        let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
-        let f = if self.cfg.activation == Activation::Tanh {
-            self.filter_fused(&xs, &eps)?
-        } else {
-            self.filter(&xs, &eps, &h0)?
-        };
+        let (f, eps) = self.posterior(batch, s, ctx)?;
         let dec_in = match &f.dec_in {
             Some(d) => d.clone(),
             None => Tensor::cat(&[&f.fz, &f.h_prev], 3)?,
@@ -241,7 +247,7 @@ impl BandElbo for Vrnn {
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
     fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
-        let (_, f, _, _) = self.forward(batch, 1, &mut ElboCtx::eval(0))?;
+        let (f, _) = self.posterior(batch, 1, &mut ElboCtx::eval(0))?;
         let (k, t, n, z) = f.mu.dims4()?;
         Ok(Some(f.mu.detach().reshape((k, t * n, z))?))
     }

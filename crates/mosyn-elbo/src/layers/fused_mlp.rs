@@ -10,7 +10,7 @@ use ndarray::ArrayViewMut2;
 
 use super::activation::Activation;
 use super::mlp::BandMlp;
-use super::real::{Real, values, view};
+use super::real::{Real, storage_slice, values, view};
 
 /// A [`BandMlp`] with its parameters packed once (a differentiable `cat`), to be evaluated many times.
 #[derive(Debug, Clone)]
@@ -303,15 +303,17 @@ impl CustomOp2 for FusedOp {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (Some((a1, b1)), Some((a2, b2))) = (l1.contiguous_offsets(), l2.contiguous_offsets()) else {
-            candle_core::bail!("fused MLP: inputs not contiguous");
-        };
-        let out = if let (Some(x), Some(p)) = (f32::slice(s1), f32::slice(s2)) {
-            self.run_fwd(&x[a1..b1], &p[a2..b2])?
-        } else if let (Some(x), Some(p)) = (f64::slice(s1), f64::slice(s2)) {
-            self.run_fwd(&x[a1..b1], &p[a2..b2])?
-        } else {
-            candle_core::bail!("fused MLP: input and parameters must both be f32 or both f64");
+        let op = "fused MLP";
+        let out = match s1 {
+            CpuStorage::F32(_) => self.run_fwd(
+                storage_slice::<f32>(s1, l1, None, op, "input")?,
+                storage_slice(s2, l2, None, op, "parameters")?,
+            )?,
+            CpuStorage::F64(_) => self.run_fwd(
+                storage_slice::<f64>(s1, l1, None, op, "input")?,
+                storage_slice(s2, l2, None, op, "parameters")?,
+            )?,
+            _ => candle_core::bail!("fused MLP: f32 or f64 only"),
         };
         Ok((out, Shape::from((self.k, self.n, *self.widths.last().expect("widths")))))
     }

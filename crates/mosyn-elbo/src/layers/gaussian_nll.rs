@@ -7,7 +7,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
-use super::real::{Real, values};
+use super::real::{Real, storage_slice, values};
 use crate::gaussian::LN_2PI;
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; raw[k, m, d], softplus(raw[k, m, D + d]) + floor)`: `(K)`.
@@ -95,8 +95,11 @@ impl HeadOp {
         }
         out
     }
+}
 
-    fn slices<'a, T: Real>(
+impl HeadOp {
+    /// The raw head output (`K M 2D` values) and the data (`K M D`).
+    fn inputs<'a, T: Real>(
         &self,
         s1: &'a CpuStorage,
         l1: &Layout,
@@ -104,15 +107,11 @@ impl HeadOp {
         l2: &Layout,
     ) -> Result<(&'a [T], &'a [T])> {
         let n = self.k * self.m * self.d;
-        let (Some(a), Some(b)) = (T::slice(s1), T::slice(s2)) else {
-            candle_core::bail!("gaussian head: f32 or f64 of one type only")
-        };
-        match (l1.contiguous_offsets(), l2.contiguous_offsets()) {
-            (Some((a0, a1)), Some((b0, b1))) if a1 - a0 == 2 * n && b1 - b0 == n => {
-                Ok((&a[a0..a1], &b[b0..b1]))
-            }
-            _ => candle_core::bail!("gaussian head: inputs not contiguous"),
-        }
+        let op = "gaussian head";
+        Ok((
+            storage_slice(s1, l1, Some(2 * n), op, "raw output")?,
+            storage_slice(s2, l2, Some(n), op, "data")?,
+        ))
     }
 }
 
@@ -130,11 +129,11 @@ impl CustomOp2 for HeadOp {
     ) -> Result<(CpuStorage, Shape)> {
         let out = match s1 {
             CpuStorage::F32(_) => {
-                let (r, x) = self.slices::<f32>(s1, l1, s2, l2)?;
+                let (r, x) = self.inputs::<f32>(s1, l1, s2, l2)?;
                 f32::storage(self.fwd(r, x))
             }
             CpuStorage::F64(_) => {
-                let (r, x) = self.slices::<f64>(s1, l1, s2, l2)?;
+                let (r, x) = self.inputs::<f64>(s1, l1, s2, l2)?;
                 f64::storage(self.fwd(r, x))
             }
             _ => candle_core::bail!("gaussian head: f32 or f64 only"),

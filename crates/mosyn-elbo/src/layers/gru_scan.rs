@@ -15,7 +15,9 @@ use ndarray::ArrayViewMut2;
 use super::gru::BandGruCell;
 use super::linear::BandLinear;
 use super::mlp::BandMlp;
-use super::real::{Real, gru_row, transposed, values, view};
+use super::real::{Real, gru_row, storage_slice, transposed, values, view};
+
+const OP: &str = "band-gru-scan";
 
 /// Runs `cell` over `xs` (`(K, T, B, D)`) from a zero state, forwards in time or (`reverse`) backwards; returns
 /// every state, `(K, T, B, H)`, where entry `t` is the state after reading `x_t` (so with `reverse` the final
@@ -271,15 +273,6 @@ impl ScanOp {
     }
 }
 
-/// The contiguous slice of a storage with `len` elements.
-fn slice_of<'a, T: Real>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> Result<&'a [T]> {
-    let Some(v) = T::slice(s) else { candle_core::bail!("band-gru-scan: {what} must be f32 or f64") };
-    match l.contiguous_offsets() {
-        Some((a, b)) if b - a == len => Ok(&v[a..b]),
-        _ => candle_core::bail!("band-gru-scan: {what} not contiguous"),
-    }
-}
-
 impl CustomOp2 for ScanOp {
     fn name(&self) -> &'static str {
         "band-gru-scan"
@@ -294,14 +287,17 @@ impl CustomOp2 for ScanOp {
     ) -> Result<(CpuStorage, Shape)> {
         let dm = self.dims;
         let (np, ng) = (dm.packed_len(), dm.k * dm.band_gates());
-        let out =
-            match s1 {
-                CpuStorage::F32(_) => self
-                    .run_fwd(slice_of::<f32>(s1, l1, np, "weights")?, slice_of::<f32>(s2, l2, ng, "gates")?),
-                CpuStorage::F64(_) => self
-                    .run_fwd(slice_of::<f64>(s1, l1, np, "weights")?, slice_of::<f64>(s2, l2, ng, "gates")?),
-                _ => candle_core::bail!("band-gru-scan: f32 or f64 parameters only"),
-            };
+        let out = match s1 {
+            CpuStorage::F32(_) => self.run_fwd(
+                storage_slice::<f32>(s1, l1, Some(np), OP, "weights")?,
+                storage_slice::<f32>(s2, l2, Some(ng), OP, "gates")?,
+            ),
+            CpuStorage::F64(_) => self.run_fwd(
+                storage_slice::<f64>(s1, l1, Some(np), OP, "weights")?,
+                storage_slice::<f64>(s2, l2, Some(ng), OP, "gates")?,
+            ),
+            _ => candle_core::bail!("band-gru-scan: f32 or f64 parameters only"),
+        };
         Ok((out, Shape::from((dm.k, dm.t, dm.b, dm.h))))
     }
 

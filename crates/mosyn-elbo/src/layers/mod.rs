@@ -24,5 +24,5 @@ pub use prior::BandPrior;
 /// types, views of storage, and the product.
 pub mod kernels {
     pub use super::gemm::gemm;
-    pub use super::real::{Real, gru_row, transposed, values, view};
+    pub use super::real::{Real, gru_row, storage_slice, transposed, values, view};
 }

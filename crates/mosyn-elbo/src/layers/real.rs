@@ -1,7 +1,7 @@
 //! The float types that the fused CPU kernels (whole-sequence GRU, fused MLP) run in, and small helpers to see
 //! candle storage as ndarray matrices.
 
-use candle_core::{CpuStorage, Result, Tensor};
+use candle_core::{CpuStorage, Layout, Result, Tensor};
 use ndarray::{ArrayView2, ArrayViewMut2, LinalgScalar};
 
 /// The float types the fused kernels run in.
@@ -9,9 +9,16 @@ pub trait Real:
     LinalgScalar + PartialOrd + std::ops::AddAssign + std::ops::MulAssign + Send + Sync + std::fmt::Debug
 {
     /// `1 / (1 + exp(-x))`.
-    fn sigmoid(self) -> Self;
-    /// `tanh`, as `2 sigmoid(2x) - 1`.
-    fn tanh(self) -> Self;
+    #[inline]
+    fn sigmoid(self) -> Self {
+        Self::one() / (Self::one() + (Self::zero() - self).exp())
+    }
+    /// `tanh` as `2 sigmoid(2x) - 1`: one `exp`, faster than libm's `tanh` (as in `fast_tanh`).
+    #[inline]
+    fn tanh(self) -> Self {
+        let two = Self::one() + Self::one();
+        two / (Self::one() + (Self::zero() - two * self).exp()) - Self::one()
+    }
     /// The values of a storage of this type.
     fn slice(s: &CpuStorage) -> Option<&[Self]>;
     /// Values as a storage.
@@ -75,24 +82,22 @@ pub(crate) fn ln_f32(x: f32) -> f32 {
     e * std::f32::consts::LN_2 + 2.0 * (s + s * p)
 }
 
+/// `slice` and `storage` for the `CpuStorage` variant of a float type.
+macro_rules! storage_fns {
+    ($variant:ident) => {
+        #[inline]
+        fn slice(s: &CpuStorage) -> Option<&[Self]> {
+            if let CpuStorage::$variant(v) = s { Some(v) } else { None }
+        }
+        #[inline]
+        fn storage(v: Vec<Self>) -> CpuStorage {
+            CpuStorage::$variant(v)
+        }
+    };
+}
+
 impl Real for f32 {
-    #[inline]
-    fn sigmoid(self) -> Self {
-        1.0 / (1.0 + exp_f32(-self))
-    }
-    #[inline]
-    fn tanh(self) -> Self {
-        // 2 sigmoid(2x) - 1: one exp, faster than libm's tanhf (as in `fast_tanh`).
-        2.0 / (1.0 + exp_f32(-2.0 * self)) - 1.0
-    }
-    #[inline]
-    fn slice(s: &CpuStorage) -> Option<&[Self]> {
-        if let CpuStorage::F32(v) = s { Some(v) } else { None }
-    }
-    #[inline]
-    fn storage(v: Vec<Self>) -> CpuStorage {
-        CpuStorage::F32(v)
-    }
+    storage_fns!(F32);
     #[inline]
     fn exp(self) -> Self {
         exp_f32(self)
@@ -126,22 +131,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
-    #[inline]
-    fn sigmoid(self) -> Self {
-        1.0 / (1.0 + (-self).exp())
-    }
-    #[inline]
-    fn tanh(self) -> Self {
-        2.0 / (1.0 + (-2.0 * self).exp()) - 1.0
-    }
-    #[inline]
-    fn slice(s: &CpuStorage) -> Option<&[Self]> {
-        if let CpuStorage::F64(v) = s { Some(v) } else { None }
-    }
-    #[inline]
-    fn storage(v: Vec<Self>) -> CpuStorage {
-        CpuStorage::F64(v)
-    }
+    storage_fns!(F64);
     #[inline]
     fn exp(self) -> Self {
         f64::exp(self)
@@ -225,6 +215,22 @@ pub fn gru_row<T: Real>(
     }
     for (((o, nv), uv), p) in h.iter_mut().zip(n.iter()).zip(u.iter()).zip(hp) {
         *o = *nv + *uv * (*p - *nv);
+    }
+}
+
+/// A custom op's input as contiguous `T` values: the storage must hold `T` and be contiguous, with `len`
+/// elements when given; `op` and `what` name the op and the input in the error.
+pub fn storage_slice<'a, T: Real>(
+    s: &'a CpuStorage,
+    l: &Layout,
+    len: Option<usize>,
+    op: &str,
+    what: &str,
+) -> Result<&'a [T]> {
+    let Some(v) = T::slice(s) else { candle_core::bail!("{op}: {what} must be f32 or f64 like the weights") };
+    match l.contiguous_offsets() {
+        Some((a, b)) if len.is_none_or(|n| b - a == n) => Ok(&v[a..b]),
+        _ => candle_core::bail!("{op}: {what} not contiguous or of the wrong size"),
     }
 }
 
