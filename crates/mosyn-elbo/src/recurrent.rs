@@ -64,27 +64,38 @@ pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
 }
 
 /// Per-frame Gaussians of every band, band-major, as the decoder heads' raw output `(K, T, N, 2D)`: means, then
-/// raw variances (see [`gaussian_head`]).
+/// raw variances (see [`gaussian_head`]), and for residual decoders the untracked offset of the means.
 #[derive(Debug, Clone)]
 pub struct FrameGaussians {
     /// The heads' output.
     pub raw: Tensor,
     /// The variance floor.
     pub floor: f64,
+    /// Added to the heads' means, `(K, T, N, D)`: the band's previous frame for a residual decoder (the head
+    /// predicts the change), `None` otherwise.
+    pub offset: Option<Tensor>,
 }
 
 impl FrameGaussians {
     /// Means and variances, each `(K, T, N, D)`.
     pub fn mean_var(&self) -> Result<(Tensor, Tensor)> {
-        gaussian_head(&self.raw, self.floor)
+        let (mean, var) = gaussian_head(&self.raw, self.floor)?;
+        match &self.offset {
+            Some(o) => Ok(((mean + o)?, var)),
+            None => Ok((mean, var)),
+        }
     }
 
     /// Per band, `log p(x^j)` summed over frames and dims, mean over sequences (`bands` `(K, T, N, D)`); one
-    /// fused op ([`gaussian_head_log_density`]).
+    /// fused op ([`gaussian_head_log_density`]; an offset of the means is taken off the data instead).
     pub fn band_recon(&self, bands: &Tensor) -> Result<Vec<Tensor>> {
         let (k, t, n, w) = self.raw.dims4()?;
         let raw = self.raw.reshape((k, t * n, w))?;
-        let ll = gaussian_head_log_density(&raw, &bands.reshape((k, t * n, w / 2))?, self.floor)?;
+        let target = match &self.offset {
+            Some(o) => (bands - o)?,
+            None => bands.clone(),
+        };
+        let ll = gaussian_head_log_density(&raw, &target.reshape((k, t * n, w / 2))?, self.floor)?;
         let ll = ll.affine(1.0 / n as f64, 0.0)?; // (K)
         (0..k).map(|j| ll.get(j)).collect()
     }

@@ -5,7 +5,8 @@
 //! - inference: `s_t = GRU_q(x_t, s_{t-1})` reads the band forwards, `q(z_t | x_{<=t}) = N(μ(s_t), σ²(s_t))`;
 //! - prior: `p(z_t) = N(0, I)`, the same at every frame;
 //! - generative: `h_t = GRU_g([z_t, x_{t-1}], h_{t-1})` (`x_0 = 0`), `p(x_t | z_{<=t}, x_{<t}) = N(μ(h_t), σ²(h_t))`
-//!   from an MLP; every variance is a softplus plus a floor.
+//!   from an MLP (with `residual`, the default, `μ_t = x_{t-1} + μ(h_t)`: the head predicts the change, so the
+//!   model starts out as good as repeating the last frame); every variance is a softplus plus a floor.
 //!
 //! Training needs no per-frame graph: both GRUs are whole-sequence ops with a hand-written backward
 //! ([`band_gru_scan`]), and the maps around them are batched over all frames. Generation feeds each frame's
@@ -80,7 +81,8 @@ impl Storn {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
         let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
-        Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, q))
+        let offset = if self.cfg.residual { Some(previous_frames(&xs)?) } else { None };
+        Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -97,16 +99,23 @@ impl Storn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let mut raws = Vec::with_capacity(frames);
+        let (mut raws, mut offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
             h = self.generative.step(&Tensor::cat(&[&z, &x_prev], 2)?, &h)?.detach();
             let raw = self.decoder.forward(&h)?.detach();
-            x_prev = draw(&raw, self.cfg.var_floor, rng)?;
+            let x = draw(&raw, self.cfg.var_floor, rng)?;
+            if self.cfg.residual {
+                offsets.push(x_prev.clone());
+                x_prev = (x + &x_prev)?;
+            } else {
+                x_prev = x;
+            }
             raws.push(raw);
         }
-        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor })
+        let offset = if self.cfg.residual { Some(Tensor::stack(&offsets, 1)?) } else { None };
+        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor, offset })
     }
 }
 

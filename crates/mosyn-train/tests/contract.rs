@@ -75,17 +75,33 @@ fn the_latent_ode_conforms() -> Result<()> {
     Ok(())
 }
 
+/// With the residual decoder (the default) and without it.
 #[test]
 fn the_vrnn_conforms() -> Result<()> {
-    conforms::<Vrnn>(
-        &VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() },
-        30,
-    )
+    let tiny = VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() };
+    assert!(tiny.residual);
+    conforms::<Vrnn>(&tiny, 30)?;
+    conforms::<Vrnn>(&VrnnConfig { residual: false, ..tiny }, 30)
 }
 
+/// With the residual decoder (the default) and without it.
 #[test]
 fn the_storn_conforms() -> Result<()> {
     let tiny =
         StornConfig { hidden: 5, inference_hidden: 4, latent: 3, mlp_hidden: 4, ..StornConfig::default() };
-    conforms::<Storn>(&tiny, 30)
+    assert!(tiny.residual);
+    conforms::<Storn>(&tiny, 30)?;
+    conforms::<Storn>(&StornConfig { residual: false, ..tiny }, 30)
+}
+
+/// A run folder written before the residual decoder existed has no `residual` field: it must load as the model
+/// it was trained as (off), while every preset has it on.
+#[test]
+fn configs_without_the_residual_field_read_as_off() {
+    let v: VrnnConfig = serde_json::from_str(r#"{"hidden": 8}"#).unwrap();
+    let s: StornConfig = serde_json::from_str(r#"{"hidden": 8}"#).unwrap();
+    assert!(!v.residual && !s.residual);
+    for name in ["small", "dvae", "large"] {
+        assert!(VrnnConfig::preset(name).unwrap().residual && StornConfig::preset(name).unwrap().residual);
+    }
 }

@@ -19,6 +19,10 @@ pub struct VrnnConfig {
     pub activation: Activation,
     /// Smallest variance of every Gaussian (latent and output), added to a softplus.
     pub var_floor: f64,
+    /// The decoder predicts the change from the band's previous frame: `μ_t = x_{t-1} + μ(z_t, h_{t-1})`. On
+    /// in every preset; a config without the field (runs made before it) reads as off.
+    #[serde(default)]
+    pub residual: bool,
 }
 
 impl Default for VrnnConfig {
@@ -31,6 +35,7 @@ impl Default for VrnnConfig {
             mlp_hidden: 32,
             activation: Activation::Tanh,
             var_floor: 1e-4,
+            residual: true,
         }
     }
 }

@@ -15,7 +15,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
-    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame,
+    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -27,6 +27,7 @@ use crate::fused::{FilterOp, Sizes};
 pub struct Vrnn {
     cfg: VrnnConfig,
     k: usize,
+    dims: usize,
     /// `φ^x`: `D -> F -> F` (activation after each layer).
     phi_x: BandMlp,
     /// `φ^z`: `Z -> F`.
@@ -172,7 +173,8 @@ impl Vrnn {
         let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
-        Ok((FrameGaussians { raw, floor: self.cfg.var_floor }, f, prior, eps))
+        let offset = if self.cfg.residual { Some(previous_frames(&band_major(batch, s)?)?) } else { None };
+        Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -181,9 +183,16 @@ impl Vrnn {
         elbo_terms(batch, s, &g, &kl_diag(&f.mu, &f.var, &pm, &pv)?, sequence)
     }
 
-    /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`): band-major Gaussians.
-    fn run_prior(&self, mut h: Tensor, frames: usize, rng: &mut SeededRng) -> Result<FrameGaussians> {
-        let mut raws = Vec::with_capacity(frames);
+    /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`):
+    /// band-major Gaussians.
+    fn run_prior(
+        &self,
+        mut h: Tensor,
+        mut x_prev: Tensor,
+        frames: usize,
+        rng: &mut SeededRng,
+    ) -> Result<FrameGaussians> {
+        let (mut raws, mut offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -192,12 +201,18 @@ impl Vrnn {
             let fz = self.features(&self.phi_z, &z)?;
             let raw = self.decoder.forward(&Tensor::cat(&[&fz, &h], 2)?)?.detach();
             // The next state reads a draw of the generated frame (ancestral sampling).
-            let x = draw(&raw, self.cfg.var_floor, rng)?;
+            let mut x = draw(&raw, self.cfg.var_floor, rng)?;
+            if self.cfg.residual {
+                x = (x + &x_prev)?;
+                offsets.push(x_prev);
+            }
             let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
             h = self.recur(&a, &self.from_h.forward(&h)?, &fz, &h)?.detach();
+            x_prev = x;
             raws.push(raw);
         }
-        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor })
+        let offset = if self.cfg.residual { Some(Tensor::stack(&offsets, 1)?) } else { None };
+        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor, offset })
     }
 }
 
@@ -212,6 +227,7 @@ impl BandElbo for Vrnn {
         Ok(Vrnn {
             cfg: cfg.clone(),
             k,
+            dims,
             phi_x: BandMlp::new(k, &[dims, f, f], act, vb.pp("phi_x"))?,
             phi_z: BandMlp::new(k, &[z, f], act, vb.pp("phi_z"))?,
             from_x: BandLinear::new(k, f, m + 3 * h, vb.pp("from_x"))?,
@@ -242,7 +258,8 @@ impl BandElbo for Vrnn {
         let w = &self.from_h.weight;
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
-        self.run_prior(h, frames, &mut ctx.rng)?.into_band_gaussians()
+        let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
+        self.run_prior(h, x, frames, &mut ctx.rng)?.into_band_gaussians()
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
@@ -264,7 +281,8 @@ impl BandElbo for Vrnn {
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let h = self.filter(&xs, &eps, &h0)?.h_last.expect("the stepped filter keeps it").detach();
-        self.run_prior(h, horizon, &mut ctx.rng)?.into_band_gaussians()
+        let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
+        self.run_prior(h, x, horizon, &mut ctx.rng)?.into_band_gaussians()
     }
 }
 
