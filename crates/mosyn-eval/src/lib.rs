@@ -4,6 +4,7 @@
 //!   protocol's window starts are the ones the published numbers used.
 //! - [`protocol`]: the test actions, the window starts, the Euler-angle error at the published horizons.
 //! - [`baseline`]: the zero-velocity baseline (repeat the last context frame).
+//! - [`rate`]: running a model trained at a lower frame rate on the protocol's frames.
 //! - [`stochastic`]: APD, ADE and FDE over sampled continuations.
 //!
 //! This crate knows motion rows and numbers; it knows nothing of tensors or models.
@@ -12,6 +13,7 @@ pub mod baseline;
 mod error;
 mod mt19937;
 pub mod protocol;
+pub mod rate;
 pub mod stochastic;
 
 pub use error::EvalError;

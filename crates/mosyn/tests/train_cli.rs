@@ -165,7 +165,8 @@ fn bad_training_options_are_one_line_errors() {
 }
 
 /// `mosyn benchmark`: the zero-velocity errors equal numpy's (fixtures/reference/protocol.json) on the embedded
-/// set; a run at the protocol's rate gets its mean and best-of-N errors; a run at another rate is refused.
+/// set; a run at half the protocol's rate (the default 30 frames/s, through the frame-rate adapter) and one at its
+/// rate get their mean and best-of-N errors; a run at a rate that does not divide is refused.
 #[test]
 fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let out = dir("bench").join("zv.json");
@@ -191,7 +192,7 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
         "--config",
         s(&cfg),
         "--downsample",
-        "1",
+        "2",
         "--window",
         "16",
         "--stride",
@@ -218,12 +219,26 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
             assert!(st[k].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action} {k}: {st}");
         }
     }
-    // The same run claiming another frame rate is refused with the fix in the message.
-    let slow = dir("bench-slow");
-    std::fs::create_dir_all(&slow).unwrap();
+    // The same weights read as a model at the protocol's own 60 frames/s (no adapter).
+    let same = dir("bench-60");
+    std::fs::create_dir_all(&same).unwrap();
+    for f in ["model.safetensors", "summary.json"] {
+        std::fs::copy(run.join(f), same.join(f)).unwrap();
+    }
     let mut c = json(&run.join("config.json"));
-    c["dataset"]["downsample"] = 4.into();
-    std::fs::write(slow.join("config.json"), c.to_string()).unwrap();
-    let r = mosyn(&["benchmark", s(&slow), "--out", s(&slow.join("refused.json"))]);
-    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("--downsample 1"), "{r:?}");
+    c["dataset"]["downsample"] = 1.into();
+    std::fs::write(same.join("config.json"), c.to_string()).unwrap();
+    ok(&mosyn(&["benchmark", s(&same), "--samples", "2", "--out", s(&same.join("bench.json"))]));
+    let e = &json(&same.join("bench.json"))["errors"]["walking"]["storn mean of 2"];
+    assert_eq!(e.as_array().map(Vec::len), Some(25), "{e}");
+    // On the full-rate shared files (the protocol keeps every 2nd frame), a run keeping every 3rd is refused with
+    // the fix in the message.
+    let Some(full) = mosyn_data::paths::shared_data("cmu-mocap-subset") else {
+        println!("skipped the full-rate part: ../shared/data/cmu-mocap-subset is absent");
+        return;
+    };
+    c["dataset"]["downsample"] = 3.into();
+    std::fs::write(same.join("config.json"), c.to_string()).unwrap();
+    let r = mosyn(&["benchmark", s(&same), "--data", s(&full), "--out", s(&same.join("refused.json"))]);
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("--downsample 2"), "{r:?}");
 }

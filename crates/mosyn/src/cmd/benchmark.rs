@@ -2,7 +2,8 @@
 //! protocol (`mosyn-eval`). Per test action, the Euler-angle error at the published horizons of the
 //! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
 //! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
-//! stochastic metrics APD, ADE and FDE of those continuations.
+//! stochastic metrics APD, ADE and FDE of those continuations. A run trained at a lower frame rate (the default
+//! `--downsample 2`, 30 frames/s) sees every 2nd context frame and its continuations are interpolated to 60.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -16,6 +17,7 @@ use mosyn_eval::protocol::{
     ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_rows, frame_errors, mean_error,
     varying_dims,
 };
+use mosyn_eval::rate::{coarse_horizon, interpolate, subsample_context};
 use mosyn_eval::stochastic::{Stochastic, stochastic};
 use ndarray::{Array2, s};
 
@@ -63,11 +65,13 @@ fn protocol(a: &Args, dir: &std::path::Path) -> Result<Protocol> {
     Ok(Protocol { windows: a.windows.max(1), downsample: 2 / stored, ..Protocol::default() })
 }
 
-/// The run's mean and best-of-N continuation errors for one action's windows.
+/// The run's mean and best-of-N continuation errors for one action's windows. A run at `q` times fewer frames
+/// per second than the protocol sees every `q`-th context frame and its continuations are interpolated back to
+/// the protocol's rate (`mosyn_eval::rate`).
 fn model_errors<M: BandElbo>(
     a: &Args,
     c: &RunConfig,
-    p: &Protocol,
+    (p, q): (&Protocol, usize),
     aw: &ActionWindows,
     model: &M,
     data: &mosyn_data::Dataset,
@@ -82,31 +86,32 @@ fn model_errors<M: BandElbo>(
             data.prepare(&take).with_context(|| aw.path.display().to_string())
         })
         .collect::<Result<_>>()?;
-    let contexts: Vec<_> = prepared.iter().map(|x| x.slice(s![..p.context, ..])).collect();
-    let batch = BandBatch::from_windows(&contexts, &c.bands, fps, c.dtype(), &Device::Cpu)?;
+    let contexts: Vec<Array2<f64>> =
+        prepared.iter().map(|x| subsample_context(x.slice(s![..p.context, ..]), q)).collect();
+    let views: Vec<_> = contexts.iter().map(|x| x.view()).collect();
+    let batch = BandBatch::from_windows(&views, &c.bands, fps / q as f64, c.dtype(), &Device::Cpu)?;
     let mut ctx = ElboCtx::eval(a.seed);
     let n = a.samples.max(1);
-    let g = model.predict(&batch, p.horizon, n, &mut ctx)?;
-    let (mean, _) = g.combined()?; // (windows n, horizon, D)
+    let g = model.predict(&batch, coarse_horizon(p.horizon, q), n, &mut ctx)?;
+    let (mean, _) = g.combined()?; // (windows n, coarse horizon, D)
     let mean = mean.to_dtype(candle_core::DType::F64)?.to_vec3::<f64>()?;
-    let rows = |m: &[Vec<f64>]| -> Result<Array2<f64>> {
-        let flat: Vec<f64> = m.iter().flatten().copied().collect();
-        let x = Array2::from_shape_vec((m.len(), m[0].len()), flat)?;
-        Ok(data.to_take("prediction", fps, x.view())?.values)
-    };
+    let rows =
+        |x: &Array2<f64>| -> Result<Array2<f64>> { Ok(data.to_take("prediction", fps, x.view())?.values) };
     let (mut avg, mut best) = (vec![0.0; p.horizon], vec![0.0; p.horizon]);
     let mut st = Stochastic { apd: 0.0, ade: 0.0, fde: 0.0 };
     for (w, window) in aw.windows.iter().enumerate() {
-        let draws = &mean[w * n..(w + 1) * n];
+        // Each continuation at the protocol's rate, in model space.
+        let last = prepared[w].row(p.context - 1).to_vec();
+        let draws: Vec<Array2<f64>> = mean[w * n..(w + 1) * n]
+            .iter()
+            .map(|d| {
+                let flat: Vec<f64> = d.iter().flatten().copied().collect();
+                let coarse = Array2::from_shape_vec((d.len(), last.len()), flat)?;
+                Ok(interpolate(&last, coarse.view(), q, p.horizon))
+            })
+            .collect::<Result<_>>()?;
         // The mean prediction: the average continuation in model space.
-        let mut m = vec![vec![0.0; draws[0][0].len()]; p.horizon];
-        for d in draws {
-            for (row, src) in m.iter_mut().zip(d) {
-                for (v, s) in row.iter_mut().zip(src) {
-                    *v += s / n as f64;
-                }
-            }
-        }
+        let m = draws.iter().fold(Array2::zeros(draws[0].dim()), |acc, d| acc + d) / n as f64;
         // Every continuation converted once to the protocol's space (the benchmark's Euler values, the
         // dimensions it scores), for its errors and for APD / ADE / FDE.
         let truth = euler_rows(window.view())?;
@@ -139,9 +144,10 @@ fn with_run<M: BandElbo>(
     set: &TestSet,
     out: &mut BTreeMap<String, Errors>,
 ) -> Result<()> {
+    let q = c.dataset.downsample / p.downsample.max(1);
     ensure!(
-        c.dataset.downsample == p.downsample,
-        "the run keeps every {} frame(s) of its data, the protocol every {} of these files: train with --downsample {}",
+        q >= 1 && q * p.downsample == c.dataset.downsample,
+        "the run keeps every {} frame(s) of its data, the protocol every {} of these files: train with --downsample {} or a multiple of it",
         c.dataset.downsample,
         p.downsample,
         p.downsample
@@ -151,7 +157,7 @@ fn with_run<M: BandElbo>(
     let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
     data.config.downsample = 1; // the protocol's windows are already at the run's rate
     for aw in &set.actions {
-        let (mean, best, st) = model_errors(a, c, p, aw, &model, &data)?;
+        let (mean, best, st) = model_errors(a, c, (p, q), aw, &model, &data)?;
         stoch.insert(aw.action.clone(), st);
         let e = out.entry(aw.action.clone()).or_default();
         e.insert(format!("{} mean of {}", c.model, a.samples), mean);
