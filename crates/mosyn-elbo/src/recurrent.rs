@@ -39,6 +39,21 @@ pub fn previous_frames(x: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&zero, &x.narrow(1, 0, t - 1)?], 1)
 }
 
+/// The offset of a residual decoder from the previous frames `x` (band-major `(K, ...)`): the base band's own
+/// previous frame, zeros for the texture bands (zero-mean signals that change sign from frame to frame are
+/// predicted outright). With one band, the base is the motion itself.
+pub fn residual_offset(x: &Tensor) -> Result<Tensor> {
+    let k = x.dims()[0];
+    if k == 1 {
+        return Ok(x.clone());
+    }
+    let mut shape = vec![1usize; x.rank()];
+    shape[0] = k;
+    let mask: Vec<f64> = (0..k).map(|j| if j == 0 { 1.0 } else { 0.0 }).collect();
+    let mask = Tensor::from_vec(mask, shape, x.device())?.to_dtype(x.dtype())?;
+    x.broadcast_mul(&mask)
+}
+
 /// `f` (a per-band map on `(K, M, in)`) applied to every frame of `x` (`(K, T, N, in)`): `(K, T, N, out)`.
 pub fn per_frame(x: &Tensor, f: impl Fn(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
     let (k, t, n, w) = x.dims4()?;
@@ -164,6 +179,15 @@ mod tests {
         assert_eq!(diff, 0.0);
         let r = repeat_windows(&Tensor::new(&[[1f64], [2.0]], &dev)?, 2)?;
         assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
+        // The residual offset keeps the base band only; one band is kept whole.
+        let o = residual_offset(&x)?;
+        assert_eq!(o.get(0)?.flatten_all()?.to_vec1::<f64>()?, x.get(0)?.flatten_all()?.to_vec1::<f64>()?);
+        assert_eq!(o.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
+        let one = x.narrow(0, 1, 1)?;
+        assert_eq!(
+            residual_offset(&one)?.flatten_all()?.to_vec1::<f64>()?,
+            one.flatten_all()?.to_vec1::<f64>()?
+        );
         let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
         assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
         Ok(())

@@ -19,8 +19,9 @@ pub struct StornConfig {
     pub activation: Activation,
     /// Smallest variance of every Gaussian (latent and output), added to a softplus.
     pub var_floor: f64,
-    /// The decoder predicts the change from the band's previous frame: `μ_t = x_{t-1} + μ(h_t)`. On in every
-    /// preset; a config without the field (runs made before it) reads as off.
+    /// The base band's decoder predicts the change from its previous frame, `μ_t = x_{t-1} + μ(h_t)` (texture
+    /// bands are predicted outright; with one band the base is the motion). On in every preset; a config without
+    /// the field (runs made before it) reads as off.
     #[serde(default)]
     pub residual: bool,
 }

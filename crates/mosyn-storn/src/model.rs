@@ -5,8 +5,9 @@
 //! - inference: `s_t = GRU_q(x_t, s_{t-1})` reads the band forwards, `q(z_t | x_{<=t}) = N(μ(s_t), σ²(s_t))`;
 //! - prior: `p(z_t) = N(0, I)`, the same at every frame;
 //! - generative: `h_t = GRU_g([z_t, x_{t-1}], h_{t-1})` (`x_0 = 0`), `p(x_t | z_{<=t}, x_{<t}) = N(μ(h_t), σ²(h_t))`
-//!   from an MLP (with `residual`, the default, `μ_t = x_{t-1} + μ(h_t)`: the head predicts the change, so the
-//!   model starts out as good as repeating the last frame); every variance is a softplus plus a floor.
+//!   from an MLP (with `residual`, the default, the base band's `μ_t = x_{t-1} + μ(h_t)`: its head predicts the
+//!   change, so the model starts out as good as repeating the last frame); every variance is a softplus plus a
+//!   floor.
 //!
 //! Training needs no per-frame graph: both GRUs are whole-sequence ops with a hand-written backward
 //! ([`band_gru_scan`]), and the maps around them are batched over all frames. Generation feeds each frame's
@@ -19,6 +20,7 @@ use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
     FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+    residual_offset,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -81,7 +83,7 @@ impl Storn {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
         let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
-        let offset = if self.cfg.residual { Some(previous_frames(&xs)?) } else { None };
+        let offset = if self.cfg.residual { Some(residual_offset(&previous_frames(&xs)?)?) } else { None };
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
     }
 
@@ -107,8 +109,9 @@ impl Storn {
             let raw = self.decoder.forward(&h)?.detach();
             let x = draw(&raw, self.cfg.var_floor, rng)?;
             if self.cfg.residual {
-                offsets.push(x_prev.clone());
-                x_prev = (x + &x_prev)?;
+                let o = residual_offset(&x_prev)?;
+                x_prev = (x + &o)?;
+                offsets.push(o);
             } else {
                 x_prev = x;
             }

@@ -16,6 +16,7 @@ use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
     FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+    residual_offset,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -173,7 +174,11 @@ impl Vrnn {
         let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
-        let offset = if self.cfg.residual { Some(previous_frames(&band_major(batch, s)?)?) } else { None };
+        let offset = if self.cfg.residual {
+            Some(residual_offset(&previous_frames(&band_major(batch, s)?)?)?)
+        } else {
+            None
+        };
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
     }
 
@@ -203,8 +208,9 @@ impl Vrnn {
             // The next state reads a draw of the generated frame (ancestral sampling).
             let mut x = draw(&raw, self.cfg.var_floor, rng)?;
             if self.cfg.residual {
-                x = (x + &x_prev)?;
-                offsets.push(x_prev);
+                let o = residual_offset(&x_prev)?;
+                x = (x + &o)?;
+                offsets.push(o);
             }
             let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
             h = self.recur(&a, &self.from_h.forward(&h)?, &fz, &h)?.detach();
