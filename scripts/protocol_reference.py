@@ -5,6 +5,7 @@
   64-bit paths), which mosyn-eval's MT19937 must reproduce exactly;
 - windows: per published test action of the embedded set (fixtures/cmu, already downsampled by 2), the 8 window starts of
   the published protocol: a fresh RandomState(1234567890) per action, start = randint(0, n - 75);
+- npss: Gopalakrishnan et al.'s NPSS of three predictions of a smooth signal (the formula, quirk included);
 - zero_velocity: the Euler-angle error of repeating the last of the 50 context frames over the 25 predicted
   ones, averaged over those 8 windows, at every predicted frame: Martinez et al.'s expmap2rotmat / rotmat2euler
   (as in scripts/reference_values.py), the first 6 Euler values zeroed, dimensions whose ground-truth std over
@@ -49,6 +50,31 @@ def to_euler(frames):
     return out
 
 
+def npss(gt, pred):
+    """Gopalakrishnan et al.'s reference NPSS on (S, T, D) arrays. Their code assigns np.fft.fft's complex result
+    to a real array, which keeps the real part (with a ComplexWarning); np.real does the same here."""
+    gt_power = np.square(np.abs(np.real(np.fft.fft(gt, axis=1))))
+    pred_power = np.square(np.abs(np.real(np.fft.fft(pred, axis=1))))
+    gt_total = gt_power.sum(axis=1, keepdims=True)
+    pred_total = pred_power.sum(axis=1, keepdims=True)
+    gt_norm = np.divide(gt_power, gt_total, out=np.zeros_like(gt_power), where=gt_total != 0)
+    pred_norm = np.divide(pred_power, pred_total, out=np.zeros_like(pred_power), where=pred_total != 0)
+    emd = np.abs(np.cumsum(pred_norm, axis=1) - np.cumsum(gt_norm, axis=1)).sum(axis=1)
+    return float(np.average(emd, weights=gt_power.sum(axis=1)))
+
+
+def npss_cases():
+    """Smooth deterministic signals (S=2, T=25, D=3) and their NPSS: a math check of the formula."""
+    t = np.arange(25)[None, :, None]
+    s = np.arange(2)[:, None, None]
+    d = np.arange(3)[None, None, :]
+    gt = np.sin(0.2 * (d + 1) * t + s) + 0.3 * d
+    cases = []
+    for k, pred in enumerate([gt, np.sin(0.35 * (d + 1) * t + s) + 0.3 * d, np.zeros_like(gt) + gt[:, :1, :]]):
+        cases.append({"gt": gt.tolist(), "pred": pred.tolist(), "npss": npss(gt, pred)})
+    return cases
+
+
 def main():
     windows, zero_velocity, absent = {}, {}, []
     for action in ACTIONS:
@@ -70,7 +96,8 @@ def main():
             errs.append(np.sqrt(np.sum((pred[:, use] - gt[50:, use]) ** 2, axis=1)))
         zero_velocity[action] = np.mean(errs, axis=0).tolist()
     OUT.write_text(json.dumps({"seed": SEED, "context": 50, "horizon": 25, "randint": randint_cases(),
-                               "windows": windows, "absent": absent, "zero_velocity": zero_velocity}, indent=1))
+                               "windows": windows, "absent": absent, "zero_velocity": zero_velocity,
+                               "npss": npss_cases()}, indent=1))
     print(f"wrote {OUT}")
 
 

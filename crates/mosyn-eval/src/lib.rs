@@ -4,6 +4,8 @@
 //!   protocol's window starts are the ones the published numbers used.
 //! - [`protocol`]: the test actions, the window starts, the Euler-angle error at the published horizons.
 //! - [`baseline`]: the zero-velocity baseline (repeat the last context frame).
+//! - [`npss`]: the power-spectrum similarity of predictions (Gopalakrishnan et al.'s reference formula).
+//! - [`mpjpe`]: mean per-joint position error of root-relative poses after forward kinematics.
 //! - [`rate`]: running a model trained at a lower frame rate on the protocol's frames.
 //! - [`stochastic`]: APD, ADE and FDE over sampled continuations.
 //!
@@ -11,7 +13,9 @@
 
 pub mod baseline;
 mod error;
+pub mod mpjpe;
 mod mt19937;
+pub mod npss;
 pub mod protocol;
 pub mod rate;
 pub mod stochastic;

@@ -78,3 +78,30 @@ fn the_source_files_downsampled_give_the_embedded_windows() {
         }
     }
 }
+
+/// NPSS equals the reference formula (numpy, quirk included) on smooth signals: 2 sequences x 25 frames x 3 dims.
+#[test]
+fn npss_equals_the_reference_formula() {
+    let r = reference();
+    let cases = r["npss"].as_array().unwrap();
+    assert_eq!(cases.len(), 3);
+    let to_arrays = |v: &serde_json::Value| -> Vec<ndarray::Array2<f64>> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|seq| {
+                let rows: Vec<Vec<f64>> = serde_json::from_value(seq.clone()).unwrap();
+                ndarray::Array2::from_shape_fn((rows.len(), rows[0].len()), |(t, d)| rows[t][d])
+            })
+            .collect()
+    };
+    for c in cases {
+        let (gt, pred) = (to_arrays(&c["gt"]), to_arrays(&c["pred"]));
+        let mut n = mosyn_eval::npss::Npss::default();
+        for (p, g) in pred.iter().zip(&gt) {
+            n.add(p.view(), g.view(), &[0, 1, 2]);
+        }
+        let want = c["npss"].as_f64().unwrap();
+        assert!((n.value() - want).abs() < 1e-9, "{} vs {want}", n.value());
+    }
+}

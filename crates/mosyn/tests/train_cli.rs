@@ -214,6 +214,11 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
             assert_eq!(e.len(), 25);
             assert!(e.iter().all(|v| v.as_f64().unwrap().is_finite() && v.as_f64().unwrap() >= 0.0));
         }
+        let x = &b["npss_mpjpe"][action]["storn mean of 2"];
+        assert!(x["npss"].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action}: {x}");
+        assert_eq!(x["mpjpe"].as_array().map(Vec::len), Some(25), "{action}: {x}");
+        let zv = &b["npss_mpjpe"][action]["zero-velocity"]["mpjpe"][0];
+        assert!(zv.as_f64().is_some_and(|v| v > 0.0 && v < 1000.0), "{action}: zero velocity MPJPE {zv} mm");
         let st = &b["stochastic"][action];
         for k in ["apd", "ade", "fde"] {
             assert!(st[k].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action} {k}: {st}");

@@ -2,7 +2,8 @@
 //! protocol (`mosyn-eval`). Per test action, the Euler-angle error at the published horizons of the
 //! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
 //! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
-//! stochastic metrics APD, ADE and FDE of those continuations. A run trained at a lower frame rate (the default
+//! stochastic metrics APD, ADE and FDE of those continuations; NPSS and MPJPE (mm, root-relative, after forward
+//! kinematics) of the mean prediction and of zero velocity. A run trained at a lower frame rate (the default
 //! `--downsample 2`, 30 frames/s) sees every 2nd context frame and its continuations are interpolated to 60.
 
 use std::collections::BTreeMap;
@@ -13,6 +14,8 @@ use candle_core::Device;
 use mosyn_data::{Manifest, Take};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use mosyn_eval::baseline::zero_velocity;
+use mosyn_eval::mpjpe::{mpjpe, root_relative_positions};
+use mosyn_eval::npss::Npss;
 use mosyn_eval::protocol::{
     ActionWindows, Protocol, REPORTED_FRAMES, REPORTED_MS, TestSet, euler_rows, frame_errors, mean_error,
     varying_dims,
@@ -52,6 +55,53 @@ pub struct Args {
 /// Per-frame mean errors (`horizon` values) of each method for one action.
 type Errors = BTreeMap<String, Vec<f64>>;
 
+/// NPSS and per-frame MPJPE of one method over an action's windows.
+#[derive(Debug, Clone, Default)]
+struct Extras {
+    npss: Npss,
+    mpjpe: Vec<f64>,
+    windows: usize,
+}
+
+impl Extras {
+    /// Adds one window: `truth` (`(context + horizon) x W` stored rows, `truth_euler` its Euler rows) against
+    /// the predicted stored rows `pred` (`horizon x W`, `pred_euler` its Euler rows).
+    fn add(
+        &mut self,
+        layout: &mosyn_data::Layout,
+        (truth, truth_euler): (&Array2<f64>, &Array2<f64>),
+        (pred, pred_euler): (&Array2<f64>, &Array2<f64>),
+        context: usize,
+    ) -> Result<()> {
+        let used = varying_dims(truth_euler.view());
+        self.npss.add(pred_euler.view(), truth_euler.slice(s![context.., ..]), &used);
+        let a = root_relative_positions(layout, pred.view())?;
+        let b = root_relative_positions(layout, truth.slice(s![context.., ..]))?;
+        let e = mpjpe(a.view(), b.view());
+        if self.mpjpe.is_empty() {
+            self.mpjpe = vec![0.0; e.len()];
+        }
+        self.mpjpe.iter_mut().zip(e).for_each(|(acc, v)| *acc += v);
+        self.windows += 1;
+        Ok(())
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        let n = self.windows.max(1) as f64;
+        serde_json::json!({ "npss": self.npss.value(), "mpjpe": self.mpjpe.iter().map(|v| v / n).collect::<Vec<_>>() })
+    }
+}
+
+/// NPSS and MPJPE of zero velocity on an action's windows.
+fn zero_velocity_extras(aw: &ActionWindows, p: &Protocol, layout: &mosyn_data::Layout) -> Result<Extras> {
+    let mut x = Extras::default();
+    for w in &aw.windows {
+        let pred = zero_velocity(w.slice(s![..p.context, ..]), p.horizon);
+        x.add(layout, (w, &euler_rows(w.view())?), (&pred, &euler_rows(pred.view())?), p.context)?;
+    }
+    Ok(x)
+}
+
 /// The protocol for a data folder: files already downsampled by 2 (the embedded set's manifest says so) are
 /// read as they are.
 fn protocol(a: &Args, dir: &std::path::Path) -> Result<Protocol> {
@@ -75,7 +125,7 @@ fn model_errors<M: BandElbo>(
     aw: &ActionWindows,
     model: &M,
     data: &mosyn_data::Dataset,
-) -> Result<(Vec<f64>, Vec<f64>, Stochastic)> {
+) -> Result<(Vec<f64>, Vec<f64>, Stochastic, Extras)> {
     let source = Take::read(&aw.path, None)?;
     let fps = source.fps / p.downsample as f64;
     let prepared: Vec<Array2<f64>> = aw
@@ -99,6 +149,7 @@ fn model_errors<M: BandElbo>(
         |x: &Array2<f64>| -> Result<Array2<f64>> { Ok(data.to_take("prediction", fps, x.view())?.values) };
     let (mut avg, mut best) = (vec![0.0; p.horizon], vec![0.0; p.horizon]);
     let mut st = Stochastic { apd: 0.0, ade: 0.0, fde: 0.0 };
+    let mut extras = Extras::default();
     for (w, window) in aw.windows.iter().enumerate() {
         // Each continuation at the protocol's rate, in model space.
         let last = prepared[w].row(p.context - 1).to_vec();
@@ -116,7 +167,10 @@ fn model_errors<M: BandElbo>(
         // dimensions it scores), for its errors and for APD / ADE / FDE.
         let truth = euler_rows(window.view())?;
         let used = varying_dims(truth.view());
-        let e = frame_errors(euler_rows(rows(&m)?.view())?.view(), truth.view(), p.context, &used);
+        let mean_rows = rows(&m)?;
+        let mean_euler = euler_rows(mean_rows.view())?;
+        let e = frame_errors(mean_euler.view(), truth.view(), p.context, &used);
+        extras.add(&source.layout, (window, &truth), (&mean_rows, &mean_euler), p.context)?;
         let eulers: Vec<Array2<f64>> =
             draws.iter().map(|d| Ok(euler_rows(rows(d)?.view())?)).collect::<Result<_>>()?;
         let views: Vec<_> = eulers.iter().map(|e| e.view()).collect();
@@ -133,11 +187,12 @@ fn model_errors<M: BandElbo>(
             best[t] += best_e.get(t).copied().unwrap_or(0.0) / nw;
         }
     }
-    Ok((avg, best, st))
+    Ok((avg, best, st, extras))
 }
 
 fn with_run<M: BandElbo>(
     stoch: &mut BTreeMap<String, Stochastic>,
+    extras: &mut BTreeMap<String, BTreeMap<String, Extras>>,
     a: &Args,
     c: &RunConfig,
     p: &Protocol,
@@ -157,8 +212,9 @@ fn with_run<M: BandElbo>(
     let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
     data.config.downsample = 1; // the protocol's windows are already at the run's rate
     for aw in &set.actions {
-        let (mean, best, st) = model_errors(a, c, (p, q), aw, &model, &data)?;
+        let (mean, best, st, x) = model_errors(a, c, (p, q), aw, &model, &data)?;
         stoch.insert(aw.action.clone(), st);
+        extras.entry(aw.action.clone()).or_default().insert(format!("{} mean of {}", c.model, a.samples), x);
         let e = out.entry(aw.action.clone()).or_default();
         e.insert(format!("{} mean of {}", c.model, a.samples), mean);
         e.insert(format!("{} best of {}", c.model, a.samples), best);
@@ -172,15 +228,19 @@ pub fn run(a: &Args) -> Result<()> {
     let p = protocol(a, &dir)?;
     let set = p.test_set(&dir)?;
     let mut errors: BTreeMap<String, Errors> = BTreeMap::new();
+    let mut extras: BTreeMap<String, BTreeMap<String, Extras>> = BTreeMap::new();
     for aw in &set.actions {
         let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
         errors.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), zv);
+        let layout = Take::read(&aw.path, None)?.layout;
+        let x = zero_velocity_extras(aw, &p, &layout).with_context(|| aw.path.display().to_string())?;
+        extras.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), x);
     }
     let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
     let run_config = match &a.run {
         Some(r) => {
             let c = RunConfig::load(r)?;
-            with_model!(c.model.as_str(), M => with_run::<M>(&mut stoch, a, &c, &p, &set, &mut errors))?;
+            with_model!(c.model.as_str(), M => with_run::<M>(&mut stoch, &mut extras, a, &c, &p, &set, &mut errors))?;
             Some(c)
         }
         None => None,
@@ -204,6 +264,20 @@ pub fn run(a: &Args) -> Result<()> {
             a.samples, m.apd, m.ade, m.fde
         ));
     }
+    for (action, methods) in &extras {
+        for (method, x) in methods {
+            let n = x.windows.max(1) as f64;
+            let at: Vec<String> = REPORTED_FRAMES
+                .iter()
+                .map(|&f| format!("{:.1}", x.mpjpe.get(f).copied().unwrap_or(0.0) / n))
+                .collect();
+            text.push_str(&format!(
+                "{action:<12} {method:<28} NPSS {:.3}; MPJPE (mm) {}\n",
+                x.npss.value(),
+                at.join("  ")
+            ));
+        }
+    }
     for action in &set.absent {
         text.push_str(&format!("{action:<12} absent (no test file)\n"));
     }
@@ -218,6 +292,7 @@ pub fn run(a: &Args) -> Result<()> {
         "absent": set.absent,
         "errors": errors,
         "stochastic": stoch,
+        "npss_mpjpe": extras.iter().map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.to_json())).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
     });
     mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     crate::emit(&text)
