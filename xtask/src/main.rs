@@ -1,7 +1,10 @@
 //! `cargo xtask`: project automation with no dependencies beyond std and clap.
 //!
-//! - `cargo xtask ci`: what CI runs — format check, clippy with warnings denied, the test suite.
+//! - `cargo xtask ci`: what CI runs — format check, clippy with warnings denied, the test suite, the smoke
+//!   experiment.
 //! - `cargo xtask bench [--quick] [--peer] [--rounds N]`: the benchmark suite, next to PyTorch with `--peer`.
+//! - `cargo xtask experiment [--preset smoke|quick|full] ...`: the three models with and without bands, trained,
+//!   evaluated and reported.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use std::path::PathBuf;
@@ -11,6 +14,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod experiment;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "mosyn project automation")]
@@ -21,9 +25,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
-    /// Format check, clippy (warnings are errors), and `cargo test --workspace`: what CI runs.
+    /// Format check, clippy (warnings are errors), `cargo test --workspace`, then the smoke experiment: what CI
+    /// runs.
     Ci {
-        /// Skip the format check and clippy; only run the tests.
+        /// Skip the format check, clippy and the smoke experiment; only run the tests.
         #[arg(long)]
         tests_only: bool,
     },
@@ -40,11 +45,57 @@ enum Task {
         #[arg(long, default_value_t = 1)]
         rounds: usize,
     },
+    /// Trains and evaluates every model x band count x seed with the `mosyn` binary and writes report.md,
+    /// results.json and figures to --out (default target/experiments/<preset>/).
+    Experiment {
+        /// smoke (CI, minutes), quick (under 20 minutes on 2 cores), full (paper-sized models, hours).
+        #[arg(long, default_value = "quick")]
+        preset: String,
+        /// Data folder in the CMU layout (default: the embedded set).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Models, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "latent-ode,vrnn,storn")]
+        models: Vec<String>,
+        /// Band counts, comma-separated (1 = no decomposition).
+        #[arg(long, value_delimiter = ',', default_value = "1,3")]
+        bands: Vec<usize>,
+        /// Seeds, comma-separated (default: the preset's).
+        #[arg(long, value_delimiter = ',')]
+        seeds: Option<Vec<u64>>,
+        /// Training steps per run (default: the preset's).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Runs at a time, one thread each (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `s` as a JSON string literal.
+pub(crate) fn json_str(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            c if (c as u32) < 0x20 => out.push_str(&format!("\\u{:04x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
 }
 
 /// The workspace root (xtask lives one level below it).
 pub(crate) fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    let r = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    r.canonicalize().unwrap_or(r)
 }
 
 pub(crate) fn cargo() -> Command {
@@ -78,7 +129,26 @@ fn ci(tests_only: bool) -> Result<(), String> {
     }
     let mut test = cargo();
     test.args(["test", "--workspace"]);
-    step("test", test)
+    step("test", test)?;
+    if tests_only {
+        return Ok(());
+    }
+    // The main job end to end: every model x band count trained, evaluated and reported; `mosyn report` fails
+    // unless results.json has every row with finite numbers.
+    eprintln!("==> experiment: cargo xtask experiment --preset smoke");
+    let t = Instant::now();
+    experiment::experiment(&experiment::Options {
+        preset: "smoke".into(),
+        data: None,
+        models: vec!["latent-ode".into(), "vrnn".into(), "storn".into()],
+        bands: vec![1, 3],
+        seeds: None,
+        out: None,
+        jobs: None,
+        steps: None,
+    })?;
+    eprintln!("    experiment: ok in {:.1} s", t.elapsed().as_secs_f64());
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -86,6 +156,18 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::Ci { tests_only } => ci(tests_only),
         Task::Bench { quick, peer, rounds } => bench::bench(quick, peer, rounds),
+        Task::Experiment { preset, data, models, bands, seeds, steps, jobs, out } => {
+            experiment::experiment(&experiment::Options {
+                preset,
+                data,
+                models,
+                bands,
+                seeds,
+                out,
+                jobs,
+                steps,
+            })
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,6 +6,7 @@ mod cmd;
 mod input;
 mod plot;
 mod progress;
+mod report;
 mod run;
 
 use std::process::ExitCode;
@@ -38,6 +39,8 @@ enum Command {
     Predict(cmd::predict::Args),
     /// The CMU motion-prediction protocol: Euler-angle errors of the zero-velocity baseline and of a run.
     Benchmark(cmd::benchmark::Args),
+    /// The report of an experiment folder (`cargo xtask experiment`): report.md, results.json, figures.
+    Report(cmd::report::Args),
 }
 
 /// Writes `text` to stdout; a closed pipe (`mosyn inspect F | head`) ends output quietly.
@@ -100,6 +103,7 @@ fn main() -> ExitCode {
         Command::Sample(a) => cmd::sample::run(&a),
         Command::Predict(a) => cmd::predict::run(&a),
         Command::Benchmark(a) => cmd::benchmark::run(&a),
+        Command::Report(a) => cmd::report::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,7 +6,7 @@ use anyhow::Result;
 use candle_core::Device;
 use mosyn_data::Split;
 use mosyn_elbo::BandElbo;
-use mosyn_train::{evaluate, write_text_atomic};
+use mosyn_train::{evaluate, gaussian_baseline, write_text_atomic};
 
 use crate::run::{RunConfig, windows};
 use crate::with_model;
@@ -47,7 +47,10 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         c.dtype(),
         &Device::Cpu,
     )?;
-    let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report });
+    // The per-dimension Gaussian of the training frames, scored on the same test windows: the floor every model
+    // should clear.
+    let baseline = gaussian_baseline(&windows(&data, Split::Train), &test, 1e-6);
+    let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report, "gaussian_baseline": baseline });
     write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));
     let kl: Vec<String> = report.band_kl.iter().map(|v| format!("{v:.1}")).collect();

@@ -6,5 +6,6 @@ pub mod decompose;
 pub mod eval;
 pub mod inspect;
 pub mod predict;
+pub mod report;
 pub mod sample;
 pub mod train;

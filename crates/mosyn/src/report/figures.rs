@@ -1,0 +1,181 @@
+//! The experiment's figures: prediction error against horizon, training curves per run, the band decomposition
+//! of one test take, and stick-figure filmstrips of ground truth, predictions and unconditional samples. Each
+//! returns the figures it wrote as `(caption, path relative to the experiment folder)`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use mosyn_data::{Layout, Split, Take};
+use serde_json::Value;
+
+use super::RunFiles;
+use crate::plot::{Chart, Figure, Series, band_panels, curves, filmstrip, plot};
+use crate::run::RunConfig;
+
+fn mean_of(v: &Value) -> Option<f64> {
+    let vals: Vec<f64> = v["values"].as_array()?.iter().filter_map(Value::as_f64).collect();
+    (!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64)
+}
+
+/// Error against horizon at every predicted frame (40 ms apart in the protocol's labels: frame 24 is "1000 ms"):
+/// the average over actions of each row's mean and best continuations, and zero velocity.
+pub fn error_vs_horizon(dir: &Path, res: &Value) -> Result<Vec<(String, String)>> {
+    let frame_ms = 40.0;
+    let line = |name: String, e: &Value| -> Series {
+        let pts = e
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+            .filter_map(|(i, s)| Some(((i + 1) as f64 * frame_ms, mean_of(s)?)))
+            .collect();
+        (name, pts)
+    };
+    let mut series = vec![line("zero velocity".into(), &res["zero_velocity"]["average"])];
+    let mut best = Vec::new();
+    for r in res["rows"].as_array().into_iter().flatten() {
+        let n = format!("{} k={}", r["model"].as_str().unwrap_or("?"), r["bands"]);
+        series.push(line(n.clone(), &r["prediction"]["mean"]["average"]));
+        best.push(line(n, &r["prediction"]["best"]["average"]));
+    }
+    best.insert(0, series[0].clone());
+    let rel = "figures/error_vs_horizon.png";
+    curves(
+        &dir.join(rel),
+        "CMU protocol: Euler-angle error against horizon (average over actions)",
+        &[
+            Chart {
+                caption: "mean of the continuations".into(),
+                x_desc: "ms".into(),
+                y_desc: "error".into(),
+                series,
+            },
+            Chart {
+                caption: "best of the continuations".into(),
+                x_desc: "ms".into(),
+                y_desc: "error".into(),
+                series: best,
+            },
+        ],
+    )?;
+    Ok(vec![("Prediction error against horizon".into(), rel.into())])
+}
+
+/// Training curves of every run: the training loss per logged step and the validation sequence ELBO per epoch.
+pub fn training_curves(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    for r in runs {
+        let path = r.dir.join("metrics.jsonl");
+        let Ok(text) = std::fs::read_to_string(&path) else { continue };
+        let (mut loss, mut valid) = (Vec::new(), Vec::new());
+        for (i, l) in text.lines().enumerate() {
+            let v: Value =
+                serde_json::from_str(l).with_context(|| format!("{}: line {}", path.display(), i + 1))?;
+            let step = v["step"].as_f64().unwrap_or(0.0);
+            match v["kind"].as_str() {
+                Some("step") => loss.extend(v["loss"].as_f64().map(|y| (step, y))),
+                Some("epoch") => valid.extend(v["valid"]["sequence_elbo"].as_f64().map(|y| (step, y))),
+                _ => {}
+            }
+        }
+        let rel = format!("figures/curves_{}.png", r.id);
+        curves(
+            &dir.join(&rel),
+            &format!("{}: training", r.id),
+            &[
+                Chart {
+                    caption: "training loss (negative band ELBO with KL weight, nats per frame-dimension)"
+                        .into(),
+                    x_desc: "step".into(),
+                    y_desc: "loss".into(),
+                    series: vec![("loss".into(), loss)],
+                },
+                Chart {
+                    caption: "validation sequence ELBO (nats per frame-dimension)".into(),
+                    x_desc: "step".into(),
+                    y_desc: "ELBO".into(),
+                    series: vec![("validation".into(), valid)],
+                },
+            ],
+        )?;
+        out.push((format!("Training curves: {}", r.id), rel));
+    }
+    Ok(out)
+}
+
+/// Parents of a take's joints (for stick figures).
+fn parents(layout: &Layout) -> Option<Vec<Option<usize>>> {
+    match layout {
+        Layout::Bvh(s) => Some(s.parents()),
+        Layout::Expmap(s) => Some(s.parents.clone()),
+        Layout::Plain { .. } => None,
+    }
+}
+
+/// The band decomposition of the first test take of a banded run (three most varying channels).
+pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Result<Vec<(String, String)>> {
+    let Some(r) = runs.iter().filter(|r| r.bands > 1).max_by_key(|r| r.bands) else { return Ok(vec![]) };
+    let c = RunConfig::load(&r.dir)?;
+    let d = c.dataset(data)?;
+    let Some(take) = d.split(Split::Test).iter().find(|t| t.name.contains("walking")).or(d.test.first())
+    else {
+        return Ok(vec![]);
+    };
+    let bands = c.bands.decompose(take.x.view())?;
+    let x = take.x.view();
+    let mut var: Vec<(usize, f64)> = (0..x.ncols())
+        .map(|j| {
+            let col = x.column(j);
+            let m = col.mean().unwrap_or(0.0);
+            (j, col.iter().map(|v| (v - m).powi(2)).sum::<f64>())
+        })
+        .collect();
+    var.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let channels: Vec<usize> = var.iter().take(3).map(|v| v.0).collect();
+    let names = d.space.names.clone();
+    let rel = "figures/decomposition.png";
+    let title = format!(
+        "{} (model space): {} bands, {}, {} boundary",
+        take.name, c.bands.bands, c.bands.filter, c.bands.boundary
+    );
+    let panels = band_panels(x, bands.as_array().view());
+    plot(&dir.join(rel), &Figure { title, fps: take.fps, panels, channels: &channels, names: &names })?;
+    Ok(vec![("The band decomposition of a test take".into(), rel.into())])
+}
+
+/// Filmstrips of the first seed's runs: the prediction figure's ground truth and first continuation, and the
+/// first unconditional sample.
+pub fn filmstrips(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>> {
+    let first_seed = runs.iter().map(|r| r.seed).min();
+    let mut out = Vec::new();
+    for r in runs.iter().filter(|r| Some(r.seed) == first_seed) {
+        let mut strips = Vec::new();
+        let mut skeleton = None;
+        for (caption, file) in [
+            ("ground truth (context, then the predicted span)", "predict/ground_truth.bvh"),
+            ("prediction: context, then continuation 1", "predict/prediction_000.bvh"),
+            ("unconditional sample 1", "samples/sample_000.bvh"),
+        ] {
+            let path = r.dir.join(file);
+            if !path.is_file() {
+                continue;
+            }
+            let take = Take::read(&path, None)?;
+            skeleton = skeleton.or_else(|| parents(&take.layout));
+            strips.push((caption.to_string(), take.positions()?));
+        }
+        let Some(par) = skeleton else { continue };
+        if strips.is_empty() {
+            continue;
+        }
+        let rel = format!("figures/filmstrip_{}.png", r.id);
+        filmstrip(&dir.join(&rel), &format!("{}: poses evenly spaced in time", r.id), &strips, &par, 8)?;
+        out.push((format!("Stick figures: {}", r.id), rel));
+        let traces = r.dir.join("predict/predictions.png");
+        if traces.is_file() {
+            let rel = format!("runs/{}/predict/predictions.png", r.id);
+            out.push((format!("Joint-angle traces, ground truth and continuations: {}", r.id), rel));
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,376 @@
+//! `report.md` from an experiment's results: tables per metric (zero velocity, then every model x band count,
+//! mean ± std over seeds), observations computed from the numbers, figures, and the exact commands with their
+//! wall times.
+
+use std::fmt::Write as _;
+
+use serde_json::Value;
+
+use super::Stat;
+
+fn stat(v: &Value) -> Option<Stat> {
+    let values: Vec<f64> = v["values"].as_array()?.iter().filter_map(Value::as_f64).collect();
+    Stat::of(values)
+}
+
+fn show(v: &Value, d: usize) -> String {
+    stat(v).map_or_else(|| "—".to_string(), |s| s.show(d))
+}
+
+fn name(row: &Value) -> String {
+    format!("{} k={}", row["model"].as_str().unwrap_or("?"), row["bands"])
+}
+
+fn model_label(m: &str) -> &str {
+    match m {
+        "latent-ode" => "latent ODE",
+        "vrnn" => "VRNN",
+        "storn" => "STORN",
+        other => other,
+    }
+}
+
+/// The reported horizons' indices into the 25 per-frame errors, and their labels in ms.
+fn horizons(res: &Value) -> (Vec<usize>, Vec<u64>) {
+    let frames = res["reported_frames"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())
+        .unwrap_or_default();
+    let ms = res["reported_ms"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_u64).collect())
+        .unwrap_or_default();
+    (frames, ms)
+}
+
+fn error_table(out: &mut String, res: &Value, pick: impl Fn(&Value) -> Option<Value>, zv: Option<&Value>) {
+    let (frames, ms) = horizons(res);
+    let head: Vec<String> = ms.iter().map(|m| format!("{m} ms")).collect();
+    let _ = writeln!(out, "| method | {} |", head.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(ms.len()));
+    let line = |label: String, e: &Value| -> String {
+        let cells: Vec<String> = frames.iter().map(|&f| show(&e[f], 3)).collect();
+        format!("| {label} | {} |", cells.join(" | "))
+    };
+    if let Some(z) = zv {
+        let _ = writeln!(out, "{}", line("zero velocity".into(), z));
+    }
+    for row in res["rows"].as_array().into_iter().flatten() {
+        if let Some(e) = pick(row) {
+            let _ = writeln!(out, "{}", line(name(row), &e));
+        }
+    }
+    out.push('\n');
+}
+
+/// Mean of a row's averaged error at reported horizon index `h`.
+fn avg_error(row: &Value, which: &str, frame: usize) -> Option<f64> {
+    stat(&row["prediction"][which]["average"][frame]).map(|s| s.mean)
+}
+
+/// Observations computed from the numbers: what beat what, and what did not.
+fn observations(res: &Value) -> Vec<String> {
+    let rows: Vec<&Value> = res["rows"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
+    let mut obs = Vec::new();
+    let elbo = |r: &Value| stat(&r["test"]["sequence_elbo"]);
+    if let Some(best) = rows.iter().filter(|r| elbo(r).is_some()).max_by(|a, b| {
+        elbo(a).map(|s| s.mean).unwrap_or(f64::MIN).total_cmp(&elbo(b).map(|s| s.mean).unwrap_or(f64::MIN))
+    }) {
+        let base = stat(&best["test"]["gaussian_baseline"]).map_or(String::new(), |g| {
+            format!(" (the per-dimension Gaussian of the training frames scores {:.3})", g.mean)
+        });
+        obs.push(format!(
+            "Highest test sequence ELBO: {} ({} nats per frame-dimension){base}.",
+            name(best),
+            show(&best["test"]["sequence_elbo"], 3)
+        ));
+    }
+    // Bands or not, per model.
+    let (frames, ms) = horizons(res);
+    let mut models: Vec<&str> = rows.iter().filter_map(|r| r["model"].as_str()).collect();
+    models.dedup();
+    for m in models {
+        let of = |k: u64| rows.iter().find(|r| r["model"] == m && r["bands"].as_u64() == Some(k)).copied();
+        let mut ks: Vec<u64> =
+            rows.iter().filter(|r| r["model"] == m).filter_map(|r| r["bands"].as_u64()).collect();
+        ks.sort_unstable();
+        let (Some(&lo), Some(&hi)) = (ks.first(), ks.last()) else { continue };
+        if lo == hi {
+            continue;
+        }
+        let (Some(a), Some(b)) = (of(lo), of(hi)) else { continue };
+        let mut parts = Vec::new();
+        if let (Some(x), Some(y)) = (elbo(a), elbo(b)) {
+            let spread = x.std.max(y.std);
+            let verdict = if (y.mean - x.mean).abs() <= spread {
+                "within the seeds' spread".to_string()
+            } else if y.mean > x.mean {
+                format!("better by {:.3}", y.mean - x.mean)
+            } else {
+                format!("worse by {:.3}", x.mean - y.mean)
+            };
+            parts.push(format!("sequence ELBO {:.3} vs {:.3} ({verdict})", y.mean, x.mean));
+        }
+        for (&f, &t) in frames.iter().zip(&ms).filter(|(_, t)| [80, 400, 1000].contains(*t)) {
+            if let (Some(x), Some(y)) = (avg_error(a, "mean", f), avg_error(b, "mean", f)) {
+                parts.push(format!("error at {t} ms {y:.3} vs {x:.3}"));
+            }
+        }
+        obs.push(format!("{} with {hi} bands against {lo}: {}.", model_label(m), parts.join("; ")));
+    }
+    // Against zero velocity.
+    let zv = &res["zero_velocity"]["average"];
+    for (&f, &t) in frames.iter().zip(&ms) {
+        let Some(z) = stat(&zv[f]).map(|s| s.mean) else { continue };
+        let beat: Vec<String> = rows
+            .iter()
+            .filter_map(|r| {
+                avg_error(r, "mean", f).filter(|e| *e < z).map(|e| format!("{} ({e:.3})", name(r)))
+            })
+            .collect();
+        obs.push(if beat.is_empty() {
+            format!("At {t} ms no model's mean prediction beats zero velocity ({z:.3}).")
+        } else {
+            format!("At {t} ms zero velocity scores {z:.3}; better: {}.", beat.join(", "))
+        });
+    }
+    // Generation.
+    let (mut like, mut unlike) = (Vec::new(), Vec::new());
+    for r in &rows {
+        let (Some(sp), Some(va)) =
+            (stat(&r["generation"]["speed_ratio"]), stat(&r["generation"]["variance_ratio"]))
+        else {
+            continue;
+        };
+        let e: Vec<f64> = r["generation"]["band_energy_ratio"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
+            .unwrap_or_default();
+        let within = |x: f64| (0.5..=2.0).contains(&x);
+        let text = format!(
+            "{} (speed {:.2}x, variance {:.2}x, band energy {})",
+            name(r),
+            sp.mean,
+            va.mean,
+            e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
+        );
+        if within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x)) {
+            like.push(text);
+        } else {
+            unlike.push(text);
+        }
+    }
+    if !like.is_empty() {
+        obs.push(format!("Unconditional samples within 2x of the test data in speed, variance and every band's energy: {}.", like.join("; ")));
+    }
+    if !unlike.is_empty() {
+        obs.push(format!("Outside 2x somewhere: {}.", unlike.join("; ")));
+    }
+    obs
+}
+
+/// The whole report.
+pub fn report(res: &Value, figures: &[(String, String)]) -> String {
+    let exp = &res["experiment"];
+    let mut out = String::new();
+    let preset = exp["preset"].as_str().unwrap_or("?");
+    let _ = writeln!(out, "# mosyn experiment: `{preset}`\n");
+    let s = &exp["settings"];
+    let rows = res["rows"].as_array().cloned().unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}); git revision `{}`; {} at a time; \
+         wall time {:.0} s. Likelihoods are in nats per frame-dimension of the normalised model space (higher is \
+         better); prediction errors are the CMU protocol's Euler-angle error (lower is better). `k=1` is the \
+         model without decomposition. Values are mean ± sample standard deviation over seeds.\n",
+        rows.len(),
+        exp["runs"].as_array().map_or(0, Vec::len),
+        s["steps"],
+        exp["data"].as_str().unwrap_or("embedded fixtures/cmu"),
+        res["data_checksums"].as_array().map_or("?".into(), |a| a
+            .iter()
+            .filter_map(Value::as_str)
+            .map(|c| format!("`{c}`"))
+            .collect::<Vec<_>>()
+            .join(", ")),
+        exp["git_revision"].as_str().unwrap_or("?"),
+        exp["jobs"],
+        exp["wall_seconds"].as_f64().unwrap_or(0.0),
+    );
+    let _ = writeln!(out, "## Observations\n");
+    for o in observations(res) {
+        let _ = writeln!(out, "- {o}");
+    }
+    out.push('\n');
+
+    let _ = writeln!(out, "## Likelihood on the test takes\n");
+    let _ = writeln!(
+        out,
+        "| model | sequence ELBO (Eq. 4) | IWAE({}) | band ELBO | KL per band (nats/window) | active units per band | Gaussian baseline |",
+        s["iwae"]
+    );
+    let _ = writeln!(out, "|---|---:|---:|---:|---|---|---:|");
+    for r in &rows {
+        let t = &r["test"];
+        let kl: Vec<String> = t["band_kl"].as_array().into_iter().flatten().map(|v| show(v, 1)).collect();
+        let au: Vec<String> =
+            t["active_units"].as_array().into_iter().flatten().map(|v| show(v, 1)).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} (of {}) | {} |",
+            name(r),
+            show(&t["sequence_elbo"], 3),
+            show(&t["iwae"], 3),
+            show(&t["band_elbo"], 3),
+            kl.join(" / "),
+            au.join(" / "),
+            t["latent_units"],
+            show(&t["gaussian_baseline"], 3)
+        );
+    }
+    out.push('\n');
+    let _ = writeln!(
+        out,
+        "The band ELBO sums each band's own ELBO, so it is not comparable across band counts; the sequence ELBO \
+         (the bands' Gaussians added, Eq. 4) and IWAE are.\n"
+    );
+
+    let p = &res["protocol"];
+    let samples = rows.first().map_or(Value::Null, |r| r["prediction"]["samples"].clone());
+    let _ = writeln!(
+        out,
+        "## Prediction: the CMU motion-prediction protocol\n\n{} windows per action, {} context frames, {} predicted \
+         (60 frames/s; 30 frames/s models see every 2nd context frame and are interpolated). Average over the \
+         actions with a test file; absent: {}.\n",
+        p["windows"],
+        p["context"],
+        p["horizon"],
+        res["absent_actions"].as_array().map_or("none".into(), |a| a
+            .iter()
+            .filter_map(Value::as_str)
+            .collect::<Vec<_>>()
+            .join(", "))
+    );
+    let _ = writeln!(out, "### Mean of {samples} continuations\n");
+    error_table(
+        &mut out,
+        res,
+        |r| Some(r["prediction"]["mean"]["average"].clone()),
+        Some(&res["zero_velocity"]["average"]),
+    );
+    let _ = writeln!(
+        out,
+        "### Best of {samples} continuations (per window, the one with the least mean error)\n"
+    );
+    error_table(
+        &mut out,
+        res,
+        |r| Some(r["prediction"]["best"]["average"].clone()),
+        Some(&res["zero_velocity"]["average"]),
+    );
+    let actions: Vec<String> =
+        res["zero_velocity"]["actions"].as_object().map(|m| m.keys().cloned().collect()).unwrap_or_default();
+    let _ = writeln!(out, "### Per action, mean prediction\n");
+    for a in &actions {
+        let _ = writeln!(out, "**{a}**\n");
+        error_table(
+            &mut out,
+            res,
+            |r| Some(r["prediction"]["mean"]["actions"][a].clone()),
+            Some(&res["zero_velocity"]["actions"][a]),
+        );
+    }
+
+    let _ = writeln!(
+        out,
+        "### NPSS and MPJPE of the mean prediction\n\nNPSS: the power-spectrum distance over the 25 predicted frames \
+         (Gopalakrishnan et al.'s formula; lower is better). MPJPE: mean per-joint position error in millimetres of \
+         root-relative poses after forward kinematics. Averages over actions.\n"
+    );
+    let (frames, ms) = horizons(res);
+    let head: Vec<String> = ms.iter().map(|m| format!("MPJPE {m} ms")).collect();
+    let _ = writeln!(out, "| method | NPSS | {} |", head.join(" | "));
+    let _ = writeln!(out, "|---|---:|{}", "---:|".repeat(ms.len()));
+    let mm = |e: &Value| frames.iter().map(|&f| show(&e[f], 1)).collect::<Vec<_>>().join(" | ");
+    let _ = writeln!(
+        out,
+        "| zero velocity | {} | {} |",
+        res["zero_velocity_npss"].as_f64().map_or("—".into(), |v| format!("{v:.3}")),
+        mm(&res["zero_velocity_mpjpe"]["average"])
+    );
+    for r in &rows {
+        let _ = writeln!(out, "| {} | {} | {} |", name(r), show(&r["npss"], 3), mm(&r["mpjpe"]["average"]));
+    }
+    out.push('\n');
+
+    let _ = writeln!(out, "## Diversity and accuracy of {samples} samples (average over actions)\n");
+    let _ = writeln!(out, "| model | APD (higher: more diverse) | ADE | FDE |");
+    let _ = writeln!(out, "|---|---:|---:|---:|");
+    for r in &rows {
+        let st = &r["stochastic"];
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} |",
+            name(r),
+            show(&st["apd"], 3),
+            show(&st["ade"], 3),
+            show(&st["fde"], 3)
+        );
+    }
+    out.push('\n');
+
+    let _ = writeln!(
+        out,
+        "## Generation: {} unconditional samples of {} frames against the test windows\n\nRatios of the samples' \
+         statistic to the test data's (1 = like the data; below 1: too still, above: too lively).\n",
+        s["gen_n"], s["gen_frames"]
+    );
+    let _ = writeln!(out, "| model | mean joint speed | variance | band energy (base, then textures) |");
+    let _ = writeln!(out, "|---|---:|---:|---|");
+    for r in &rows {
+        let g = &r["generation"];
+        let e: Vec<String> =
+            g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} |",
+            name(r),
+            show(&g["speed_ratio"], 2),
+            show(&g["variance_ratio"], 2),
+            e.join(" / ")
+        );
+    }
+    out.push('\n');
+
+    if !figures.is_empty() {
+        let _ = writeln!(out, "## Figures\n");
+        for (caption, path) in figures {
+            let _ = writeln!(out, "**{caption}**\n\n![{caption}]({path})\n");
+        }
+    }
+
+    let _ = writeln!(out, "## Runs\n");
+    let _ = writeln!(out, "| run | training (s) | all its commands (s) |");
+    let _ = writeln!(out, "|---|---:|---:|");
+    let cmds = exp["commands"].as_array().cloned().unwrap_or_default();
+    for run in exp["runs"].as_array().into_iter().flatten() {
+        let id = run["id"].as_str().unwrap_or("?");
+        let mine: Vec<&Value> = cmds.iter().filter(|c| c["run"] == id).collect();
+        let train =
+            mine.iter().find(|c| c["step"] == "train").and_then(|c| c["seconds"].as_f64()).unwrap_or(0.0);
+        let all: f64 = mine.iter().filter_map(|c| c["seconds"].as_f64()).sum();
+        let _ = writeln!(out, "| {id} | {train:.1} | {all:.1} |");
+    }
+    let _ = writeln!(out, "\nThe commands, as run (each with `RAYON_NUM_THREADS=1`):\n\n```");
+    for c in &cmds {
+        let _ = writeln!(
+            out,
+            "{}  # {:.1} s{}",
+            c["command"].as_str().unwrap_or("?"),
+            c["seconds"].as_f64().unwrap_or(0.0),
+            if c["ok"] == true { "" } else { ", FAILED" }
+        );
+    }
+    let _ = writeln!(out, "```");
+    out
+}

@@ -1,0 +1,401 @@
+//! The results of an experiment folder (`cargo xtask experiment`): every run's files read back, aggregated per
+//! model x band count over seeds (mean, sample standard deviation, the values), checked for completeness and
+//! finiteness, as the `results.json` value that the markdown report and the figures are drawn from.
+
+pub mod figures;
+pub mod markdown;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+
+/// Mean, sample standard deviation (0 for one value) and the values over seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stat {
+    /// The mean.
+    pub mean: f64,
+    /// The sample standard deviation.
+    pub std: f64,
+    /// The values, one per seed.
+    pub values: Vec<f64>,
+}
+
+impl Stat {
+    /// The statistic of `values` (`None` when empty).
+    pub fn of(values: Vec<f64>) -> Option<Stat> {
+        if values.is_empty() {
+            return None;
+        }
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let std = if values.len() > 1 {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        Some(Stat { mean, std, values })
+    }
+
+    /// As JSON: `{"mean", "std", "values"}`.
+    pub fn to_json(&self) -> Value {
+        json!({ "mean": self.mean, "std": self.std, "values": self.values })
+    }
+
+    /// `mean ± std` (just the mean for one value).
+    pub fn show(&self, decimals: usize) -> String {
+        if self.values.len() > 1 {
+            format!("{:.d$} ± {:.d$}", self.mean, self.std, d = decimals)
+        } else {
+            format!("{:.d$}", self.mean, d = decimals)
+        }
+    }
+}
+
+/// The files of one run, as written by `mosyn train / eval / benchmark / sample`.
+#[derive(Debug, Clone)]
+pub struct RunFiles {
+    /// `model-kK-sS`.
+    pub id: String,
+    /// Model name.
+    pub model: String,
+    /// Band count.
+    pub bands: usize,
+    /// Seed.
+    pub seed: u64,
+    /// The run folder.
+    pub dir: PathBuf,
+    /// `config.json`.
+    pub config: Option<Value>,
+    /// `summary.json`.
+    pub summary: Option<Value>,
+    /// `eval.json`.
+    pub eval: Option<Value>,
+    /// `benchmark.json`.
+    pub benchmark: Option<Value>,
+    /// `samples/motion_stats.json`.
+    pub motion: Option<Value>,
+}
+
+fn read_json(path: &Path) -> Result<Option<Value>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let v = serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", path.display()))?;
+    Ok(Some(v))
+}
+
+/// Reads `experiment.json` and the files of every run it lists.
+pub fn load(dir: &Path) -> Result<(Value, Vec<RunFiles>)> {
+    let path = dir.join("experiment.json");
+    let exp = read_json(&path)?
+        .with_context(|| format!("{}: not found (run `cargo xtask experiment` first)", path.display()))?;
+    let runs = exp["runs"].as_array().with_context(|| format!("{}: no \"runs\" list", path.display()))?;
+    let mut out = Vec::new();
+    for (i, r) in runs.iter().enumerate() {
+        let field =
+            |k: &str| r.get(k).with_context(|| format!("{}: runs[{i}] has no \"{k}\"", path.display()));
+        let id = field("id")?.as_str().unwrap_or_default().to_string();
+        let model = field("model")?.as_str().unwrap_or_default().to_string();
+        let bands = field("bands")?.as_u64().unwrap_or(0) as usize;
+        let seed = field("seed")?.as_u64().unwrap_or(0);
+        let run_dir = dir.join("runs").join(&id);
+        out.push(RunFiles {
+            config: read_json(&run_dir.join("config.json"))?,
+            summary: read_json(&run_dir.join("summary.json"))?,
+            eval: read_json(&run_dir.join("eval.json"))?,
+            benchmark: read_json(&run_dir.join("benchmark.json"))?,
+            motion: read_json(&run_dir.join("samples/motion_stats.json"))?,
+            id,
+            model,
+            bands,
+            seed,
+            dir: run_dir,
+        });
+    }
+    Ok((exp, out))
+}
+
+fn num(v: &Value) -> Option<f64> {
+    v.as_f64()
+}
+
+fn nums(v: &Value) -> Vec<f64> {
+    v.as_array().map(|a| a.iter().filter_map(num).collect()).unwrap_or_default()
+}
+
+/// The benchmark's per-frame errors of the method whose name ends with `suffix` (`" mean of N"`), per action.
+fn method_errors(bench: &Value, suffix: &str) -> BTreeMap<String, Vec<f64>> {
+    let mut out = BTreeMap::new();
+    if let Some(actions) = bench["errors"].as_object() {
+        for (action, methods) in actions {
+            if let Some((_, e)) = methods.as_object().and_then(|m| m.iter().find(|(k, _)| k.contains(suffix)))
+            {
+                out.insert(action.clone(), nums(e));
+            }
+        }
+    }
+    out
+}
+
+/// NPSS (averaged over actions) and per-frame MPJPE (per action) of the method whose name contains `pat`.
+fn npss_mpjpe(bench: &Value, pat: &str) -> (Option<f64>, BTreeMap<String, Vec<f64>>) {
+    let (mut npss, mut mpjpe) = (Vec::new(), BTreeMap::new());
+    if let Some(actions) = bench["npss_mpjpe"].as_object() {
+        for (action, methods) in actions {
+            if let Some((_, x)) = methods.as_object().and_then(|m| m.iter().find(|(k, _)| k.contains(pat))) {
+                npss.extend(num(&x["npss"]));
+                mpjpe.insert(action.clone(), nums(&x["mpjpe"]));
+            }
+        }
+    }
+    let n = (!npss.is_empty()).then(|| npss.iter().sum::<f64>() / npss.len() as f64);
+    (n, mpjpe)
+}
+
+/// Element-wise statistics of equally long vectors (one per seed).
+fn stats_of(vectors: &[Vec<f64>]) -> Vec<Stat> {
+    let n = vectors.iter().map(Vec::len).min().unwrap_or(0);
+    (0..n).filter_map(|i| Stat::of(vectors.iter().map(|v| v[i]).collect())).collect()
+}
+
+fn stats_json(s: &[Stat]) -> Value {
+    Value::Array(s.iter().map(Stat::to_json).collect())
+}
+
+fn opt_stat(values: Vec<f64>) -> Value {
+    Stat::of(values).map_or(Value::Null, |s| s.to_json())
+}
+
+/// Per-action errors (`action -> per-frame errors`) of several seeds as per-action statistics and the average
+/// over actions (per frame).
+fn prediction(per_seed: &[BTreeMap<String, Vec<f64>>]) -> Value {
+    let actions: Vec<String> = per_seed.first().map(|m| m.keys().cloned().collect()).unwrap_or_default();
+    let mut by_action = serde_json::Map::new();
+    for a in &actions {
+        let v: Vec<Vec<f64>> = per_seed.iter().filter_map(|m| m.get(a).cloned()).collect();
+        by_action.insert(a.clone(), stats_json(&stats_of(&v)));
+    }
+    let averages: Vec<Vec<f64>> = per_seed
+        .iter()
+        .map(|m| {
+            let n = m.values().map(Vec::len).min().unwrap_or(0);
+            (0..n).map(|i| m.values().map(|e| e[i]).sum::<f64>() / m.len().max(1) as f64).collect()
+        })
+        .collect();
+    json!({ "actions": by_action, "average": stats_json(&stats_of(&averages)) })
+}
+
+/// One row: every metric of one model x band count over its seeds.
+fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
+    let test = |k: &str| -> Vec<f64> {
+        runs.iter().filter_map(|r| r.eval.as_ref().and_then(|e| num(&e["test"][k]))).collect()
+    };
+    let per_band = |k: &str| -> Vec<Vec<f64>> {
+        runs.iter().filter_map(|r| r.eval.as_ref().map(|e| nums(&e["test"][k]))).collect()
+    };
+    let benches: Vec<&Value> = runs.iter().filter_map(|r| r.benchmark.as_ref()).collect();
+    let mean_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " mean of ")).collect();
+    let best_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " best of ")).collect();
+    let stoch = |k: &str| -> Vec<f64> {
+        benches
+            .iter()
+            .filter_map(|b| {
+                let m = b["stochastic"].as_object()?;
+                let v: Vec<f64> = m.values().filter_map(|a| num(&a[k])).collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            })
+            .collect()
+    };
+    let motions: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
+    let ratio = |k: &str| -> Vec<f64> {
+        motions.iter().filter_map(|m| Some(num(&m["samples"][k])? / num(&m["reference"][k])?)).collect()
+    };
+    let energy: Vec<Vec<f64>> = motions
+        .iter()
+        .map(|m| {
+            nums(&m["samples"]["band_energy"])
+                .iter()
+                .zip(nums(&m["reference"]["band_energy"]))
+                .map(|(s, r)| s / r)
+                .collect()
+        })
+        .collect();
+    let samples = benches.first().and_then(|b| {
+        b["errors"]
+            .as_object()?
+            .values()
+            .next()?
+            .as_object()?
+            .keys()
+            .find_map(|k| k.rsplit_once(" mean of ").and_then(|(_, n)| n.parse::<u64>().ok()))
+    });
+    let extras: Vec<_> = benches.iter().map(|b| npss_mpjpe(b, " mean of ")).collect();
+    let seconds: Vec<f64> =
+        runs.iter().filter_map(|r| r.summary.as_ref().and_then(|s| num(&s["seconds"]))).collect();
+    json!({
+        "model": model,
+        "bands": bands,
+        "seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        "runs": runs.iter().map(|r| r.id.clone()).collect::<Vec<_>>(),
+        "test": {
+            "sequence_elbo": opt_stat(test("sequence_elbo")),
+            "iwae": opt_stat(test("iwae")),
+            "band_elbo": opt_stat(test("band_elbo")),
+            "band_kl": stats_json(&stats_of(&per_band("band_kl"))),
+            "active_units": stats_json(&stats_of(&per_band("active_units"))),
+            "latent_units": runs.iter().find_map(|r| r.eval.as_ref().and_then(|e| e["test"]["latent_units"].as_u64())),
+            "gaussian_baseline": opt_stat(runs.iter().filter_map(|r| r.eval.as_ref().and_then(|e| num(&e["gaussian_baseline"]))).collect()),
+        },
+        "prediction": {
+            "samples": samples,
+            "mean": prediction(&mean_pred),
+            "best": prediction(&best_pred),
+        },
+        "npss": opt_stat(extras.iter().filter_map(|e| e.0).collect()),
+        "mpjpe": prediction(&extras.iter().map(|e| e.1.clone()).collect::<Vec<_>>()),
+        "stochastic": { "apd": opt_stat(stoch("apd")), "ade": opt_stat(stoch("ade")), "fde": opt_stat(stoch("fde")) },
+        "generation": {
+            "speed_ratio": opt_stat(ratio("speed")),
+            "variance_ratio": opt_stat(ratio("variance")),
+            "band_energy_ratio": stats_json(&stats_of(&energy)),
+        },
+        "train_seconds": opt_stat(seconds),
+    })
+}
+
+/// Paths of every non-finite number in `v` (`rows[2].test.iwae.mean`, ...).
+fn non_finite(v: &Value, path: &str, out: &mut Vec<String>) {
+    match v {
+        Value::Number(n) => {
+            if !n.as_f64().is_some_and(f64::is_finite) {
+                out.push(path.to_string());
+            }
+        }
+        Value::Array(a) => {
+            a.iter().enumerate().for_each(|(i, x)| non_finite(x, &format!("{path}[{i}]"), out))
+        }
+        Value::Object(m) => m.iter().for_each(|(k, x)| non_finite(x, &format!("{path}.{k}"), out)),
+        _ => {}
+    }
+}
+
+/// The results of an experiment: its record, the zero-velocity errors, one row per model x band count. Fails,
+/// naming what is missing, when a run lacks its evaluation or benchmark, or when a number is not finite.
+pub fn results(exp: &Value, runs: &[RunFiles]) -> Result<Value> {
+    let mut missing = Vec::new();
+    for r in runs {
+        for (name, f) in
+            [("eval.json", &r.eval), ("benchmark.json", &r.benchmark), ("summary.json", &r.summary)]
+        {
+            if f.is_none() {
+                missing.push(format!("{}/{name}", r.dir.display()));
+            }
+        }
+    }
+    if !missing.is_empty() {
+        bail!("the experiment is incomplete; missing: {}", missing.join(", "));
+    }
+    let mut groups: BTreeMap<(String, usize), Vec<&RunFiles>> = BTreeMap::new();
+    for r in runs {
+        groups.entry((r.model.clone(), r.bands)).or_default().push(r);
+    }
+    let rows: Vec<Value> = groups.iter().map(|((m, k), rs)| row(m, *k, rs)).collect();
+    let zv = runs
+        .first()
+        .and_then(|r| r.benchmark.as_ref())
+        .map(|b| prediction(&[method_errors(b, "zero-velocity")]));
+    let first = runs.first().and_then(|r| r.benchmark.as_ref());
+    let zv_extras = first.map(|b| npss_mpjpe(b, "zero-velocity"));
+    let v = json!({
+        "experiment": exp,
+        "data_checksums": runs.iter().filter_map(|r| r.config.as_ref()?.get("data_checksum")?.as_str().map(str::to_string)).collect::<std::collections::BTreeSet<_>>(),
+        "reported_frames": first.map(|b| b["reported_frames"].clone()),
+        "reported_ms": first.map(|b| b["reported_ms"].clone()),
+        "protocol": first.map(|b| b["protocol"].clone()),
+        "absent_actions": first.map(|b| b["absent"].clone()),
+        "zero_velocity": zv,
+        "zero_velocity_npss": zv_extras.as_ref().and_then(|e| e.0),
+        "zero_velocity_mpjpe": zv_extras.map(|e| prediction(&[e.1])),
+        "rows": rows,
+    });
+    let mut bad = Vec::new();
+    non_finite(&v["rows"], "rows", &mut bad);
+    // A NaN written by a command reads back as null: every headline number must be there for every seed.
+    for (i, ((m, k), rs)) in groups.iter().enumerate() {
+        let r = &rows[i];
+        for key in [
+            "/test/sequence_elbo",
+            "/test/band_elbo",
+            "/stochastic/apd",
+            "/stochastic/ade",
+            "/stochastic/fde",
+            "/npss",
+        ] {
+            let n = r.pointer(&format!("{key}/values")).and_then(Value::as_array).map_or(0, Vec::len);
+            if n != rs.len() {
+                bad.push(format!("{m} with {k} bands: {key} has {n} of {} values", rs.len()));
+            }
+        }
+        for key in ["/prediction/mean/average", "/prediction/best/average", "/mpjpe/average"] {
+            if r.pointer(key).and_then(Value::as_array).is_none_or(Vec::is_empty) {
+                bad.push(format!("{m} with {k} bands: no {key}"));
+            }
+        }
+    }
+    if !bad.is_empty() {
+        bail!("results not finite or missing: {}", bad.join("; "));
+    }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_over_seeds() {
+        let s = Stat::of(vec![1.0, 2.0, 3.0]).unwrap();
+        assert!((s.mean - 2.0).abs() < 1e-12 && (s.std - 1.0).abs() < 1e-12);
+        assert_eq!(s.show(2), "2.00 ± 1.00");
+        assert_eq!(Stat::of(vec![0.5]).unwrap().show(1), "0.5");
+        assert!(Stat::of(vec![]).is_none());
+        let per = stats_of(&[vec![1.0, 4.0], vec![3.0, 4.0]]);
+        assert_eq!((per[0].mean, per[1].std), (2.0, 0.0));
+    }
+
+    #[test]
+    fn averages_over_actions_then_seeds() {
+        let seed =
+            |a: f64| BTreeMap::from([("a".to_string(), vec![a, 1.0]), ("b".to_string(), vec![3.0, 1.0])]);
+        let p = prediction(&[seed(1.0), seed(3.0)]);
+        assert_eq!(p["average"][0]["values"], json!([2.0, 3.0]));
+        assert_eq!(p["actions"]["a"][0]["mean"], json!(2.0));
+    }
+
+    #[test]
+    fn non_finite_numbers_are_found() {
+        let mut bad = Vec::new();
+        let v = json!({"x": [1.0, {"y": 2.0}]});
+        non_finite(&v, "rows", &mut bad);
+        assert!(bad.is_empty());
+        // serde_json keeps NaN out of numbers (it becomes null), so a row with a missing value shows as null,
+        // and a finite check over the numbers passes; a missing eval is caught by `results`.
+        let runs = vec![RunFiles {
+            id: "storn-k1-s1".into(),
+            model: "storn".into(),
+            bands: 1,
+            seed: 1,
+            dir: PathBuf::from("/nowhere/storn-k1-s1"),
+            config: None,
+            summary: None,
+            eval: None,
+            benchmark: None,
+            motion: None,
+        }];
+        let e = results(&json!({}), &runs).unwrap_err().to_string();
+        assert!(e.contains("storn-k1-s1/eval.json"), "{e}");
+    }
+}

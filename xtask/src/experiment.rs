@@ -1,0 +1,416 @@
+//! `cargo xtask experiment`: trains every model x band count x seed with the `mosyn` binary, evaluates each run
+//! (likelihoods, the benchmark protocol, samples, a prediction figure), then has `mosyn report` write
+//! `report.md`, `results.json` and the figures. Runs go in parallel, one thread each.
+
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use crate::{cargo, json_str, root};
+
+/// What a preset fixes.
+#[derive(Debug, Clone, Copy)]
+pub struct Preset {
+    name: &'static str,
+    /// Training steps per run.
+    steps: usize,
+    /// Model size preset of the latent ODE, and of VRNN / STORN.
+    latent_ode_size: &'static str,
+    recurrent_size: &'static str,
+    /// Importance samples of the IWAE bound.
+    iwae: usize,
+    /// Protocol windows per action, and continuations per window.
+    windows: usize,
+    samples: usize,
+    /// Unconditional samples and their length in frames.
+    gen_n: usize,
+    gen_frames: usize,
+    seeds: &'static [u64],
+}
+
+/// The three presets: `smoke` (CI, a few minutes), `quick` (README's main command, under 20 minutes on 2 cores),
+/// `full` (the paper-sized models; hours).
+pub const PRESETS: [Preset; 3] = [
+    Preset {
+        name: "smoke",
+        steps: 30,
+        latent_ode_size: "small",
+        recurrent_size: "small",
+        iwae: 4,
+        windows: 8,
+        samples: 8,
+        gen_n: 8,
+        gen_frames: 64,
+        seeds: &[1],
+    },
+    Preset {
+        name: "quick",
+        steps: 600,
+        latent_ode_size: "small",
+        recurrent_size: "small",
+        iwae: 16,
+        windows: 8,
+        samples: 50,
+        gen_n: 32,
+        gen_frames: 128,
+        seeds: &[1, 2, 3],
+    },
+    Preset {
+        name: "full",
+        steps: 20_000,
+        latent_ode_size: "paper",
+        recurrent_size: "dvae",
+        iwae: 64,
+        windows: 256,
+        samples: 50,
+        gen_n: 64,
+        gen_frames: 300,
+        seeds: &[1, 2, 3],
+    },
+];
+
+/// The command line's choices.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub preset: String,
+    pub data: Option<PathBuf>,
+    pub models: Vec<String>,
+    pub bands: Vec<usize>,
+    pub seeds: Option<Vec<u64>>,
+    pub out: Option<PathBuf>,
+    pub jobs: Option<usize>,
+    pub steps: Option<usize>,
+}
+
+/// One run of the grid.
+#[derive(Debug, Clone)]
+struct Run {
+    model: String,
+    bands: usize,
+    seed: u64,
+    id: String,
+    dir: PathBuf,
+    /// Relative cost, for the ETA.
+    weight: f64,
+}
+
+/// A finished command of a run.
+#[derive(Debug, Clone)]
+struct Done {
+    run: String,
+    step: &'static str,
+    command: String,
+    seconds: f64,
+    ok: bool,
+}
+
+fn cost(model: &str, bands: usize) -> f64 {
+    let m = match model {
+        "latent-ode" => 3.0,
+        "vrnn" => 1.3,
+        _ => 1.0,
+    };
+    m * (0.4 + 0.6 * bands as f64 / 3.0)
+}
+
+fn fmt_secs(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s >= 60 { format!("{}m{:02}s", s / 60, s % 60) } else { format!("{s}s") }
+}
+
+/// The walking test take of a CMU-layout data folder (the embedded set by default), for prediction figures.
+fn walking_take(data: Option<&Path>) -> Option<PathBuf> {
+    let dir = data.map_or_else(|| root().join("fixtures/cmu"), Path::to_path_buf);
+    ["txt.gz", "txt"].iter().map(|e| dir.join(format!("test/walking/walking_1.{e}"))).find(|p| p.is_file())
+}
+
+/// The mosyn commands of one run, in order: train, eval, benchmark, sample, and for the first seed a prediction
+/// of a test take (its figure of ground truth and continuations).
+fn commands(
+    p: &Preset,
+    o: &Options,
+    r: &Run,
+    steps: usize,
+    first_seed: bool,
+) -> Vec<(&'static str, Vec<String>)> {
+    let d = r.dir.display().to_string();
+    let data: Vec<String> =
+        o.data.iter().flat_map(|p| ["--data".to_string(), p.display().to_string()]).collect();
+    let size = if r.model == "latent-ode" { p.latent_ode_size } else { p.recurrent_size };
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let mut train = s(&["train", "--model", &r.model, "--preset", size]);
+    train.extend(s(&["--bands", &r.bands.to_string(), "--seed", &r.seed.to_string()]));
+    train.extend(s(&["--steps", &steps.to_string(), "--out", &d]));
+    train.extend(data.clone());
+    let mut eval = s(&["eval", &d, "--iwae", &p.iwae.to_string(), "--out", &format!("{d}/eval.json")]);
+    eval.extend(data.clone());
+    let mut bench = s(&["benchmark", &d, "--windows", &p.windows.to_string()]);
+    bench.extend(s(&["--samples", &p.samples.to_string(), "--out", &format!("{d}/benchmark.json")]));
+    bench.extend(data.clone());
+    let mut sample = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &p.gen_frames.to_string()]);
+    sample.extend(s(&["--out", &format!("{d}/samples")]));
+    sample.extend(data);
+    let mut out = vec![("train", train), ("eval", eval), ("benchmark", bench), ("sample", sample)];
+    if let Some(take) = walking_take(o.data.as_deref()).filter(|_| first_seed) {
+        let mut predict = s(&["predict", &d, "--input", &take.display().to_string()]);
+        predict.extend(s(&[
+            "--context",
+            "25",
+            "--horizon",
+            "30",
+            "--samples",
+            "3",
+            "--out",
+            &format!("{d}/predict"),
+        ]));
+        out.push(("predict", predict));
+    }
+    out
+}
+
+fn run_one(bin: &Path, step: &'static str, args: &[String], log: &Path) -> Done {
+    let shown = format!("mosyn {}", args.join(" "));
+    let t = Instant::now();
+    let ok = std::fs::File::create(log)
+        .and_then(|f| {
+            let e = f.try_clone()?;
+            Command::new(bin)
+                .args(args)
+                .env("RAYON_NUM_THREADS", "1")
+                .stdin(Stdio::null())
+                .stdout(f)
+                .stderr(e)
+                .status()
+        })
+        .map(|s| s.success())
+        .unwrap_or(false);
+    Done { run: String::new(), step, command: shown, seconds: t.elapsed().as_secs_f64(), ok }
+}
+
+fn unix_now() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+}
+
+fn git_revision() -> String {
+    Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(root())
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Writes `experiment.json`: the choices, every command with its wall time and status, the revision.
+fn write_record(
+    out: &Path,
+    p: &Preset,
+    o: &Options,
+    runs: &[Run],
+    done: &[Done],
+    wall: f64,
+    jobs: usize,
+) -> Result<(), String> {
+    let list = |v: Vec<String>| format!("[{}]", v.join(", "));
+    let mut s = String::from("{\n");
+    let _ = writeln!(s, "  \"preset\": {},", json_str(p.name));
+    let _ = writeln!(
+        s,
+        "  \"data\": {},",
+        o.data.as_ref().map_or("null".into(), |d| json_str(&d.display().to_string()))
+    );
+    let _ = writeln!(s, "  \"git_revision\": {},", json_str(&git_revision()));
+    let _ = writeln!(s, "  \"finished_unix\": {},", unix_now());
+    let _ = writeln!(s, "  \"jobs\": {jobs},");
+    let _ = writeln!(s, "  \"wall_seconds\": {wall:.1},");
+    let _ = writeln!(
+        s,
+        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_frames\": {}}},",
+        o.steps.unwrap_or(p.steps),
+        p.iwae,
+        p.windows,
+        p.samples,
+        p.gen_n,
+        p.gen_frames
+    );
+    let runs_json: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            format!(
+                "{{\"id\": {}, \"model\": {}, \"bands\": {}, \"seed\": {}, \"dir\": {}}}",
+                json_str(&r.id),
+                json_str(&r.model),
+                r.bands,
+                r.seed,
+                json_str(&r.dir.display().to_string())
+            )
+        })
+        .collect();
+    let _ = writeln!(s, "  \"runs\": {},", list(runs_json));
+    let cmds: Vec<String> = done
+        .iter()
+        .map(|d| {
+            format!(
+                "{{\"run\": {}, \"step\": {}, \"command\": {}, \"seconds\": {:.2}, \"ok\": {}}}",
+                json_str(&d.run),
+                json_str(d.step),
+                json_str(&d.command),
+                d.seconds,
+                d.ok
+            )
+        })
+        .collect();
+    let _ = writeln!(s, "  \"commands\": {}", list(cmds));
+    s.push_str("}\n");
+    let path = out.join("experiment.json");
+    let tmp = out.join(".experiment.json.tmp");
+    std::fs::write(&tmp, s)
+        .and_then(|()| std::fs::rename(&tmp, &path))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Runs the experiment.
+pub fn experiment(o: &Options) -> Result<(), String> {
+    let p = *PRESETS
+        .iter()
+        .find(|p| p.name == o.preset)
+        .ok_or_else(|| format!("unknown preset '{}': expected smoke, quick or full", o.preset))?;
+    for m in &o.models {
+        if !["latent-ode", "vrnn", "storn"].contains(&m.as_str()) {
+            return Err(format!("unknown model '{m}': expected latent-ode, vrnn or storn"));
+        }
+    }
+    if o.bands.is_empty() || o.bands.contains(&0) {
+        return Err("--bands needs band counts of at least 1".into());
+    }
+    let seeds = o.seeds.clone().unwrap_or_else(|| p.seeds.to_vec());
+    let steps = o.steps.unwrap_or(p.steps);
+    let out = o.out.clone().unwrap_or_else(|| root().join("target/experiments").join(p.name));
+    let out =
+        if out.is_absolute() { out } else { std::env::current_dir().map_err(|e| e.to_string())?.join(out) };
+    std::fs::create_dir_all(out.join("runs")).map_err(|e| format!("{}: {e}", out.display()))?;
+    let tty = std::io::stderr().is_terminal();
+
+    // The binary, built once.
+    let mut build = cargo();
+    build.args(["build", "--release", "-p", "mosyn", "--quiet"]);
+    let status = build.status().map_err(|e| format!("cargo build: {e}"))?;
+    if !status.success() {
+        return Err("building mosyn failed".into());
+    }
+    let bin = root().join("target/release/mosyn");
+
+    let mut runs = Vec::new();
+    for m in &o.models {
+        for &k in &o.bands {
+            for &s in &seeds {
+                let id = format!("{m}-k{k}-s{s}");
+                runs.push(Run {
+                    model: m.clone(),
+                    bands: k,
+                    seed: s,
+                    dir: out.join("runs").join(&id),
+                    id,
+                    weight: cost(m, k),
+                });
+            }
+        }
+    }
+    let total_weight: f64 = runs.iter().map(|r| r.weight).sum();
+    let jobs = o.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())).max(1);
+    eprintln!(
+        "experiment '{}': {} runs ({} x bands {:?} x seeds {:?}), {steps} steps each, {jobs} at a time -> {}",
+        p.name,
+        runs.len(),
+        o.models.join(", "),
+        o.bands,
+        seeds,
+        out.display()
+    );
+    let start = Instant::now();
+    let queue = Arc::new(Mutex::new(runs.clone().into_iter().rev().collect::<Vec<_>>()));
+    let done = Arc::new(Mutex::new((Vec::<Done>::new(), 0.0f64, 0usize)));
+    let n_runs = runs.len();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(n_runs) {
+            let (queue, done, bin, o, seeds) =
+                (Arc::clone(&queue), Arc::clone(&done), bin.clone(), o.clone(), seeds.clone());
+            scope.spawn(move || {
+                loop {
+                    let Some(r) = queue.lock().map(|mut q| q.pop()).ok().flatten() else { return };
+                    let _ = std::fs::remove_dir_all(&r.dir);
+                    let logs = r.dir.with_extension("logs");
+                    let _ = std::fs::create_dir_all(&logs);
+                    let mut failed = false;
+                    let first = seeds.first() == Some(&r.seed);
+                    for (step, args) in commands(&p, &o, &r, steps, first) {
+                        if failed {
+                            break;
+                        }
+                        let mut d = run_one(&bin, step, &args, &logs.join(format!("{step}.log")));
+                        d.run.clone_from(&r.id);
+                        failed = !d.ok;
+                        if failed {
+                            eprintln!(
+                                "  {} {step} FAILED ({}): see {}",
+                                r.id,
+                                d.command,
+                                logs.join(format!("{step}.log")).display()
+                            );
+                        }
+                        if let Ok(mut g) = done.lock() {
+                            g.0.push(d);
+                        }
+                    }
+                    if let Ok(mut g) = done.lock() {
+                        g.1 += r.weight;
+                        g.2 += 1;
+                        let el = start.elapsed().as_secs_f64();
+                        let eta = el / g.1 * (total_weight - g.1);
+                        if tty {
+                            eprintln!(
+                                "  [{}/{}] {} {} after {}; ETA {}",
+                                g.2,
+                                n_runs,
+                                r.id,
+                                if failed { "failed" } else { "done" },
+                                fmt_secs(el),
+                                fmt_secs(eta)
+                            );
+                        }
+                    }
+                }
+            });
+        }
+    });
+    let (done, _, _) =
+        Arc::try_unwrap(done).map_err(|_| "runs still held")?.into_inner().map_err(|e| e.to_string())?;
+    // The report.
+    let t = Instant::now();
+    let report_args = vec!["report".to_string(), out.display().to_string()];
+    let mut all = done;
+    write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;
+    let mut d = run_one(&bin, "report", &report_args, &out.join("report.log"));
+    d.run = "all".into();
+    d.seconds = t.elapsed().as_secs_f64();
+    let report_ok = d.ok;
+    all.push(d);
+    write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;
+    let failed: Vec<String> = all.iter().filter(|d| !d.ok).map(|d| format!("{} {}", d.run, d.step)).collect();
+    eprintln!(
+        "experiment '{}' finished in {}: {} -> {}",
+        p.name,
+        fmt_secs(start.elapsed().as_secs_f64()),
+        if failed.is_empty() { "all runs ok".to_string() } else { format!("FAILED: {}", failed.join(", ")) },
+        out.join("report.md").display()
+    );
+    if !report_ok {
+        let log = std::fs::read_to_string(out.join("report.log")).unwrap_or_default();
+        return Err(format!("mosyn report failed: {}", log.trim()));
+    }
+    if failed.is_empty() { Ok(()) } else { Err(format!("{} command(s) failed", failed.len())) }
+}
