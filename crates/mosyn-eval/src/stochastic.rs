@@ -1,7 +1,9 @@
 //! Metrics of stochastic prediction over `N` sampled continuations of one context (Yuan & Kitani 2020; Mao et
 //! al. 2021), in the protocol's space (the benchmark's Euler values over the dimensions that vary in the
 //! window): APD, the mean distance between two different samples (diversity); ADE, the best sample's mean
-//! distance to the truth over the horizon; FDE, the best sample's distance at the last predicted frame.
+//! distance to the truth over the horizon; FDE, the best sample's distance at the last predicted frame; and
+//! their multimodal forms MMADE / MMFDE (Yuan & Kitani 2020), the same against every pseudo ground truth: the
+//! futures of the test windows whose last context frame lies within a threshold of this window's.
 
 use ndarray::ArrayView2;
 
@@ -40,6 +42,36 @@ pub fn stochastic(samples: &[ArrayView2<'_, f64>], truth: ArrayView2<'_, f64>, u
     Stochastic { apd: if pairs > 0 { apd / pairs as f64 } else { 0.0 }, ade, fde }
 }
 
+/// Indices of the windows whose last context frame (`lasts[j]`, a row in the protocol's space) lies within
+/// `threshold` of window `i`'s, over `used`: always `i` itself.
+pub fn pseudo_ground_truths(
+    lasts: &[ndarray::Array1<f64>],
+    i: usize,
+    used: &[usize],
+    threshold: f64,
+) -> Vec<usize> {
+    (0..lasts.len())
+        .filter(|&j| j == i || distance(lasts[i].view(), lasts[j].view(), used) <= threshold)
+        .collect()
+}
+
+/// MMADE and MMFDE of `samples` against the `futures` (each `horizon x W`) of the pseudo ground truths: per
+/// future, the best sample's ADE (FDE), averaged over the futures.
+pub fn multimodal(
+    samples: &[ArrayView2<'_, f64>],
+    futures: &[ArrayView2<'_, f64>],
+    used: &[usize],
+) -> (f64, f64) {
+    let (mut ade, mut fde) = (0.0, 0.0);
+    for f in futures {
+        let m = stochastic(samples, *f, used);
+        ade += m.ade;
+        fde += m.fde;
+    }
+    let n = futures.len().max(1) as f64;
+    (ade / n, fde / n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +89,17 @@ mod tests {
         // a - b: (3, 3) -> sqrt(18); (0, -2) -> 2.
         assert!((m.apd - (18f64.sqrt() + 2.0) / 2.0).abs() < 1e-12);
         assert_eq!(stochastic(&[a.view()], truth.view(), &used).apd, 0.0);
+        // Against the truth alone, MMADE / MMFDE are ADE / FDE; a second future averages in.
+        assert_eq!(multimodal(&[a.view(), b.view()], &[truth.view()], &used), (1.5, 0.0));
+        let other = array![[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]; // a matches it exactly
+        assert_eq!(multimodal(&[a.view(), b.view()], &[truth.view(), other.view()], &used), (0.75, 0.0));
+    }
+
+    #[test]
+    fn pseudo_ground_truths_within_the_threshold() {
+        let lasts = vec![array![0.0, 0.0], array![0.3, 0.4], array![3.0, 4.0]];
+        assert_eq!(pseudo_ground_truths(&lasts, 0, &[0, 1], 0.5), vec![0, 1]);
+        assert_eq!(pseudo_ground_truths(&lasts, 2, &[0, 1], 0.5), vec![2]);
+        assert_eq!(pseudo_ground_truths(&lasts, 0, &[0, 1], 10.0), vec![0, 1, 2]);
     }
 }

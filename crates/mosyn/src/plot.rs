@@ -134,10 +134,10 @@ pub fn curves(path: &Path, title: &str, charts: &[Chart]) -> Result<()> {
             for &(x, y) in pts() {
                 (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
             }
-            if !(x1 > x0) {
+            if x1.partial_cmp(&x0) != Some(std::cmp::Ordering::Greater) {
                 (x0, x1) = (0.0, 1.0);
             }
-            if !(y1 > y0) {
+            if y1.partial_cmp(&y0) != Some(std::cmp::Ordering::Greater) {
                 (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
             }
             let pad = 0.05 * (y1 - y0);
@@ -202,7 +202,7 @@ pub fn filmstrip(
             }
         }
     }
-    if !(yhi > ylo) || !span.is_finite() {
+    if yhi.partial_cmp(&ylo) != Some(std::cmp::Ordering::Greater) || !span.is_finite() {
         bail!("{title}: the poses have no extent");
     }
     let cell = (1.2 * (2.0 * span).max(yhi - ylo)).max(1e-9);

@@ -1,6 +1,7 @@
 //! `mosyn train / eval / sample / predict` end to end on the embedded CMU set with a tiny latent ODE: the run
 //! folder's files, a resume through the command line that logs what a straight run logs, BVH samples that parse
 //! with the training skeleton, and one-line errors for bad training options.
+#![allow(clippy::print_stdout)] // the skip notice
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -219,6 +220,10 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
         assert_eq!(x["mpjpe"].as_array().map(Vec::len), Some(25), "{action}: {x}");
         let zv = &b["npss_mpjpe"][action]["zero-velocity"]["mpjpe"][0];
         assert!(zv.as_f64().is_some_and(|v| v > 0.0 && v < 1000.0), "{action}: zero velocity MPJPE {zv} mm");
+        let mm = &b["multimodal"][action];
+        // The window's own future is always one of its pseudo ground truths.
+        assert!(mm["pseudo_per_window"].as_f64().is_some_and(|v| v >= 1.0), "{action}: {mm}");
+        assert!(mm["mmade"].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action}: {mm}");
         let st = &b["stochastic"][action];
         for k in ["apd", "ade", "fde"] {
             assert!(st[k].as_f64().is_some_and(|v| v.is_finite() && v >= 0.0), "{action} {k}: {st}");

@@ -3,7 +3,8 @@
 //! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
 //! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
 //! stochastic metrics APD, ADE and FDE of those continuations; NPSS and MPJPE (mm, root-relative, after forward
-//! kinematics) of the mean prediction and of zero velocity. A run trained at a lower frame rate (the default
+//! kinematics) of the mean prediction and of zero velocity; MMADE / MMFDE against the futures of the test windows
+//! (all actions) whose last context frame is within `--mm-threshold` of a window's. A run trained at a lower frame rate (the default
 //! `--downsample 2`, 30 frames/s) sees every 2nd context frame and its continuations are interpolated to 60.
 
 use std::collections::BTreeMap;
@@ -21,7 +22,7 @@ use mosyn_eval::protocol::{
     varying_dims,
 };
 use mosyn_eval::rate::{coarse_horizon, interpolate, subsample_context};
-use mosyn_eval::stochastic::{Stochastic, stochastic};
+use mosyn_eval::stochastic::{Stochastic, multimodal, pseudo_ground_truths, stochastic};
 use ndarray::{Array2, s};
 
 use crate::run::{RunConfig, data_dir};
@@ -44,6 +45,11 @@ pub struct Args {
     /// Seed of the continuations.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Pseudo ground truths for MMADE / MMFDE: the futures of all test windows whose last context frame is within
+    /// this distance (the protocol's Euler space) of a window's. 1.0 finds 1-7 per window on the published 8
+    /// windows per action (0.5: mostly the window alone).
+    #[arg(long, default_value_t = 1.0)]
+    pub mm_threshold: f64,
     /// Use the last checkpoint's weights instead of the best validation weights.
     #[arg(long)]
     pub last: bool,
@@ -92,6 +98,40 @@ impl Extras {
     }
 }
 
+/// Every test window of every action in the protocol's space: its last context frame and its future
+/// (`horizon x W`), the pool of pseudo ground truths for MMADE / MMFDE.
+struct Pool {
+    lasts: Vec<ndarray::Array1<f64>>,
+    futures: Vec<Array2<f64>>,
+    /// Index of each action's first window in the pool.
+    offsets: BTreeMap<String, usize>,
+}
+
+fn pool(set: &TestSet, p: &Protocol) -> Result<Pool> {
+    let (mut lasts, mut futures, mut offsets) = (Vec::new(), Vec::new(), BTreeMap::new());
+    for aw in &set.actions {
+        offsets.insert(aw.action.clone(), lasts.len());
+        for w in &aw.windows {
+            let e = euler_rows(w.view())?;
+            lasts.push(e.row(p.context - 1).to_owned());
+            futures.push(e.slice(s![p.context.., ..]).to_owned());
+        }
+    }
+    Ok(Pool { lasts, futures, offsets })
+}
+
+/// MMADE, MMFDE and the mean number of pseudo ground truths per window of one action.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+struct Multimodal {
+    mmade: f64,
+    mmfde: f64,
+    pseudo_per_window: f64,
+}
+
+/// What one action's windows give a run: mean and best-of-N per-frame errors, the stochastic and multimodal
+/// metrics, NPSS and MPJPE.
+type ActionScores = (Vec<f64>, Vec<f64>, (Stochastic, Multimodal), Extras);
+
 /// NPSS and MPJPE of zero velocity on an action's windows.
 fn zero_velocity_extras(aw: &ActionWindows, p: &Protocol, layout: &mosyn_data::Layout) -> Result<Extras> {
     let mut x = Extras::default();
@@ -122,10 +162,10 @@ fn model_errors<M: BandElbo>(
     a: &Args,
     c: &RunConfig,
     (p, q): (&Protocol, usize),
-    aw: &ActionWindows,
+    (aw, pool): (&ActionWindows, &Pool),
     model: &M,
     data: &mosyn_data::Dataset,
-) -> Result<(Vec<f64>, Vec<f64>, Stochastic, Extras)> {
+) -> Result<ActionScores> {
     let source = Take::read(&aw.path, None)?;
     let fps = source.fps / p.downsample as f64;
     let prepared: Vec<Array2<f64>> = aw
@@ -150,6 +190,7 @@ fn model_errors<M: BandElbo>(
     let (mut avg, mut best) = (vec![0.0; p.horizon], vec![0.0; p.horizon]);
     let mut st = Stochastic { apd: 0.0, ade: 0.0, fde: 0.0 };
     let mut extras = Extras::default();
+    let mut mm = Multimodal::default();
     for (w, window) in aw.windows.iter().enumerate() {
         // Each continuation at the protocol's rate, in model space.
         let last = prepared[w].row(p.context - 1).to_vec();
@@ -176,6 +217,13 @@ fn model_errors<M: BandElbo>(
         let views: Vec<_> = eulers.iter().map(|e| e.view()).collect();
         let m = stochastic(&views, truth.slice(s![p.context.., ..]), &used);
         let nw = aw.windows.len() as f64;
+        let me = pool.offsets.get(&aw.action).copied().unwrap_or(0) + w;
+        let pseudo = pseudo_ground_truths(&pool.lasts, me, &used, a.mm_threshold);
+        let futures: Vec<_> = pseudo.iter().map(|&j| pool.futures[j].view()).collect();
+        let (mmade, mmfde) = multimodal(&views, &futures, &used);
+        mm.mmade += mmade / nw;
+        mm.mmfde += mmfde / nw;
+        mm.pseudo_per_window += pseudo.len() as f64 / nw;
         st = Stochastic { apd: st.apd + m.apd / nw, ade: st.ade + m.ade / nw, fde: st.fde + m.fde / nw };
         let best_e = views
             .iter()
@@ -187,11 +235,11 @@ fn model_errors<M: BandElbo>(
             best[t] += best_e.get(t).copied().unwrap_or(0.0) / nw;
         }
     }
-    Ok((avg, best, st, extras))
+    Ok((avg, best, (st, mm), extras))
 }
 
 fn with_run<M: BandElbo>(
-    stoch: &mut BTreeMap<String, Stochastic>,
+    (stoch, multi): (&mut BTreeMap<String, Stochastic>, &mut BTreeMap<String, Multimodal>),
     extras: &mut BTreeMap<String, BTreeMap<String, Extras>>,
     a: &Args,
     c: &RunConfig,
@@ -211,9 +259,11 @@ fn with_run<M: BandElbo>(
     let run = a.run.as_ref().expect("run");
     let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
     data.config.downsample = 1; // the protocol's windows are already at the run's rate
+    let pool = pool(set, p)?;
     for aw in &set.actions {
-        let (mean, best, st, x) = model_errors(a, c, (p, q), aw, &model, &data)?;
+        let (mean, best, (st, mm), x) = model_errors(a, c, (p, q), (aw, &pool), &model, &data)?;
         stoch.insert(aw.action.clone(), st);
+        multi.insert(aw.action.clone(), mm);
         extras.entry(aw.action.clone()).or_default().insert(format!("{} mean of {}", c.model, a.samples), x);
         let e = out.entry(aw.action.clone()).or_default();
         e.insert(format!("{} mean of {}", c.model, a.samples), mean);
@@ -237,10 +287,11 @@ pub fn run(a: &Args) -> Result<()> {
         extras.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), x);
     }
     let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
+    let mut multi: BTreeMap<String, Multimodal> = BTreeMap::new();
     let run_config = match &a.run {
         Some(r) => {
             let c = RunConfig::load(r)?;
-            with_model!(c.model.as_str(), M => with_run::<M>(&mut stoch, &mut extras, a, &c, &p, &set, &mut errors))?;
+            with_model!(c.model.as_str(), M => with_run::<M>((&mut stoch, &mut multi), &mut extras, a, &c, &p, &set, &mut errors))?;
             Some(c)
         }
         None => None,
@@ -262,6 +313,12 @@ pub fn run(a: &Args) -> Result<()> {
         text.push_str(&format!(
             "{action:<12} {} samples: APD {:.3}, ADE {:.3}, FDE {:.3}\n",
             a.samples, m.apd, m.ade, m.fde
+        ));
+    }
+    for (action, m) in &multi {
+        text.push_str(&format!(
+            "{action:<12} {} samples: MMADE {:.3}, MMFDE {:.3} ({:.1} pseudo ground truths per window within {})\n",
+            a.samples, m.mmade, m.mmfde, m.pseudo_per_window, a.mm_threshold
         ));
     }
     for (action, methods) in &extras {
@@ -292,6 +349,8 @@ pub fn run(a: &Args) -> Result<()> {
         "absent": set.absent,
         "errors": errors,
         "stochastic": stoch,
+        "multimodal": multi,
+        "mm_threshold": a.mm_threshold,
         "npss_mpjpe": extras.iter().map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.to_json())).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
     });
     mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;

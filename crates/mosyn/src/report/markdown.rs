@@ -342,6 +342,13 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     }
     out.push('\n');
 
+    let _ = writeln!(
+        out,
+        "Every run's samples are in `runs/<run>/samples/` as BVH (they open in Blender: `scripts/blender_check.py`) \
+         and CSV, with `samples.png`; predictions of the walking test take are in `runs/<run>/predict/` (first \
+         seed).\n"
+    );
+
     if !figures.is_empty() {
         let _ = writeln!(out, "## Figures\n");
         for (caption, path) in figures {

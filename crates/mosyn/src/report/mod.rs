@@ -200,10 +200,11 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
     let mean_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " mean of ")).collect();
     let best_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " best of ")).collect();
     let stoch = |k: &str| -> Vec<f64> {
+        let section = if k.starts_with("mm") { "multimodal" } else { "stochastic" };
         benches
             .iter()
             .filter_map(|b| {
-                let m = b["stochastic"].as_object()?;
+                let m = b[section].as_object()?;
                 let v: Vec<f64> = m.values().filter_map(|a| num(&a[k])).collect();
                 (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
             })
@@ -256,7 +257,9 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
         },
         "npss": opt_stat(extras.iter().filter_map(|e| e.0).collect()),
         "mpjpe": prediction(&extras.iter().map(|e| e.1.clone()).collect::<Vec<_>>()),
-        "stochastic": { "apd": opt_stat(stoch("apd")), "ade": opt_stat(stoch("ade")), "fde": opt_stat(stoch("fde")) },
+        "stochastic": { "apd": opt_stat(stoch("apd")), "ade": opt_stat(stoch("ade")), "fde": opt_stat(stoch("fde")),
+            "mmade": opt_stat(stoch("mmade")), "mmfde": opt_stat(stoch("mmfde")),
+            "pseudo_per_window": opt_stat(stoch("pseudo_per_window")) },
         "generation": {
             "speed_ratio": opt_stat(ratio("speed")),
             "variance_ratio": opt_stat(ratio("variance")),
@@ -269,11 +272,7 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
 /// Paths of every non-finite number in `v` (`rows[2].test.iwae.mean`, ...).
 fn non_finite(v: &Value, path: &str, out: &mut Vec<String>) {
     match v {
-        Value::Number(n) => {
-            if !n.as_f64().is_some_and(f64::is_finite) {
-                out.push(path.to_string());
-            }
-        }
+        Value::Number(n) if !n.as_f64().is_some_and(f64::is_finite) => out.push(path.to_string()),
         Value::Array(a) => {
             a.iter().enumerate().for_each(|(i, x)| non_finite(x, &format!("{path}[{i}]"), out))
         }
@@ -316,6 +315,7 @@ pub fn results(exp: &Value, runs: &[RunFiles]) -> Result<Value> {
         "reported_ms": first.map(|b| b["reported_ms"].clone()),
         "protocol": first.map(|b| b["protocol"].clone()),
         "absent_actions": first.map(|b| b["absent"].clone()),
+        "mm_threshold": first.map(|b| b["mm_threshold"].clone()),
         "zero_velocity": zv,
         "zero_velocity_npss": zv_extras.as_ref().and_then(|e| e.0),
         "zero_velocity_mpjpe": zv_extras.map(|e| prediction(&[e.1])),
