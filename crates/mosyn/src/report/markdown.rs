@@ -304,17 +304,29 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     out.push('\n');
 
     let _ = writeln!(out, "## Diversity and accuracy of {samples} samples (average over actions)\n");
-    let _ = writeln!(out, "| model | APD (higher: more diverse) | ADE | FDE |");
-    let _ = writeln!(out, "|---|---:|---:|---:|");
+    let _ = writeln!(
+        out,
+        "MMADE / MMFDE: the best sample's ADE / FDE against every pseudo ground truth, the futures of the test windows \
+         (all actions) whose last context frame is within {} of this window's, averaged.\n",
+        res["mm_threshold"]
+    );
+    let _ = writeln!(
+        out,
+        "| model | APD (higher: more diverse) | ADE | FDE | MMADE | MMFDE | pseudo ground truths per window |"
+    );
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
     for r in &rows {
         let st = &r["stochastic"];
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             name(r),
             show(&st["apd"], 3),
             show(&st["ade"], 3),
-            show(&st["fde"], 3)
+            show(&st["fde"], 3),
+            show(&st["mmade"], 3),
+            show(&st["mmfde"], 3),
+            show(&st["pseudo_per_window"], 1)
         );
     }
     out.push('\n');

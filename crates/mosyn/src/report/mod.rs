@@ -200,7 +200,8 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
     let mean_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " mean of ")).collect();
     let best_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " best of ")).collect();
     let stoch = |k: &str| -> Vec<f64> {
-        let section = if k.starts_with("mm") { "multimodal" } else { "stochastic" };
+        let section =
+            if k.starts_with("mm") || k == "pseudo_per_window" { "multimodal" } else { "stochastic" };
         benches
             .iter()
             .filter_map(|b| {
