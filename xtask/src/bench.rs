@@ -1,7 +1,8 @@
 //! `cargo xtask bench [--quick] [--peer] [--rounds N]`: the workspace's divan benchmarks at one thread, parsed
 //! into one table, and with `--peer` the PyTorch / numpy peers of the same workloads run in alternation with
 //! them (mosyn, peer, mosyn, peer, ...; medians over rounds), with the peer / mosyn ratio. Writes
-//! `target/bench/results.json`.
+//! `target/bench/results.json`. Then one training epoch of every model (`epochs.rs`): steps per second and peak
+//! resident memory.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -161,8 +162,8 @@ fn median(v: &mut [f64]) -> f64 {
     if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
-/// Runs the suite.
-pub fn bench(quick: bool, peer: bool, rounds: usize) -> Result<(), String> {
+/// Runs the suite: the divan benches (with their peers) unless `epochs_only`, then one epoch of every model.
+pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Result<(), String> {
     let python = root().join(".venv/bin/python");
     if peer && !python.exists() {
         return Err(
@@ -173,7 +174,7 @@ pub fn bench(quick: bool, peer: bool, rounds: usize) -> Result<(), String> {
     // Per (bench, row): mosyn medians over rounds; per (bench, peer label): the peer's.
     let mut ours: Vec<(Row, Vec<f64>)> = Vec::new();
     let mut theirs: Vec<(String, String, Vec<f64>)> = Vec::new();
-    for round in 0..rounds {
+    for round in 0..if epochs_only { 0 } else { rounds } {
         for (krate, b) in BENCHES {
             eprintln!("[bench] round {}/{rounds}: cargo bench -p {krate} --bench {b}", round + 1);
             for row in parse_divan(b, &run_bench(krate, b, quick)?) {
@@ -238,6 +239,30 @@ pub fn bench(quick: bool, peer: bool, rounds: usize) -> Result<(), String> {
         );
     }
     json.push_str("]\n");
+    // One whole epoch of every model: steps per second and peak memory of the process.
+    let epochs = crate::epochs::epochs(quick)?;
+    let _ = writeln!(
+        table,
+        "\n| one epoch on the embedded data | steps | seconds | steps/s | peak RSS |\n|---|---|---|---|---|"
+    );
+    let mut ej = Vec::new();
+    for e in &epochs {
+        let rss = e.peak_rss_mb.map_or(String::new(), |m| format!("{m:.0} MiB"));
+        let _ = writeln!(
+            table,
+            "| {} | {} | {:.1} | {:.2} | {rss} |",
+            e.case, e.steps, e.seconds, e.steps_per_second
+        );
+        ej.push(format!(
+            "{{\"case\": {}, \"steps\": {}, \"seconds\": {}, \"steps_per_second\": {}, \"peak_rss_mb\": {}}}",
+            json_str(&e.case),
+            e.steps,
+            e.seconds,
+            e.steps_per_second,
+            e.peak_rss_mb.map_or("null".to_string(), |m| m.to_string())
+        ));
+    }
+    let json = format!("{{\"benches\": {}, \"epochs\": [{}]}}\n", json.trim_end(), ej.join(", "));
     let dir = root().join("target/bench");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let path = dir.join("results.json");

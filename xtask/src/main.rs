@@ -14,6 +14,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod epochs;
 mod experiment;
 
 #[derive(Parser)]
@@ -44,6 +45,9 @@ enum Task {
         /// Alternating rounds; medians over them.
         #[arg(long, default_value_t = 1)]
         rounds: usize,
+        /// Only the epoch benchmark (one training epoch of every model), not the divan benches.
+        #[arg(long)]
+        epochs_only: bool,
     },
     /// Trains and evaluates every model x band count x seed with the `mosyn` binary and writes report.md,
     /// results.json and figures to --out (default target/experiments/<preset>/).
@@ -155,7 +159,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Ci { tests_only } => ci(tests_only),
-        Task::Bench { quick, peer, rounds } => bench::bench(quick, peer, rounds),
+        Task::Bench { quick, peer, rounds, epochs_only } => bench::bench(quick, peer, rounds, epochs_only),
         Task::Experiment { preset, data, models, bands, seeds, steps, jobs, out } => {
             experiment::experiment(&experiment::Options {
                 preset,

@@ -91,6 +91,12 @@ fn train_resume_eval_sample_predict() {
     }
     let summary = json(&straight.join("summary.json"));
     assert_eq!(summary["steps"], 30);
+    let res = json(&straight.join("resources.json"));
+    assert_eq!(res["steps"], 30);
+    assert!(res["steps_per_second"].as_f64().is_some_and(|v| v > 0.0), "{res}");
+    if cfg!(target_os = "linux") {
+        assert!(res["peak_rss_mb"].as_f64().is_some_and(|v| v > 1.0 && v < 100_000.0), "{res}");
+    }
     for key in ["band_elbo", "sequence_elbo"] {
         assert!(
             summary["train"][key].as_f64().unwrap().is_finite() && summary["valid"][key].as_f64().is_some()

@@ -230,10 +230,29 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
         let base = s.valid_baseline.map_or(String::new(), |b| format!(" (per-dim Gaussian {b:.4})"));
         format!("valid band ELBO {:.4}, sequence ELBO {:.4}{base}", v.band_elbo, v.sequence_elbo)
     });
+    // What the run cost: steps per second over the whole run (validation included) and the process's peak
+    // resident memory, for `cargo xtask bench`.
+    let rss = peak_rss_mb();
+    let resources = serde_json::json!({
+        "steps": s.steps,
+        "seconds": s.seconds,
+        "steps_per_second": s.steps as f64 / s.seconds.max(1e-9),
+        "peak_rss_mb": rss,
+        "threads": std::env::var("RAYON_NUM_THREADS").ok(),
+    });
+    write_text_atomic(&a.out.join("resources.json"), &serde_json::to_string_pretty(&resources)?)?;
     crate::emit(&format!(
         "{} steps, {} epochs ({}), {:.1} s; train band ELBO {:.4}, sequence ELBO {:.4}; {valid} (nats per frame-dimension)\n",
         s.steps, s.epochs, s.stopped, s.seconds, s.train.band_elbo, s.train.sequence_elbo
     ))
+}
+
+/// The process's peak resident memory in MiB (`VmHWM` of `/proc/self/status`; `None` where there is none).
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// Runs training (or resumes it).
