@@ -132,6 +132,42 @@ impl FrameGaussians {
     }
 }
 
+/// Ancestral sampling's record, frame by frame: each decoder head's raw output and, for a residual decoder, the
+/// offset its draw was added to.
+#[derive(Debug)]
+pub struct Ancestral {
+    raws: Vec<Tensor>,
+    offsets: Vec<Tensor>,
+    floor: f64,
+    residual: bool,
+}
+
+impl Ancestral {
+    /// Room for `frames` frames of heads with variance floor `floor`.
+    pub fn new(frames: usize, floor: f64, residual: bool) -> Self {
+        Ancestral { raws: Vec::with_capacity(frames), offsets: Vec::with_capacity(frames), floor, residual }
+    }
+
+    /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
+    /// frame to feed back: a draw from the head (plus the base band's previous frame when residual).
+    pub fn push(&mut self, raw: Tensor, x_prev: &Tensor, rng: &mut SeededRng) -> Result<Tensor> {
+        let mut x = draw(&raw, self.floor, rng)?;
+        if self.residual {
+            let o = residual_offset(x_prev)?;
+            x = (x + &o)?;
+            self.offsets.push(o);
+        }
+        self.raws.push(raw);
+        Ok(x)
+    }
+
+    /// The frames' Gaussians, band-major `(K, T, N, ·)`.
+    pub fn finish(self) -> Result<FrameGaussians> {
+        let offset = if self.residual { Some(Tensor::stack(&self.offsets, 1)?) } else { None };
+        Ok(FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset })
+    }
+}
+
 /// Per band, an elementwise KL `(K, T, N, Z)` summed over frames and latents, mean over sequences.
 pub fn band_kl(kl: &Tensor) -> Result<Vec<Tensor>> {
     let k = kl.sum((1, 3))?.mean(1)?;

@@ -19,7 +19,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
-    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+    Ancestral, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
     residual_offset,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
@@ -101,24 +101,15 @@ impl Storn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let (mut raws, mut offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.cfg.residual);
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
             h = self.generative.step(&Tensor::cat(&[&z, &x_prev], 2)?, &h)?.detach();
             let raw = self.decoder.forward(&h)?.detach();
-            let x = draw(&raw, self.cfg.var_floor, rng)?;
-            if self.cfg.residual {
-                let o = residual_offset(&x_prev)?;
-                x_prev = (x + &o)?;
-                offsets.push(o);
-            } else {
-                x_prev = x;
-            }
-            raws.push(raw);
+            x_prev = record.push(raw, &x_prev, rng)?;
         }
-        let offset = if self.cfg.residual { Some(Tensor::stack(&offsets, 1)?) } else { None };
-        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor, offset })
+        record.finish()
     }
 }
 

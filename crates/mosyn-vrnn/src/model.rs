@@ -15,7 +15,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
-    FrameGaussians, band_major, draw, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
+    Ancestral, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
     residual_offset,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
@@ -197,7 +197,7 @@ impl Vrnn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let (mut raws, mut offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.cfg.residual);
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -206,19 +206,12 @@ impl Vrnn {
             let fz = self.features(&self.phi_z, &z)?;
             let raw = self.decoder.forward(&Tensor::cat(&[&fz, &h], 2)?)?.detach();
             // The next state reads a draw of the generated frame (ancestral sampling).
-            let mut x = draw(&raw, self.cfg.var_floor, rng)?;
-            if self.cfg.residual {
-                let o = residual_offset(&x_prev)?;
-                x = (x + &o)?;
-                offsets.push(o);
-            }
+            let x = record.push(raw, &x_prev, rng)?;
             let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
             h = self.recur(&a, &self.from_h.forward(&h)?, &fz, &h)?.detach();
             x_prev = x;
-            raws.push(raw);
         }
-        let offset = if self.cfg.residual { Some(Tensor::stack(&offsets, 1)?) } else { None };
-        Ok(FrameGaussians { raw: Tensor::stack(&raws, 1)?, floor: self.cfg.var_floor, offset })
+        record.finish()
     }
 }
 
