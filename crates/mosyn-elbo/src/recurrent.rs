@@ -6,7 +6,7 @@ use candle_core::{Result, Tensor};
 
 use crate::batch::BandBatch;
 use crate::gaussian::{floored_variance, log_density};
-use crate::layers::gaussian_head_log_density;
+use crate::layers::{gaussian_head_log_density, gaussian_head_log_density_tracked};
 use crate::model::BandGaussians;
 use crate::rng::SeededRng;
 use crate::terms::ElboTerms;
@@ -54,6 +54,34 @@ pub fn residual_offset(x: &Tensor) -> Result<Tensor> {
     x.broadcast_mul(&mask)
 }
 
+/// A residual decoder's offset: `c ⊙ x_{t-1}` per band and dimension, `c` = 1 for the base band and 0 for the
+/// textures ([`residual_offset`]), plus, when learned, a weight `w` (`(K, 1, D)`, from 0) that lets the base
+/// band revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`).
+#[derive(Debug, Clone)]
+pub struct Carry {
+    w: Option<Tensor>,
+}
+
+impl Carry {
+    /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first).
+    pub fn new(k: usize, d: usize, learned: bool, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
+        let w = if learned {
+            Some(vb.get_with_hints((k, 1, d), "carry", candle_nn::Init::Const(0.0))?)
+        } else {
+            None
+        };
+        Ok(Carry { w })
+    }
+
+    /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`), of the same shape.
+    pub fn offset(&self, x: &Tensor) -> Result<Tensor> {
+        let base = residual_offset(x)?;
+        let Some(w) = &self.w else { return Ok(base) };
+        let w = if x.rank() == 4 { w.unsqueeze(1)? } else { w.clone() };
+        base + x.broadcast_mul(&w)?
+    }
+}
+
 /// `f` (a per-band map on `(K, M, in)`) applied to every frame of `x` (`(K, T, N, in)`): `(K, T, N, out)`.
 pub fn per_frame(x: &Tensor, f: impl Fn(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
     let (k, t, n, w) = x.dims4()?;
@@ -86,8 +114,8 @@ pub struct FrameGaussians {
     pub raw: Tensor,
     /// The variance floor.
     pub floor: f64,
-    /// Added to the heads' means, `(K, T, N, D)`: the band's previous frame for a residual decoder (the head
-    /// predicts the change), `None` otherwise.
+    /// Added to the heads' means, `(K, T, N, D)`: a residual decoder's carry of the previous frame ([`Carry`];
+    /// the head predicts the change), `None` otherwise.
     pub offset: Option<Tensor>,
 }
 
@@ -106,11 +134,15 @@ impl FrameGaussians {
     pub fn band_recon(&self, bands: &Tensor) -> Result<Vec<Tensor>> {
         let (k, t, n, w) = self.raw.dims4()?;
         let raw = self.raw.reshape((k, t * n, w))?;
-        let target = match &self.offset {
-            Some(o) => (bands - o)?,
-            None => bands.clone(),
+        let ll = match &self.offset {
+            // The offset may be learned (a tracked target).
+            Some(o) => gaussian_head_log_density_tracked(
+                &raw,
+                &(bands - o)?.reshape((k, t * n, w / 2))?,
+                self.floor,
+            )?,
+            None => gaussian_head_log_density(&raw, &bands.reshape((k, t * n, w / 2))?, self.floor)?,
         };
-        let ll = gaussian_head_log_density(&raw, &target.reshape((k, t * n, w / 2))?, self.floor)?;
         let ll = ll.affine(1.0 / n as f64, 0.0)?; // (K)
         (0..k).map(|j| ll.get(j)).collect()
     }
@@ -139,21 +171,22 @@ pub struct Ancestral {
     raws: Vec<Tensor>,
     offsets: Vec<Tensor>,
     floor: f64,
-    residual: bool,
+    carry: Option<Carry>,
 }
 
 impl Ancestral {
-    /// Room for `frames` frames of heads with variance floor `floor`.
-    pub fn new(frames: usize, floor: f64, residual: bool) -> Self {
-        Ancestral { raws: Vec::with_capacity(frames), offsets: Vec::with_capacity(frames), floor, residual }
+    /// Room for `frames` frames of heads with variance floor `floor`, residual with `carry`.
+    pub fn new(frames: usize, floor: f64, carry: Option<&Carry>) -> Self {
+        let (raws, offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+        Ancestral { raws, offsets, floor, carry: carry.cloned() }
     }
 
     /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
-    /// frame to feed back: a draw from the head (plus the base band's previous frame when residual).
+    /// frame to feed back: a draw from the head (plus the carried previous frame when residual).
     pub fn push(&mut self, raw: Tensor, x_prev: &Tensor, rng: &mut SeededRng) -> Result<Tensor> {
         let mut x = draw(&raw, self.floor, rng)?;
-        if self.residual {
-            let o = residual_offset(x_prev)?;
+        if let Some(c) = &self.carry {
+            let o = c.offset(x_prev)?.detach();
             x = (x + &o)?;
             self.offsets.push(o);
         }
@@ -163,7 +196,7 @@ impl Ancestral {
 
     /// The frames' Gaussians, band-major `(K, T, N, ·)`.
     pub fn finish(self) -> Result<FrameGaussians> {
-        let offset = if self.residual { Some(Tensor::stack(&self.offsets, 1)?) } else { None };
+        let offset = if self.carry.is_some() { Some(Tensor::stack(&self.offsets, 1)?) } else { None };
         Ok(FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset })
     }
 }

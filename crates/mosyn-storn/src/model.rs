@@ -19,8 +19,8 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
-    Ancestral, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
-    residual_offset,
+    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame,
+    previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -40,6 +40,8 @@ pub struct Storn {
     generative: BandGruCell,
     /// `h_t -> [μ_x, raw σ_x²]`: `H -> M -> 2D`.
     decoder: BandMlp,
+    /// The residual decoder's carry of the previous frame (`None`: not residual).
+    carry: Option<Carry>,
 }
 
 /// The posterior of a batch and its draw, band-major `(K, T, N, Z)`, and the noise that made the draw.
@@ -83,7 +85,7 @@ impl Storn {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
         let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
-        let offset = if self.cfg.residual { Some(residual_offset(&previous_frames(&xs)?)?) } else { None };
+        let offset = self.carry.as_ref().map(|c| c.offset(&previous_frames(&xs)?)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
     }
 
@@ -101,7 +103,7 @@ impl Storn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.cfg.residual);
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref());
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
@@ -133,6 +135,7 @@ impl BandElbo for Storn {
                 cfg.activation,
                 vb.pp("decoder"),
             )?,
+            carry: cfg.residual.then(|| Carry::new(k, dims, cfg.carry, vb.pp("decoder"))).transpose()?,
         })
     }
 

@@ -75,33 +75,36 @@ fn the_latent_ode_conforms() -> Result<()> {
     Ok(())
 }
 
-/// With the residual decoder (the default) and without it.
+/// With the residual decoder and its learned carry (the default), with a fixed carry, and without either.
 #[test]
 fn the_vrnn_conforms() -> Result<()> {
     let tiny = VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() };
-    assert!(tiny.residual);
+    assert!(tiny.residual && tiny.carry);
     conforms::<Vrnn>(&tiny, 30)?;
+    conforms::<Vrnn>(&VrnnConfig { carry: false, ..tiny.clone() }, 30)?;
     conforms::<Vrnn>(&VrnnConfig { residual: false, ..tiny }, 30)
 }
 
-/// With the residual decoder (the default) and without it.
+/// With the residual decoder and its learned carry (the default), with a fixed carry, and without either.
 #[test]
 fn the_storn_conforms() -> Result<()> {
     let tiny =
         StornConfig { hidden: 5, inference_hidden: 4, latent: 3, mlp_hidden: 4, ..StornConfig::default() };
-    assert!(tiny.residual);
+    assert!(tiny.residual && tiny.carry);
     conforms::<Storn>(&tiny, 30)?;
+    conforms::<Storn>(&StornConfig { carry: false, ..tiny.clone() }, 30)?;
     conforms::<Storn>(&StornConfig { residual: false, ..tiny }, 30)
 }
 
-/// A run folder written before the residual decoder existed has no `residual` field: it must load as the model
-/// it was trained as (off), while every preset has it on.
+/// A run folder written before the residual decoder (or its learned carry) existed has no `residual` (`carry`)
+/// field: it must load as the model it was trained as (off), while every preset has both on.
 #[test]
 fn configs_without_the_residual_field_read_as_off() {
     let v: VrnnConfig = serde_json::from_str(r#"{"hidden": 8}"#).unwrap();
     let s: StornConfig = serde_json::from_str(r#"{"hidden": 8}"#).unwrap();
-    assert!(!v.residual && !s.residual);
+    assert!(!v.residual && !s.residual && !v.carry && !s.carry);
     for name in ["small", "dvae", "large"] {
-        assert!(VrnnConfig::preset(name).unwrap().residual && StornConfig::preset(name).unwrap().residual);
+        let (v, s) = (VrnnConfig::preset(name).unwrap(), StornConfig::preset(name).unwrap());
+        assert!(v.residual && s.residual && v.carry && s.carry, "{name}");
     }
 }

@@ -24,6 +24,11 @@ pub struct VrnnConfig {
     /// without the field (runs made before it) reads as off.
     #[serde(default)]
     pub residual: bool,
+    /// With `residual`: learn per band and dimension how much of the previous frame the mean starts from
+    /// (`mosyn_elbo::recurrent::Carry`): below 1 the base band reverts towards the mean instead of drifting,
+    /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
+    #[serde(default)]
+    pub carry: bool,
 }
 
 impl Default for VrnnConfig {
@@ -37,6 +42,7 @@ impl Default for VrnnConfig {
             activation: Activation::Tanh,
             var_floor: 1e-4,
             residual: true,
+            carry: true,
         }
     }
 }

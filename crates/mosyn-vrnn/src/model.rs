@@ -15,8 +15,8 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
-    Ancestral, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame, previous_frames,
-    residual_offset,
+    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame,
+    previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -45,6 +45,8 @@ pub struct Vrnn {
     prior: BandMlp,
     /// `φ^dec`: `F + H -> M -> 2D`.
     decoder: BandMlp,
+    /// The residual decoder's carry of the previous frame (`None`: not residual).
+    carry: Option<Carry>,
 }
 
 /// What filtering a sequence through the posterior recurrence leaves, band-major `(K, T, N, ·)`.
@@ -174,11 +176,8 @@ impl Vrnn {
         let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
-        let offset = if self.cfg.residual {
-            Some(residual_offset(&previous_frames(&band_major(batch, s)?)?)?)
-        } else {
-            None
-        };
+        let offset =
+            self.carry.as_ref().map(|c| c.offset(&previous_frames(&band_major(batch, s)?)?)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
     }
 
@@ -197,7 +196,7 @@ impl Vrnn {
         frames: usize,
         rng: &mut SeededRng,
     ) -> Result<FrameGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.cfg.residual);
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref());
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -235,6 +234,7 @@ impl BandElbo for Vrnn {
             enc_out: BandLinear::new(k, m, 2 * z, vb.pp("enc_out"))?,
             prior: BandMlp::new(k, &[h, m, 2 * z], act, vb.pp("prior"))?,
             decoder: BandMlp::new(k, &[f + h, m, 2 * dims], act, vb.pp("decoder"))?,
+            carry: cfg.residual.then(|| Carry::new(k, dims, cfg.carry, vb.pp("decoder"))).transpose()?,
         })
     }
 

@@ -13,7 +13,7 @@ mod real;
 
 pub use activation::{Activation, fast_tanh};
 pub use fused_mlp::FusedBandMlp;
-pub use gaussian_nll::gaussian_head_log_density;
+pub use gaussian_nll::{gaussian_head_log_density, gaussian_head_log_density_tracked};
 pub use gru::{BandGruCell, GruCell, gru_update};
 pub use gru_scan::{band_gru_scan, band_gru_scan_gates};
 pub use linear::{BandLinear, Linear};
