@@ -6,7 +6,7 @@ use candle_core::{Result, Tensor};
 
 use crate::batch::BandBatch;
 use crate::gaussian::{floored_variance, log_density};
-use crate::layers::{gaussian_head_log_density, gaussian_head_log_density_tracked};
+use crate::layers::{gaussian_head_log_density, gaussian_head_log_density_carry};
 use crate::model::BandGaussians;
 use crate::rng::SeededRng;
 use crate::terms::ElboTerms;
@@ -73,6 +73,27 @@ impl Carry {
         Ok(Carry { w })
     }
 
+    /// The coefficients `c` (`(K, 1, D)`) for `k` bands of `d` dimensions.
+    pub fn coefficients(
+        &self,
+        k: usize,
+        d: usize,
+        dtype: candle_core::DType,
+        dev: &candle_core::Device,
+    ) -> Result<Tensor> {
+        let mask = residual_offset(&Tensor::ones((k, 1, d), dtype, dev)?)?;
+        match &self.w {
+            Some(w) => mask + w,
+            None => Ok(mask),
+        }
+    }
+
+    /// What the means of the Gaussians of `bands` (`(K, T, N, D)`, teacher forcing) start from.
+    pub fn for_bands(&self, bands: &Tensor) -> Result<Offset> {
+        let (k, _, _, d) = bands.dims4()?;
+        Ok(Offset::Carry { c: self.coefficients(k, d, bands.dtype(), bands.device())?, bands: bands.clone() })
+    }
+
     /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`), of the same shape.
     pub fn offset(&self, x: &Tensor) -> Result<Tensor> {
         let base = residual_offset(x)?;
@@ -106,17 +127,31 @@ pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
     mean + (var.sqrt()? * eps)?
 }
 
+/// What a residual decoder's means start from.
+#[derive(Debug, Clone)]
+pub enum Offset {
+    /// The offsets themselves, `(K, T, N, D)` (generation: each frame's carried previous draw).
+    Frames(Tensor),
+    /// The carry `c` (`(K, 1, D)`, see [`Carry`]) of the previous frame of `bands` (`(K, T, N, D)`, the data these
+    /// Gaussians are of); scored by one fused op ([`gaussian_head_log_density_carry`]).
+    Carry {
+        /// The coefficients.
+        c: Tensor,
+        /// The data.
+        bands: Tensor,
+    },
+}
+
 /// Per-frame Gaussians of every band, band-major, as the decoder heads' raw output `(K, T, N, 2D)`: means, then
-/// raw variances (see [`gaussian_head`]), and for residual decoders the untracked offset of the means.
+/// raw variances (see [`gaussian_head`]), and for residual decoders what the means start from.
 #[derive(Debug, Clone)]
 pub struct FrameGaussians {
     /// The heads' output.
     pub raw: Tensor,
     /// The variance floor.
     pub floor: f64,
-    /// Added to the heads' means, `(K, T, N, D)`: a residual decoder's carry of the previous frame ([`Carry`];
-    /// the head predicts the change), `None` otherwise.
-    pub offset: Option<Tensor>,
+    /// Added to the heads' means (a residual decoder: the head predicts the change); `None` otherwise.
+    pub offset: Option<Offset>,
 }
 
 impl FrameGaussians {
@@ -124,24 +159,26 @@ impl FrameGaussians {
     pub fn mean_var(&self) -> Result<(Tensor, Tensor)> {
         let (mean, var) = gaussian_head(&self.raw, self.floor)?;
         match &self.offset {
-            Some(o) => Ok(((mean + o)?, var)),
+            Some(Offset::Frames(o)) => Ok(((mean + o)?, var)),
+            Some(Offset::Carry { c, bands }) => {
+                Ok(((mean + previous_frames(bands)?.broadcast_mul(&c.unsqueeze(1)?)?)?, var))
+            }
             None => Ok((mean, var)),
         }
     }
 
     /// Per band, `log p(x^j)` summed over frames and dims, mean over sequences (`bands` `(K, T, N, D)`); one
-    /// fused op ([`gaussian_head_log_density`]; an offset of the means is taken off the data instead).
+    /// fused op ([`gaussian_head_log_density`], or [`gaussian_head_log_density_carry`] for a carry).
     pub fn band_recon(&self, bands: &Tensor) -> Result<Vec<Tensor>> {
         let (k, t, n, w) = self.raw.dims4()?;
         let raw = self.raw.reshape((k, t * n, w))?;
+        let rows = |x: &Tensor| x.reshape((k, t * n, w / 2));
         let ll = match &self.offset {
-            // The offset may be learned (a tracked target).
-            Some(o) => gaussian_head_log_density_tracked(
-                &raw,
-                &(bands - o)?.reshape((k, t * n, w / 2))?,
-                self.floor,
-            )?,
-            None => gaussian_head_log_density(&raw, &bands.reshape((k, t * n, w / 2))?, self.floor)?,
+            Some(Offset::Carry { c, .. }) => {
+                gaussian_head_log_density_carry(&raw, &rows(bands)?, c, n, self.floor)?
+            }
+            Some(Offset::Frames(o)) => gaussian_head_log_density(&raw, &rows(&(bands - o)?)?, self.floor)?,
+            None => gaussian_head_log_density(&raw, &rows(bands)?, self.floor)?,
         };
         let ll = ll.affine(1.0 / n as f64, 0.0)?; // (K)
         (0..k).map(|j| ll.get(j)).collect()
@@ -196,7 +233,8 @@ impl Ancestral {
 
     /// The frames' Gaussians, band-major `(K, T, N, ·)`.
     pub fn finish(self) -> Result<FrameGaussians> {
-        let offset = if self.carry.is_some() { Some(Tensor::stack(&self.offsets, 1)?) } else { None };
+        let offset =
+            if self.carry.is_some() { Some(Offset::Frames(Tensor::stack(&self.offsets, 1)?)) } else { None };
         Ok(FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset })
     }
 }

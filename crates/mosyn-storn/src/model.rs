@@ -85,7 +85,7 @@ impl Storn {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
         let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
-        let offset = self.carry.as_ref().map(|c| c.offset(&previous_frames(&xs)?)).transpose()?;
+        let offset = self.carry.as_ref().map(|c| c.for_bands(&xs)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
     }
 

@@ -16,7 +16,6 @@ use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame,
-    previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -176,8 +175,7 @@ impl Vrnn {
         let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
         let prior =
             gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
-        let offset =
-            self.carry.as_ref().map(|c| c.offset(&previous_frames(&band_major(batch, s)?)?)).transpose()?;
+        let offset = self.carry.as_ref().map(|c| c.for_bands(&band_major(batch, s)?)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
     }
 

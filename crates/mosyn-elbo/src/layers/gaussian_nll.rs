@@ -3,9 +3,7 @@
 //! with a hand-written backward. It replaces a dozen elementwise ops over the largest tensors of a training step
 //! (and their backward passes) with one pass each way.
 //!
-//! The raw output gets the exact gradient. The data gets none in [`gaussian_head_log_density`]; in
-//! [`gaussian_head_log_density_tracked`] it gets its own (minus the means' part), for a target that depends on
-//! parameters (data minus a learned offset).
+//! The data gets no gradient (it must not be tracked); the raw output gets the exact one.
 
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
@@ -20,17 +18,7 @@ pub fn gaussian_head_log_density(raw: &Tensor, x: &Tensor, floor: f64) -> Result
         candle_core::bail!("gaussian head: raw {:?} for data {:?}", raw.dims(), x.dims());
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
-    raw.contiguous()?.apply_op2(&x, HeadOp { k, m, d: w / 2, floor, x_grad: false })
-}
-
-/// As [`gaussian_head_log_density`], with a gradient for `x` too (`x` `(K, M, D)` may be tracked).
-pub fn gaussian_head_log_density_tracked(raw: &Tensor, x: &Tensor, floor: f64) -> Result<Tensor> {
-    let (k, m, w) = raw.dims3()?;
-    if x.dims() != [k, m, w / 2] || w % 2 != 0 {
-        candle_core::bail!("gaussian head: raw {:?} for data {:?}", raw.dims(), x.dims());
-    }
-    let x = x.to_dtype(raw.dtype())?.contiguous()?;
-    raw.contiguous()?.apply_op2(&x, HeadOp { k, m, d: w / 2, floor, x_grad: true })
+    raw.contiguous()?.apply_op2(&x, HeadOp { k, m, d: w / 2, floor })
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -39,11 +27,9 @@ struct HeadOp {
     m: usize,
     d: usize,
     floor: f64,
-    /// Also return the data's gradient (`d/dx = -d/dμ`).
-    x_grad: bool,
 }
 
-fn softplus<T: Real>(r: T) -> T {
+pub(crate) fn softplus<T: Real>(r: T) -> T {
     let zero = T::zero();
     let a = if r > zero { r } else { zero };
     let neg_abs = if r > zero { zero - r } else { r };
@@ -51,7 +37,7 @@ fn softplus<T: Real>(r: T) -> T {
 }
 
 /// The sum of `v` in 8 interleaved partial sums (vectorisable, unlike one running sum).
-fn lane_sum<T: Real>(v: &[T]) -> T {
+pub(crate) fn lane_sum<T: Real>(v: &[T]) -> T {
     let mut lanes = [T::zero(); 8];
     let chunks = v.chunks_exact(8);
     let rest = chunks.remainder();
@@ -175,8 +161,7 @@ impl CustomOp2 for HeadOp {
             }
             other => candle_core::bail!("gaussian head: f32 or f64 only, got {other:?}"),
         };
-        let gx = if self.x_grad { Some(g.narrow(2, 0, self.d)?.neg()?) } else { None };
-        Ok((Some(g), gx))
+        Ok((Some(g), None))
     }
 }
 
@@ -212,19 +197,6 @@ mod tests {
         let (a, b) = (ga.get(raw.as_tensor()).unwrap(), gb.get(raw.as_tensor()).unwrap());
         let diff = (a - b)?.abs()?.max_all()?.to_scalar::<f64>()?;
         assert!(diff < 1e-12, "gradients differ by {diff}");
-        // A tracked target: x = data - c * data with c learned; the gradient of c through the data slot.
-        let c = Var::from_tensor(&Tensor::new(&[0.3f64], &dev)?)?;
-        let target = (&x - x.broadcast_mul(c.as_tensor())?)?;
-        let fused = gaussian_head_log_density_tracked(raw.as_tensor(), &target, 1e-3)?;
-        let plain = log_density(&target, &mean, &var)?.sum((1, 2))?;
-        let ga = (fused * &w)?.sum_all()?.backward()?;
-        let gb = (plain * &w)?.sum_all()?.backward()?;
-        let (a, b) = (ga.get(c.as_tensor()).unwrap(), gb.get(c.as_tensor()).unwrap());
-        let diff = (a - b)?.abs()?.max_all()?.to_scalar::<f64>()?;
-        assert!(
-            diff < 1e-12 && b.abs()?.sum_all()?.to_scalar::<f64>()? > 0.0,
-            "target gradients differ by {diff}"
-        );
         Ok(())
     }
 }

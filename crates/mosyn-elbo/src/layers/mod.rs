@@ -1,7 +1,8 @@
-//! Shared layers (one file each): fast activations, linear and per-band linear maps, MLPs, a per-band Gaussian prior, a fused Gaussian-head log-density, a fused GRU cell, and a whole-sequence band GRU with a hand-written backward.
+//! Shared layers (one file each): fast activations, linear and per-band linear maps, MLPs, a per-band Gaussian prior, a fused Gaussian-head log-density (and its residual form with a carry), a fused GRU cell, and a whole-sequence band GRU with a hand-written backward.
 
 mod activation;
 mod fused_mlp;
+mod gaussian_carry;
 mod gaussian_nll;
 mod gemm;
 mod gru;
@@ -13,7 +14,8 @@ mod real;
 
 pub use activation::{Activation, fast_tanh};
 pub use fused_mlp::FusedBandMlp;
-pub use gaussian_nll::{gaussian_head_log_density, gaussian_head_log_density_tracked};
+pub use gaussian_carry::gaussian_head_log_density_carry;
+pub use gaussian_nll::gaussian_head_log_density;
 pub use gru::{BandGruCell, GruCell, gru_update};
 pub use gru_scan::{band_gru_scan, band_gru_scan_gates};
 pub use linear::{BandLinear, Linear};
