@@ -7,9 +7,8 @@
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 
-use super::gaussian_nll::{lane_sum, softplus};
+use super::gaussian_nll::Head;
 use super::real::{Real, storage_slice, values};
-use crate::gaussian::LN_2PI;
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; c[k, d] x[k, m - n, d] + raw[k, m, d], softplus(raw[k, m, D + d])
 /// + floor)`, the previous row taken as 0 for the first `n` rows (the first frame): `(K)`. `raw` is `(K, M, 2D)`,
@@ -33,81 +32,13 @@ pub fn gaussian_head_log_density_carry(
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     let c = carry.to_dtype(raw.dtype())?.contiguous()?;
-    raw.contiguous()?.apply_op3(&x, &c, CarryOp { k, m, d, n, floor })
+    raw.contiguous()?.apply_op3(&x, &c, CarryOp(Head { k, m, d, n, floor }))
 }
 
 #[derive(Debug, Clone, Copy)]
-struct CarryOp {
-    k: usize,
-    m: usize,
-    d: usize,
-    n: usize,
-    floor: f64,
-}
+struct CarryOp(Head);
 
 const OP: &str = "gaussian carry head";
-
-impl CarryOp {
-    /// The previous row of `row` within band `j` (zeros for the first frame).
-    fn prev<'a, T: Real>(&self, x: &'a [T], j: usize, row: usize, zeros: &'a [T]) -> &'a [T] {
-        let d = self.d;
-        if row >= j * self.m + self.n { &x[(row - self.n) * d..(row - self.n + 1) * d] } else { zeros }
-    }
-
-    fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: &[T]) -> Vec<T> {
-        let (d, floor) = (self.d, T::from_f64(self.floor));
-        let (half, lc) = (T::from_f64(-0.5), T::from_f64(LN_2PI));
-        let zeros = vec![T::zero(); d];
-        (0..self.k)
-            .map(|j| {
-                let cj = &c[j * d..(j + 1) * d];
-                let mut acc = 0.0f64;
-                let mut ll = vec![T::zero(); d];
-                for row in j * self.m..(j + 1) * self.m {
-                    let (r, xr) = (&raw[row * 2 * d..(row + 1) * 2 * d], &x[row * d..(row + 1) * d]);
-                    let p = self.prev(x, j, row, &zeros);
-                    let (mu, rv) = r.split_at(d);
-                    for i in 0..d {
-                        let v = softplus(rv[i]) + floor;
-                        let e = xr[i] - cj[i] * p[i] - mu[i];
-                        ll[i] = half * (lc + v.ln() + e * e / v);
-                    }
-                    acc += lane_sum(&ll).to_f64();
-                }
-                T::from_f64(acc)
-            })
-            .collect()
-    }
-
-    /// Gradients of the raw output (`K M 2D`) and of the carry (`K D`).
-    fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: &[T], g: &[T]) -> (Vec<T>, Vec<T>) {
-        let (d, floor) = (self.d, T::from_f64(self.floor));
-        let (one, half) = (T::one(), T::from_f64(0.5));
-        let zeros = vec![T::zero(); d];
-        let mut out = vec![T::zero(); raw.len()];
-        let mut gc = vec![T::zero(); self.k * d];
-        for (j, &gj) in g.iter().enumerate().take(self.k) {
-            let cj = &c[j * d..(j + 1) * d];
-            let gcj = &mut gc[j * d..(j + 1) * d];
-            for row in j * self.m..(j + 1) * self.m {
-                let (mu, rv) = raw[row * 2 * d..(row + 1) * 2 * d].split_at(d);
-                let xr = &x[row * d..(row + 1) * d];
-                let p = self.prev(x, j, row, &zeros);
-                let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
-                for i in 0..d {
-                    let v = softplus(rv[i]) + floor;
-                    let inv = one / v;
-                    let e = xr[i] - cj[i] * p[i] - mu[i];
-                    om[i] = gj * e * inv;
-                    // d/dv = (e^2 / v^2 - 1 / v) / 2; dv/dr = sigmoid(r); d/dc = (e / v) x_prev.
-                    ov[i] = gj * half * (e * e * inv * inv - inv) * rv[i].sigmoid();
-                    gcj[i] += om[i] * p[i];
-                }
-            }
-        }
-        (out, gc)
-    }
-}
 
 impl CustomOp3 for CarryOp {
     fn name(&self) -> &'static str {
@@ -123,21 +54,22 @@ impl CustomOp3 for CarryOp {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (n, nd) = (self.k * self.m * self.d, self.k * self.d);
+        let h = self.0;
+        let (n, nd) = (h.k * h.m * h.d, h.k * h.d);
         let out = match s1 {
-            CpuStorage::F32(_) => f32::storage(self.fwd(
+            CpuStorage::F32(_) => f32::storage(h.fwd(
                 storage_slice::<f32>(s1, l1, Some(2 * n), OP, "raw output")?,
                 storage_slice::<f32>(s2, l2, Some(n), OP, "data")?,
-                storage_slice::<f32>(s3, l3, Some(nd), OP, "carry")?,
+                Some(storage_slice::<f32>(s3, l3, Some(nd), OP, "carry")?),
             )),
-            CpuStorage::F64(_) => f64::storage(self.fwd(
+            CpuStorage::F64(_) => f64::storage(h.fwd(
                 storage_slice::<f64>(s1, l1, Some(2 * n), OP, "raw output")?,
                 storage_slice::<f64>(s2, l2, Some(n), OP, "data")?,
-                storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?,
+                Some(storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?),
             )),
             _ => candle_core::bail!("{OP}: f32 or f64 only"),
         };
-        Ok((out, Shape::from(self.k)))
+        Ok((out, Shape::from(h.k)))
     }
 
     fn bwd(
@@ -149,19 +81,20 @@ impl CustomOp3 for CarryOp {
         grad: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         fn run<T: Real + candle_core::WithDType>(
-            op: &CarryOp,
+            h: Head,
             (raw, x, c, grad): (&Tensor, &Tensor, &Tensor, &Tensor),
         ) -> Result<(Tensor, Tensor)> {
             let g = grad.to_dtype(raw.dtype())?;
-            let (gr, gc) = op.bwd(&values::<T>(raw)?, &values::<T>(x)?, &values::<T>(c)?, &values::<T>(&g)?);
+            let cv = values::<T>(c)?;
+            let (gr, gc) = h.bwd(&values::<T>(raw)?, &values::<T>(x)?, Some(&cv), &values::<T>(&g)?);
             Ok((
                 Tensor::from_vec(gr, raw.shape(), raw.device())?,
                 Tensor::from_vec(gc, c.shape(), c.device())?,
             ))
         }
         let (gr, gc) = match raw.dtype() {
-            DType::F32 => run::<f32>(self, (raw, x, c, grad))?,
-            DType::F64 => run::<f64>(self, (raw, x, c, grad))?,
+            DType::F32 => run::<f32>(self.0, (raw, x, c, grad))?,
+            DType::F64 => run::<f64>(self.0, (raw, x, c, grad))?,
             other => candle_core::bail!("{OP}: f32 or f64 only, got {other:?}"),
         };
         Ok((Some(gr), None, Some(gc)))

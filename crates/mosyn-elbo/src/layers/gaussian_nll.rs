@@ -1,7 +1,8 @@
 //! The reconstruction term of a Gaussian decoder head as one op: from the head's raw output `(K, M, 2D)`
 //! (means, then raw variances) and the data `(K, M, D)`, per band `sum_{m, d} log N(x; μ, softplus(r) + floor)`,
 //! with a hand-written backward. It replaces a dozen elementwise ops over the largest tensors of a training step
-//! (and their backward passes) with one pass each way.
+//! (and their backward passes) with one pass each way. [`Head`] is the kernel, shared with the residual form
+//! (`gaussian_carry.rs`), whose means start from a carry of the previous frame.
 //!
 //! The data gets no gradient (it must not be tracked); the raw output gets the exact one.
 
@@ -18,18 +19,10 @@ pub fn gaussian_head_log_density(raw: &Tensor, x: &Tensor, floor: f64) -> Result
         candle_core::bail!("gaussian head: raw {:?} for data {:?}", raw.dims(), x.dims());
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
-    raw.contiguous()?.apply_op2(&x, HeadOp { k, m, d: w / 2, floor })
+    raw.contiguous()?.apply_op2(&x, HeadOp(Head { k, m, d: w / 2, n: 1, floor }))
 }
 
-#[derive(Debug, Clone, Copy)]
-struct HeadOp {
-    k: usize,
-    m: usize,
-    d: usize,
-    floor: f64,
-}
-
-pub(crate) fn softplus<T: Real>(r: T) -> T {
+fn softplus<T: Real>(r: T) -> T {
     let zero = T::zero();
     let a = if r > zero { r } else { zero };
     let neg_abs = if r > zero { zero - r } else { r };
@@ -37,7 +30,7 @@ pub(crate) fn softplus<T: Real>(r: T) -> T {
 }
 
 /// The sum of `v` in 8 interleaved partial sums (vectorisable, unlike one running sum).
-pub(crate) fn lane_sum<T: Real>(v: &[T]) -> T {
+fn lane_sum<T: Real>(v: &[T]) -> T {
     let mut lanes = [T::zero(); 8];
     let chunks = v.chunks_exact(8);
     let rest = chunks.remainder();
@@ -49,11 +42,41 @@ pub(crate) fn lane_sum<T: Real>(v: &[T]) -> T {
     lanes.iter().chain(rest).fold(T::zero(), |a, b| a + *b)
 }
 
-impl HeadOp {
-    fn fwd<T: Real>(&self, raw: &[T], x: &[T]) -> Vec<T> {
+/// The kernel of the Gaussian head ops: `k` bands of `m` rows of `d` dimensions, frame-major with `n` rows a
+/// frame. With a carry `c` (`k x d`), row `r`'s mean starts from `c ⊙ x[r - n]` (zeros for the first frame).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Head {
+    pub k: usize,
+    pub m: usize,
+    pub d: usize,
+    pub n: usize,
+    pub floor: f64,
+}
+
+impl Head {
+    /// Band `j`'s carry and row `row`'s previous frame, or zeros without a carry (or in the first frame).
+    fn carried<'a, T: Real>(
+        &self,
+        x: &'a [T],
+        c: Option<&'a [T]>,
+        j: usize,
+        row: usize,
+        zeros: &'a [T],
+    ) -> (&'a [T], &'a [T]) {
+        let d = self.d;
+        match c {
+            Some(c) if row >= j * self.m + self.n => {
+                (&c[j * d..(j + 1) * d], &x[(row - self.n) * d..(row - self.n + 1) * d])
+            }
+            _ => (zeros, zeros),
+        }
+    }
+
+    /// Per band, the summed log-density.
+    pub fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<&[T]>) -> Vec<T> {
         let (d, floor) = (self.d, T::from_f64(self.floor));
-        let half = T::from_f64(-0.5);
-        let c = T::from_f64(LN_2PI);
+        let (half, lc) = (T::from_f64(-0.5), T::from_f64(LN_2PI));
+        let zeros = vec![T::zero(); d];
         (0..self.k)
             .map(|j| {
                 let mut acc = 0.0f64;
@@ -61,11 +84,12 @@ impl HeadOp {
                 let mut ll = vec![T::zero(); d];
                 for row in j * self.m..(j + 1) * self.m {
                     let (r, xr) = (&raw[row * 2 * d..(row + 1) * 2 * d], &x[row * d..(row + 1) * d]);
+                    let (cj, p) = self.carried(x, c, j, row, &zeros);
                     let (mu, rv) = r.split_at(d);
-                    for (((l, &m), &rr), &xv) in ll.iter_mut().zip(mu).zip(rv).zip(xr) {
-                        let v = softplus(rr) + floor;
-                        let e = xv - m;
-                        *l = half * (c + v.ln() + e * e / v);
+                    for i in 0..d {
+                        let v = softplus(rv[i]) + floor;
+                        let e = xr[i] - cj[i] * p[i] - mu[i];
+                        ll[i] = half * (lc + v.ln() + e * e / v);
                     }
                     acc += lane_sum(&ll).to_f64();
                 }
@@ -74,46 +98,41 @@ impl HeadOp {
             .collect()
     }
 
-    fn bwd<T: Real>(&self, raw: &[T], x: &[T], g: &[T]) -> Vec<T> {
+    /// Gradients of the raw output (`K M 2D`) and, with a carry, of the carry (`K D`; empty without).
+    pub fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<&[T]>, g: &[T]) -> (Vec<T>, Vec<T>) {
         let (d, floor) = (self.d, T::from_f64(self.floor));
         let (one, half) = (T::one(), T::from_f64(0.5));
+        let zeros = vec![T::zero(); d];
         let mut out = vec![T::zero(); raw.len()];
+        let mut gc = vec![T::zero(); if c.is_some() { self.k * d } else { 0 }];
         for (j, &gj) in g.iter().enumerate().take(self.k) {
             for row in j * self.m..(j + 1) * self.m {
                 let (mu, rv) = raw[row * 2 * d..(row + 1) * 2 * d].split_at(d);
                 let xr = &x[row * d..(row + 1) * d];
+                let (cj, p) = self.carried(x, c, j, row, &zeros);
                 let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
-                for ((((dm, dv), &m), &rr), &xv) in om.iter_mut().zip(ov.iter_mut()).zip(mu).zip(rv).zip(xr) {
-                    let v = softplus(rr) + floor;
+                for i in 0..d {
+                    let v = softplus(rv[i]) + floor;
                     let inv = one / v;
-                    let e = xv - m;
-                    *dm = gj * e * inv;
+                    let e = xr[i] - cj[i] * p[i] - mu[i];
+                    om[i] = gj * e * inv;
                     // d/dv = (e^2 / v^2 - 1 / v) / 2; dv/dr = sigmoid(r).
-                    *dv = gj * half * (e * e * inv * inv - inv) * rr.sigmoid();
+                    ov[i] = gj * half * (e * e * inv * inv - inv) * rv[i].sigmoid();
+                }
+                if c.is_some() {
+                    // d/dc = (e / v) x_prev, the mean's gradient times the previous frame.
+                    for ((acc, &dm), &pv) in gc[j * d..(j + 1) * d].iter_mut().zip(om.iter()).zip(p) {
+                        *acc += dm * pv;
+                    }
                 }
             }
         }
-        out
+        (out, gc)
     }
 }
 
-impl HeadOp {
-    /// The raw head output (`K M 2D` values) and the data (`K M D`).
-    fn inputs<'a, T: Real>(
-        &self,
-        s1: &'a CpuStorage,
-        l1: &Layout,
-        s2: &'a CpuStorage,
-        l2: &Layout,
-    ) -> Result<(&'a [T], &'a [T])> {
-        let n = self.k * self.m * self.d;
-        let op = "gaussian head";
-        Ok((
-            storage_slice(s1, l1, Some(2 * n), op, "raw output")?,
-            storage_slice(s2, l2, Some(n), op, "data")?,
-        ))
-    }
-}
+#[derive(Debug, Clone, Copy)]
+struct HeadOp(Head);
 
 impl CustomOp2 for HeadOp {
     fn name(&self) -> &'static str {
@@ -127,18 +146,22 @@ impl CustomOp2 for HeadOp {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
+        let (h, op) = (self.0, "gaussian head");
+        let n = h.k * h.m * h.d;
         let out = match s1 {
-            CpuStorage::F32(_) => {
-                let (r, x) = self.inputs::<f32>(s1, l1, s2, l2)?;
-                f32::storage(self.fwd(r, x))
-            }
-            CpuStorage::F64(_) => {
-                let (r, x) = self.inputs::<f64>(s1, l1, s2, l2)?;
-                f64::storage(self.fwd(r, x))
-            }
-            _ => candle_core::bail!("gaussian head: f32 or f64 only"),
+            CpuStorage::F32(_) => f32::storage(h.fwd(
+                storage_slice::<f32>(s1, l1, Some(2 * n), op, "raw output")?,
+                storage_slice::<f32>(s2, l2, Some(n), op, "data")?,
+                None,
+            )),
+            CpuStorage::F64(_) => f64::storage(h.fwd(
+                storage_slice::<f64>(s1, l1, Some(2 * n), op, "raw output")?,
+                storage_slice::<f64>(s2, l2, Some(n), op, "data")?,
+                None,
+            )),
+            _ => candle_core::bail!("{op}: f32 or f64 only"),
         };
-        Ok((out, Shape::from(self.k)))
+        Ok((out, Shape::from(h.k)))
     }
 
     fn bwd(
@@ -148,17 +171,19 @@ impl CustomOp2 for HeadOp {
         _res: &Tensor,
         grad: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        fn run<T: Real + candle_core::WithDType>(
+            h: Head,
+            raw: &Tensor,
+            x: &Tensor,
+            grad: &Tensor,
+        ) -> Result<Tensor> {
+            let g = values::<T>(&grad.to_dtype(raw.dtype())?)?;
+            let (gr, _) = h.bwd(&values::<T>(raw)?, &values::<T>(x)?, None, &g);
+            Tensor::from_vec(gr, raw.shape(), raw.device())
+        }
         let g = match raw.dtype() {
-            DType::F32 => {
-                let (r, xv, gv) =
-                    (values::<f32>(raw)?, values::<f32>(x)?, values::<f32>(&grad.to_dtype(DType::F32)?)?);
-                Tensor::from_vec(self.bwd(&r, &xv, &gv), raw.shape(), raw.device())?
-            }
-            DType::F64 => {
-                let (r, xv, gv) =
-                    (values::<f64>(raw)?, values::<f64>(x)?, values::<f64>(&grad.to_dtype(DType::F64)?)?);
-                Tensor::from_vec(self.bwd(&r, &xv, &gv), raw.shape(), raw.device())?
-            }
+            DType::F32 => run::<f32>(self.0, raw, x, grad)?,
+            DType::F64 => run::<f64>(self.0, raw, x, grad)?,
             other => candle_core::bail!("gaussian head: f32 or f64 only, got {other:?}"),
         };
         Ok((Some(g), None))
