@@ -68,13 +68,17 @@ impl BandSpec {
                 self.bands
             )));
         }
-        if let Some(((frame, dim), _)) = x.indexed_iter().find(|(_, v)| !v.is_finite()) {
-            return Err(BandError::NonFinite { frame, dim });
-        }
         let taps: Vec<F> =
             self.filter.taps()?.into_iter().map(|t| F::from(t).unwrap_or_else(F::zero)).collect();
         let x = x.as_standard_layout();
         let xs = x.as_slice().expect("standard layout");
+        // One flat scan (a finite sum is finite; only then look for the culprit): ndarray's indexed iterator was
+        // a tenth of the whole decomposition.
+        if !xs.iter().fold(F::zero(), |a, &v| a + v * F::zero()).is_finite()
+            && let Some(i) = xs.iter().position(|v| !v.is_finite())
+        {
+            return Err(BandError::NonFinite { frame: i / dims, dim: i % dims });
+        }
         let out = out
             .as_slice_mut()
             .ok_or_else(|| BandError::InvalidSpec("the output array must be contiguous".into()))?;
