@@ -121,21 +121,30 @@ pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Resu
     else {
         return Ok(vec![]);
     };
-    let bands = c.bands.decompose(take.x.view())?;
-    let x = take.x.view();
-    let mut var: Vec<(usize, f64)> = (0..x.ncols())
+    // Frame 0 of every CMU file is a rest pose (docs/training.md): the figure starts after it.
+    let x = take.x.slice(ndarray::s![1.min(take.x.nrows() - 1).., ..]);
+    let bands = c.bands.decompose(x)?;
+    // The channels that show a decomposition best: moving (variance over the take) and smooth (little of that
+    // variance in frame-to-frame steps), so no capture glitch takes the panel.
+    let var = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+        v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / v.len().max(1) as f64
+    };
+    let mut score: Vec<(usize, f64)> = (0..x.ncols())
         .map(|j| {
-            let col = x.column(j);
-            let m = col.mean().unwrap_or(0.0);
-            (j, col.iter().map(|v| (v - m).powi(2)).sum::<f64>())
+            let col = x.column(j).to_vec();
+            let steps: Vec<f64> = col.windows(2).map(|w| w[1] - w[0]).collect();
+            let (v, dv) = (var(&col), var(&steps));
+            (j, if v > 0.05 { v / (dv + 1e-9) } else { 0.0 })
         })
         .collect();
-    var.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let channels: Vec<usize> = var.iter().take(3).map(|v| v.0).collect();
-    let names = d.space.names.clone();
+    score.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let channels: Vec<usize> = score.iter().take(3).map(|v| v.0).collect();
+    // Model-space column j is feature `kept[j]`.
+    let names: Vec<String> = d.space.kept.iter().map(|&f| d.space.names[f].clone()).collect();
     let rel = "figures/decomposition.png";
     let title = format!(
-        "{} (model space): {} bands, {}, {} boundary",
+        "{} from frame 1 (model space): {} bands, {}, {} boundary",
         take.name, c.bands.bands, c.bands.filter, c.bands.boundary
     );
     let panels = band_panels(x, bands.as_array().view());
