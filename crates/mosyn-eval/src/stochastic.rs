@@ -20,26 +20,49 @@ pub struct Stochastic {
     pub fde: f64,
 }
 
-/// The metrics of `samples` (each `horizon x W`) against `truth` (`horizon x W`) over the dimensions `used`.
-pub fn stochastic(samples: &[ArrayView2<'_, f64>], truth: ArrayView2<'_, f64>, used: &[usize]) -> Stochastic {
-    let h = truth.nrows();
-    let per_frame = |a: &ArrayView2<'_, f64>, b: &ArrayView2<'_, f64>| -> Vec<f64> {
-        (0..h).map(|t| distance(a.row(t), b.row(t), used)).collect()
-    };
-    let (mut ade, mut fde) = (f64::INFINITY, f64::INFINITY);
-    for s in samples {
-        let d = per_frame(s, &truth);
-        ade = ade.min(d.iter().sum::<f64>() / h as f64);
-        fde = fde.min(d[h - 1]);
+/// Per sample (each `horizon x W`), its distance to `truth` (`horizon x W`) at every frame over `used`.
+pub fn frame_distances(
+    samples: &[ArrayView2<'_, f64>],
+    truth: ArrayView2<'_, f64>,
+    used: &[usize],
+) -> Vec<Vec<f64>> {
+    samples
+        .iter()
+        .map(|s| (0..truth.nrows()).map(|t| distance(s.row(t), truth.row(t), used)).collect())
+        .collect()
+}
+
+/// From per-sample frame distances: the index of the sample with the least mean distance (the first of equals),
+/// that least mean (ADE), and the least distance at the last frame (FDE).
+pub fn best_of(distances: &[Vec<f64>]) -> (usize, f64, f64) {
+    let mean = |d: &Vec<f64>| d.iter().sum::<f64>() / d.len().max(1) as f64;
+    let (mut best, mut ade, mut fde) = (0, f64::INFINITY, f64::INFINITY);
+    for (i, d) in distances.iter().enumerate() {
+        if mean(d) < ade {
+            (best, ade) = (i, mean(d));
+        }
+        fde = fde.min(d.last().copied().unwrap_or(f64::INFINITY));
     }
-    let (mut apd, mut pairs) = (0.0, 0usize);
+    (best, ade, fde)
+}
+
+/// The average distance between two different samples over frames (0 for one sample).
+pub fn apd(samples: &[ArrayView2<'_, f64>], used: &[usize]) -> f64 {
+    let (mut sum, mut pairs) = (0.0, 0usize);
     for i in 0..samples.len() {
         for j in i + 1..samples.len() {
-            apd += per_frame(&samples[i], &samples[j]).iter().sum::<f64>() / h as f64;
+            let d = frame_distances(&samples[i..=i], samples[j], used);
+            sum += d[0].iter().sum::<f64>() / d[0].len().max(1) as f64;
             pairs += 1;
         }
     }
-    Stochastic { apd: if pairs > 0 { apd / pairs as f64 } else { 0.0 }, ade, fde }
+    if pairs > 0 { sum / pairs as f64 } else { 0.0 }
+}
+
+/// The metrics of `samples` (each `horizon x W`) against `truth` (`horizon x W`) over the dimensions `used`.
+pub fn stochastic(samples: &[ArrayView2<'_, f64>], truth: ArrayView2<'_, f64>, used: &[usize]) -> Stochastic {
+    let (_, ade, fde) = best_of(&frame_distances(samples, truth, used));
+    Stochastic { apd: apd(samples, used), ade, fde }
 }
 
 /// Indices of the windows whose last context frame (`lasts[j]`, a row in the protocol's space) lies within
@@ -64,9 +87,9 @@ pub fn multimodal(
 ) -> (f64, f64) {
     let (mut ade, mut fde) = (0.0, 0.0);
     for f in futures {
-        let m = stochastic(samples, *f, used);
-        ade += m.ade;
-        fde += m.fde;
+        let (_, a, d) = best_of(&frame_distances(samples, *f, used));
+        ade += a;
+        fde += d;
     }
     let n = futures.len().max(1) as f64;
     (ade / n, fde / n)

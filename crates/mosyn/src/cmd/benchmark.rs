@@ -22,7 +22,7 @@ use mosyn_eval::protocol::{
     varying_dims,
 };
 use mosyn_eval::rate::{coarse_horizon, interpolate, subsample_context};
-use mosyn_eval::stochastic::{Stochastic, multimodal, pseudo_ground_truths, stochastic};
+use mosyn_eval::stochastic::{Stochastic, apd, best_of, frame_distances, multimodal, pseudo_ground_truths};
 use ndarray::{Array2, s};
 
 use crate::run::{RunConfig, data_dir};
@@ -98,26 +98,51 @@ impl Extras {
     }
 }
 
-/// Every test window of every action in the protocol's space: its last context frame and its future
-/// (`horizon x W`), the pool of pseudo ground truths for MMADE / MMFDE.
-struct Pool {
+/// Every test window of every action, read and converted once: each action's source take (layout and rate),
+/// each window's Euler rows (`(context + horizon) x W`), and the pool of pseudo ground truths for MMADE /
+/// MMFDE, flat over all windows.
+struct Truth {
+    sources: Vec<Take>,
+    eulers: Vec<Vec<Array2<f64>>>,
+    /// The last context frame of every window, flat.
     lasts: Vec<ndarray::Array1<f64>>,
-    futures: Vec<Array2<f64>>,
-    /// Index of each action's first window in the pool.
-    offsets: BTreeMap<String, usize>,
+    /// `(action, window)` of each flat index.
+    flat: Vec<(usize, usize)>,
+    /// Flat index of each action's first window.
+    first: Vec<usize>,
 }
 
-fn pool(set: &TestSet, p: &Protocol) -> Result<Pool> {
-    let (mut lasts, mut futures, mut offsets) = (Vec::new(), Vec::new(), BTreeMap::new());
-    for aw in &set.actions {
-        offsets.insert(aw.action.clone(), lasts.len());
-        for w in &aw.windows {
-            let e = euler_rows(w.view())?;
-            lasts.push(e.row(p.context - 1).to_owned());
-            futures.push(e.slice(s![p.context.., ..]).to_owned());
+impl Truth {
+    fn new(set: &TestSet, p: &Protocol) -> Result<Truth> {
+        let mut t = Truth {
+            sources: Vec::new(),
+            eulers: Vec::new(),
+            lasts: Vec::new(),
+            flat: Vec::new(),
+            first: Vec::new(),
+        };
+        for (i, aw) in set.actions.iter().enumerate() {
+            t.sources.push(Take::read(&aw.path, None)?);
+            t.first.push(t.lasts.len());
+            let eulers: Vec<Array2<f64>> = aw
+                .windows
+                .iter()
+                .map(|w| euler_rows(w.view()).with_context(|| aw.path.display().to_string()))
+                .collect::<Result<_>>()?;
+            for (w, e) in eulers.iter().enumerate() {
+                t.lasts.push(e.row(p.context - 1).to_owned());
+                t.flat.push((i, w));
+            }
+            t.eulers.push(eulers);
         }
+        Ok(t)
     }
-    Ok(Pool { lasts, futures, offsets })
+
+    /// The future (`horizon x W` Euler rows) of flat window `j`.
+    fn future(&self, j: usize, context: usize) -> ndarray::ArrayView2<'_, f64> {
+        let (a, w) = self.flat[j];
+        self.eulers[a][w].slice(s![context.., ..])
+    }
 }
 
 /// MMADE, MMFDE and the mean number of pseudo ground truths per window of one action.
@@ -132,12 +157,12 @@ struct Multimodal {
 /// metrics, NPSS and MPJPE.
 type ActionScores = (Vec<f64>, Vec<f64>, (Stochastic, Multimodal), Extras);
 
-/// NPSS and MPJPE of zero velocity on an action's windows.
-fn zero_velocity_extras(aw: &ActionWindows, p: &Protocol, layout: &mosyn_data::Layout) -> Result<Extras> {
+/// NPSS and MPJPE of zero velocity on action `i`'s windows.
+fn zero_velocity_extras(aw: &ActionWindows, p: &Protocol, truth: &Truth, i: usize) -> Result<Extras> {
     let mut x = Extras::default();
-    for w in &aw.windows {
+    for (w, e) in aw.windows.iter().zip(&truth.eulers[i]) {
         let pred = zero_velocity(w.slice(s![..p.context, ..]), p.horizon);
-        x.add(layout, (w, &euler_rows(w.view())?), (&pred, &euler_rows(pred.view())?), p.context)?;
+        x.add(&truth.sources[i].layout, (w, e), (&pred, &euler_rows(pred.view())?), p.context)?;
     }
     Ok(x)
 }
@@ -162,11 +187,11 @@ fn model_errors<M: BandElbo>(
     a: &Args,
     c: &RunConfig,
     (p, q): (&Protocol, usize),
-    (aw, pool): (&ActionWindows, &Pool),
+    (i, aw, truth): (usize, &ActionWindows, &Truth),
     model: &M,
     data: &mosyn_data::Dataset,
 ) -> Result<ActionScores> {
-    let source = Take::read(&aw.path, None)?;
+    let source = &truth.sources[i];
     let fps = source.fps / p.downsample as f64;
     let prepared: Vec<Array2<f64>> = aw
         .windows
@@ -206,30 +231,31 @@ fn model_errors<M: BandElbo>(
         let m = draws.iter().fold(Array2::zeros(draws[0].dim()), |acc, d| acc + d) / n as f64;
         // Every continuation converted once to the protocol's space (the benchmark's Euler values, the
         // dimensions it scores), for its errors and for APD / ADE / FDE.
-        let truth = euler_rows(window.view())?;
-        let used = varying_dims(truth.view());
+        let window_truth = &truth.eulers[i][w];
+        let used = varying_dims(window_truth.view());
         let mean_rows = rows(&m)?;
         let mean_euler = euler_rows(mean_rows.view())?;
-        let e = frame_errors(mean_euler.view(), truth.view(), p.context, &used);
-        extras.add(&source.layout, (window, &truth), (&mean_rows, &mean_euler), p.context)?;
+        let e = frame_errors(mean_euler.view(), window_truth.view(), p.context, &used);
+        extras.add(&source.layout, (window, window_truth), (&mean_rows, &mean_euler), p.context)?;
         let eulers: Vec<Array2<f64>> =
             draws.iter().map(|d| Ok(euler_rows(rows(d)?.view())?)).collect::<Result<_>>()?;
         let views: Vec<_> = eulers.iter().map(|e| e.view()).collect();
-        let m = stochastic(&views, truth.slice(s![p.context.., ..]), &used);
+        // Each continuation's distance at every frame, once: the best of N, ADE and FDE all come from it.
+        let dist = frame_distances(&views, window_truth.slice(s![p.context.., ..]), &used);
+        let (b, ade, fde) = best_of(&dist);
         let nw = aw.windows.len() as f64;
-        let me = pool.offsets.get(&aw.action).copied().unwrap_or(0) + w;
-        let pseudo = pseudo_ground_truths(&pool.lasts, me, &used, a.mm_threshold);
-        let futures: Vec<_> = pseudo.iter().map(|&j| pool.futures[j].view()).collect();
+        st = Stochastic {
+            apd: st.apd + apd(&views, &used) / nw,
+            ade: st.ade + ade / nw,
+            fde: st.fde + fde / nw,
+        };
+        let pseudo = pseudo_ground_truths(&truth.lasts, truth.first[i] + w, &used, a.mm_threshold);
+        let futures: Vec<_> = pseudo.iter().map(|&j| truth.future(j, p.context)).collect();
         let (mmade, mmfde) = multimodal(&views, &futures, &used);
         mm.mmade += mmade / nw;
         mm.mmfde += mmfde / nw;
         mm.pseudo_per_window += pseudo.len() as f64 / nw;
-        st = Stochastic { apd: st.apd + m.apd / nw, ade: st.ade + m.ade / nw, fde: st.fde + m.fde / nw };
-        let best_e = views
-            .iter()
-            .map(|v| frame_errors(*v, truth.view(), p.context, &used))
-            .min_by(|x, y| x.iter().sum::<f64>().total_cmp(&y.iter().sum::<f64>()))
-            .unwrap_or_default();
+        let best_e = &dist[b];
         for t in 0..p.horizon {
             avg[t] += e[t] / nw;
             best[t] += best_e.get(t).copied().unwrap_or(0.0) / nw;
@@ -244,7 +270,7 @@ fn with_run<M: BandElbo>(
     a: &Args,
     c: &RunConfig,
     p: &Protocol,
-    set: &TestSet,
+    (set, truth): (&TestSet, &Truth),
     out: &mut BTreeMap<String, Errors>,
 ) -> Result<()> {
     let q = c.dataset.downsample / p.downsample.max(1);
@@ -259,9 +285,8 @@ fn with_run<M: BandElbo>(
     let run = a.run.as_ref().expect("run");
     let (model, _) = c.load_model::<M>(run, data.space.dims(), a.last)?;
     data.config.downsample = 1; // the protocol's windows are already at the run's rate
-    let pool = pool(set, p)?;
-    for aw in &set.actions {
-        let (mean, best, (st, mm), x) = model_errors(a, c, (p, q), (aw, &pool), &model, &data)?;
+    for (i, aw) in set.actions.iter().enumerate() {
+        let (mean, best, (st, mm), x) = model_errors(a, c, (p, q), (i, aw, truth), &model, &data)?;
         stoch.insert(aw.action.clone(), st);
         multi.insert(aw.action.clone(), mm);
         extras.entry(aw.action.clone()).or_default().insert(format!("{} mean of {}", c.model, a.samples), x);
@@ -279,11 +304,11 @@ pub fn run(a: &Args) -> Result<()> {
     let set = p.test_set(&dir)?;
     let mut errors: BTreeMap<String, Errors> = BTreeMap::new();
     let mut extras: BTreeMap<String, BTreeMap<String, Extras>> = BTreeMap::new();
-    for aw in &set.actions {
+    let truth = Truth::new(&set, &p)?;
+    for (i, aw) in set.actions.iter().enumerate() {
         let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
         errors.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), zv);
-        let layout = Take::read(&aw.path, None)?.layout;
-        let x = zero_velocity_extras(aw, &p, &layout).with_context(|| aw.path.display().to_string())?;
+        let x = zero_velocity_extras(aw, &p, &truth, i).with_context(|| aw.path.display().to_string())?;
         extras.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), x);
     }
     let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
@@ -291,7 +316,7 @@ pub fn run(a: &Args) -> Result<()> {
     let run_config = match &a.run {
         Some(r) => {
             let c = RunConfig::load(r)?;
-            with_model!(c.model.as_str(), M => with_run::<M>((&mut stoch, &mut multi), &mut extras, a, &c, &p, &set, &mut errors))?;
+            with_model!(c.model.as_str(), M => with_run::<M>((&mut stoch, &mut multi), &mut extras, a, &c, &p, (&set, &truth), &mut errors))?;
             Some(c)
         }
         None => None,
