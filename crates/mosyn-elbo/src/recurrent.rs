@@ -39,26 +39,14 @@ pub fn previous_frames(x: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&zero, &x.narrow(1, 0, t - 1)?], 1)
 }
 
-/// The offset of a residual decoder from the previous frames `x` (band-major `(K, ...)`): the base band's own
-/// previous frame, zeros for the texture bands (zero-mean signals that change sign from frame to frame are
-/// predicted outright). With one band, the base is the motion itself.
-pub fn residual_offset(x: &Tensor) -> Result<Tensor> {
-    let k = x.dims()[0];
-    if k == 1 {
-        return Ok(x.clone());
-    }
-    let mut shape = vec![1usize; x.rank()];
-    shape[0] = k;
-    let mask: Vec<f64> = (0..k).map(|j| if j == 0 { 1.0 } else { 0.0 }).collect();
-    let mask = Tensor::from_vec(mask, shape, x.device())?.to_dtype(x.dtype())?;
-    x.broadcast_mul(&mask)
-}
-
 /// A residual decoder's offset: `c ⊙ x_{t-1}` per band and dimension, `c` = 1 for the base band and 0 for the
-/// textures ([`residual_offset`]), plus, when learned, a weight `w` (`(K, 1, D)`, from 0) that lets the base
-/// band revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`).
+/// textures (zero-mean signals that change sign from frame to frame are predicted outright; with one band the
+/// base is the motion itself), plus, when learned, a weight `w` (`(K, 1, D)`, from 0) that lets the base band
+/// revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`).
 #[derive(Debug, Clone)]
 pub struct Carry {
+    /// `[band is the base]`, `(K, 1, D)`.
+    base: Tensor,
     w: Option<Tensor>,
 }
 
@@ -70,36 +58,28 @@ impl Carry {
         } else {
             None
         };
-        Ok(Carry { w })
+        let base: Vec<f64> = (0..k * d).map(|i| if i < d { 1.0 } else { 0.0 }).collect();
+        let base = Tensor::from_vec(base, (k, 1, d), vb.device())?.to_dtype(vb.dtype())?;
+        Ok(Carry { base, w })
     }
 
-    /// The coefficients `c` (`(K, 1, D)`) for `k` bands of `d` dimensions.
-    pub fn coefficients(
-        &self,
-        k: usize,
-        d: usize,
-        dtype: candle_core::DType,
-        dev: &candle_core::Device,
-    ) -> Result<Tensor> {
-        let mask = residual_offset(&Tensor::ones((k, 1, d), dtype, dev)?)?;
+    /// The coefficients `c`, `(K, 1, D)`.
+    pub fn coefficients(&self) -> Result<Tensor> {
         match &self.w {
-            Some(w) => mask + w,
-            None => Ok(mask),
+            Some(w) => &self.base + w,
+            None => Ok(self.base.clone()),
         }
     }
 
     /// What the means of the Gaussians of `bands` (`(K, T, N, D)`, teacher forcing) start from.
     pub fn for_bands(&self, bands: &Tensor) -> Result<Offset> {
-        let (k, _, _, d) = bands.dims4()?;
-        Ok(Offset::Carry { c: self.coefficients(k, d, bands.dtype(), bands.device())?, bands: bands.clone() })
+        Ok(Offset::Carry { c: self.coefficients()?, bands: bands.clone() })
     }
 
     /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`), of the same shape.
     pub fn offset(&self, x: &Tensor) -> Result<Tensor> {
-        let base = residual_offset(x)?;
-        let Some(w) = &self.w else { return Ok(base) };
-        let w = if x.rank() == 4 { w.unsqueeze(1)? } else { w.clone() };
-        base + x.broadcast_mul(&w)?
+        let c = self.coefficients()?;
+        x.broadcast_mul(&if x.rank() == 4 { c.unsqueeze(1)? } else { c })
     }
 }
 
@@ -286,15 +266,22 @@ mod tests {
         assert_eq!(diff, 0.0);
         let r = repeat_windows(&Tensor::new(&[[1f64], [2.0]], &dev)?, 2)?;
         assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
-        // The residual offset keeps the base band only; one band is kept whole.
-        let o = residual_offset(&x)?;
+        // A fixed carry keeps the base band only; one band is kept whole.
+        let vb = || crate::ParamStore::new(0).var_builder(DType::F64, &dev);
+        let o = Carry::new(2, 2, false, vb())?.offset(&x)?;
         assert_eq!(o.get(0)?.flatten_all()?.to_vec1::<f64>()?, x.get(0)?.flatten_all()?.to_vec1::<f64>()?);
         assert_eq!(o.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         let one = x.narrow(0, 1, 1)?;
+        let kept = Carry::new(1, 2, false, vb())?.offset(&one)?;
+        assert_eq!(kept.flatten_all()?.to_vec1::<f64>()?, one.flatten_all()?.to_vec1::<f64>()?);
+        // A learned carry starts at the fixed one, for (K, N, D) frames too.
+        let frame = x.narrow(1, 2, 1)?.squeeze(1)?;
+        let learned = Carry::new(2, 2, true, vb())?.offset(&frame)?;
         assert_eq!(
-            residual_offset(&one)?.flatten_all()?.to_vec1::<f64>()?,
-            one.flatten_all()?.to_vec1::<f64>()?
+            learned.get(0)?.flatten_all()?.to_vec1::<f64>()?,
+            frame.get(0)?.flatten_all()?.to_vec1::<f64>()?
         );
+        assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
         assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
         Ok(())
