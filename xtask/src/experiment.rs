@@ -389,14 +389,12 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     });
     let (done, _, _) =
         Arc::try_unwrap(done).map_err(|_| "runs still held")?.into_inner().map_err(|e| e.to_string())?;
-    // The report.
-    let t = Instant::now();
+    // The report reads experiment.json, so it is written before and again after (with the report's own line).
     let report_args = vec!["report".to_string(), out.display().to_string()];
     let mut all = done;
     write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;
     let mut d = run_one(&bin, "report", &report_args, &out.join("report.log"));
     d.run = "all".into();
-    d.seconds = t.elapsed().as_secs_f64();
     let report_ok = d.ok;
     all.push(d);
     write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;

@@ -199,9 +199,8 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
     let benches: Vec<&Value> = runs.iter().filter_map(|r| r.benchmark.as_ref()).collect();
     let mean_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " mean of ")).collect();
     let best_pred: Vec<_> = benches.iter().map(|b| method_errors(b, " best of ")).collect();
-    let stoch = |k: &str| -> Vec<f64> {
-        let section =
-            if k.starts_with("mm") || k == "pseudo_per_window" { "multimodal" } else { "stochastic" };
+    // Per seed, the mean over actions of `benchmark.json`'s `section.<action>.key`.
+    let over_actions = |section: &str, k: &str| -> Vec<f64> {
         benches
             .iter()
             .filter_map(|b| {
@@ -258,9 +257,14 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
         },
         "npss": opt_stat(extras.iter().filter_map(|e| e.0).collect()),
         "mpjpe": prediction(&extras.iter().map(|e| e.1.clone()).collect::<Vec<_>>()),
-        "stochastic": { "apd": opt_stat(stoch("apd")), "ade": opt_stat(stoch("ade")), "fde": opt_stat(stoch("fde")),
-            "mmade": opt_stat(stoch("mmade")), "mmfde": opt_stat(stoch("mmfde")),
-            "pseudo_per_window": opt_stat(stoch("pseudo_per_window")) },
+        "stochastic": {
+            "apd": opt_stat(over_actions("stochastic", "apd")),
+            "ade": opt_stat(over_actions("stochastic", "ade")),
+            "fde": opt_stat(over_actions("stochastic", "fde")),
+            "mmade": opt_stat(over_actions("multimodal", "mmade")),
+            "mmfde": opt_stat(over_actions("multimodal", "mmfde")),
+            "pseudo_per_window": opt_stat(over_actions("multimodal", "pseudo_per_window")),
+        },
         "generation": {
             "speed_ratio": opt_stat(ratio("speed")),
             "variance_ratio": opt_stat(ratio("variance")),
