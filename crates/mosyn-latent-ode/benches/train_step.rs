@@ -14,6 +14,10 @@ use mosyn_data::embedded::{embedded_windows, write_peer_batch};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
 
+/// The allocator of the `mosyn` binary, so that a step costs here what it costs in training.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     divan::main();
 }

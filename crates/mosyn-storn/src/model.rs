@@ -19,8 +19,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame,
-    previous_frames,
+    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -62,7 +61,7 @@ impl Storn {
     fn infer(&self, xs: &Tensor, rng: &mut SeededRng) -> Result<Posterior> {
         let s = band_gru_scan(&self.inference, xs, false)?;
         let post = BandMlp::from(self.posterior.clone());
-        let (mu, var) = gaussian_head(&per_frame(&s, |x| post.forward_fused(x))?, self.cfg.var_floor)?;
+        let (mu, var) = gaussian_head(&post.forward_fused(&s)?, self.cfg.var_floor)?;
         let eps = rng.normal_tensor(mu.shape(), mu.dtype(), mu.device())?;
         let z = (&mu + (var.sqrt()? * &eps)?)?;
         Ok(Posterior { mu, var, z, eps })
@@ -76,15 +75,14 @@ impl Storn {
         let from_z = BandMlp::from(BandLinear { weight: w.weight.narrow(1, 0, zl)?, bias: w.bias.clone() });
         let wx = w.weight.narrow(1, zl, self.dims)?;
         let from_x = BandMlp::from(BandLinear { bias: w.bias.zeros_like()?, weight: wx });
-        let gi = (per_frame(z, |x| from_z.forward_fused(x))?
-            + per_frame(&previous_frames(xs)?, |x| from_x.forward_fused(x))?)?;
+        let gi = (from_z.forward_fused(z)? + from_x.forward_fused(&previous_frames(xs)?)?)?;
         band_gru_scan_gates(&self.generative.hidden, &gi, false)
     }
 
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
         let xs = band_major(batch, s)?;
         let q = self.infer(&xs, &mut ctx.rng)?;
-        let raw = per_frame(&self.states(&q.z, &xs)?, |h| self.decoder.forward_fused(h))?;
+        let raw = self.decoder.forward_fused(&self.states(&q.z, &xs)?)?;
         let offset = self.carry.as_ref().map(|c| c.for_bands(&xs)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
     }

@@ -13,6 +13,10 @@ use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
 
+/// The allocator of the `mosyn` binary, so that a step costs here what it costs in training.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     divan::main();
 }

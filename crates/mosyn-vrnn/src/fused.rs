@@ -13,7 +13,7 @@ use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, storage_slice, transposed, values, view};
+use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, softplus, storage_slice, transposed, values, view};
 
 const OP: &str = "vrnn filter";
 use ndarray::ArrayViewMut2;
@@ -32,7 +32,7 @@ pub(crate) struct Sizes {
 
 impl Sizes {
     /// `from_h`'s output width, `M + 3H`.
-    fn w(&self) -> usize {
+    pub fn w(&self) -> usize {
         self.m + 3 * self.h
     }
     /// The output row: `[h, φ^z, μ, σ², z]`.
@@ -63,7 +63,7 @@ impl Sizes {
         [(h, w), (1, w), (m, 2 * z), (1, 2 * z), (z, f), (1, f), (f, 3 * h), (1, 3 * h)]
     }
     /// Offsets of the eight parameters (each `K` bands long) in the packed vector, and its length.
-    fn offsets(&self) -> ([usize; 8], usize) {
+    pub fn offsets(&self) -> ([usize; 8], usize) {
         let mut o = [0; 8];
         let mut at = 0;
         for (i, (r, c)) in self.shapes().iter().enumerate() {
@@ -120,7 +120,7 @@ fn band<'a, T: Real>(p: &'a [T], s: &Sizes, j: usize) -> Band<'a, T> {
 
 /// What the backward pass keeps of one band's forward pass, all frames in order: `hh` (`T N x W`), `e`
 /// (`T N x M`), the raw variances (`T N x Z`), `σ` (`T N x Z`), and the gates `r`, `u`, `n` (`T N x H` each).
-struct Cache<T> {
+pub(crate) struct Cache<T> {
     hh: Vec<T>,
     e: Vec<T>,
     raw: Vec<T>,
@@ -144,14 +144,8 @@ fn affine<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, cols: u
     );
 }
 
-fn softplus<T: Real>(r: T) -> T {
-    let zero = T::zero();
-    let (a, neg_abs) = if r > zero { (r, zero - r) } else { (zero, r) };
-    a + (T::one() + neg_abs.exp()).ln()
-}
-
 /// The forward pass of band `j`: writes its `(T, N, O)` output rows, returns the cache.
-fn forward_band<T: Real>(
+pub(crate) fn forward_band<T: Real>(
     p: &[T],
     a: &[T],
     eps: &[T],
@@ -274,7 +268,7 @@ fn back<T: Real>(g: &[T], wt: &[T], rows: usize, inner: usize, cols: usize, add:
 
 /// The backward pass of band `j`: gradient of its `a` rows into `da`, of its parameters into `gp`.
 #[allow(clippy::too_many_arguments)]
-fn backward_band<T: Real>(
+pub(crate) fn backward_band<T: Real>(
     p: &[T],
     out: &[T],
     eps: &[T],

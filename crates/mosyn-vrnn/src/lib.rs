@@ -6,6 +6,7 @@
 
 mod config;
 mod fused;
+mod fused_elbo;
 mod model;
 
 pub use config::VrnnConfig;

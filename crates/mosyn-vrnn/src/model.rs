@@ -15,12 +15,13 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, per_frame,
+    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
 use crate::config::VrnnConfig;
 use crate::fused::{FilterOp, Sizes};
+use crate::fused_elbo::ElboOp;
 
 /// The model.
 #[derive(Debug)]
@@ -117,7 +118,7 @@ impl Vrnn {
             layers: self.phi_x.layers.iter().cloned().chain([self.from_x.clone()]).collect(),
             act: c.activation,
         };
-        let a = per_frame(xs, |x| proj.forward_fused(x))?;
+        let a = proj.forward_fused(xs)?;
         let lin = &self.phi_z.layers[0];
         let parts = [
             &self.from_h.weight,
@@ -172,17 +173,73 @@ impl Vrnn {
             Some(d) => d.clone(),
             None => Tensor::cat(&[&f.fz, &f.h_prev], 3)?,
         };
-        let raw = per_frame(&dec_in, |x| self.decoder.forward_fused(x))?;
-        let prior =
-            gaussian_head(&per_frame(&f.h_prev, |h| self.prior.forward_fused(h))?, self.cfg.var_floor)?;
+        let raw = self.decoder.forward_fused(&dec_in)?;
+        let prior = gaussian_head(&self.prior.forward_fused(&f.h_prev)?, self.cfg.var_floor)?;
         let offset = self.carry.as_ref().map(|c| c.for_bands(&band_major(batch, s)?)).transpose()?;
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
+        if !sequence && self.cfg.activation == Activation::Tanh {
+            return self.fused_terms(batch, ctx);
+        }
+        self.graph_terms(batch, ctx, sequence)
+    }
+
+    /// The terms from the graph of candle ops (the stepped or fused filter, then the decoder, prior and KL).
+    fn graph_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
         let s = ctx.samples.max(1);
         let (g, f, (pm, pv), _) = self.forward(batch, s, ctx)?;
         elbo_terms(batch, s, &g, &kl_diag(&f.mu, &f.var, &pm, &pv)?, sequence)
+    }
+
+    /// The band ELBO's terms as one op ([`ElboOp`], tanh activations): the same values and gradients as
+    /// [`Self::graph_terms`], and the same noise drawn from `ctx`.
+    fn fused_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        let xs = band_major(batch, ctx.samples.max(1))?;
+        let (k, t, n, _) = xs.dims4()?;
+        let c = &self.cfg;
+        let eps = ctx.rng.normal_tensor((k, t, n, c.latent), xs.dtype(), xs.device())?;
+        let sizes = Sizes { k, t, n, h: c.hidden, m: c.mlp_hidden, z: c.latent, f: c.features };
+        let proj: Vec<&BandLinear> = self.phi_x.layers.iter().chain([&self.from_x]).collect();
+        let dec: Vec<&BandLinear> = self.decoder.layers.iter().collect();
+        let prior: Vec<&BandLinear> = self.prior.layers.iter().collect();
+        // The recurrence's parameters in [`FilterOp`]'s order, then the three MLPs', then the carry.
+        let recurrence = [&self.from_h, &self.enc_out, &self.phi_z.layers[0], &self.from_z];
+        let mut parts = Vec::new();
+        for l in recurrence.iter().chain(&proj).chain(&dec).chain(&prior) {
+            parts.push(l.weight.flatten_all()?);
+            parts.push(l.bias.flatten_all()?);
+        }
+        if let Some(carry) = &self.carry {
+            parts.push(carry.coefficients()?.flatten_all()?);
+        }
+        let packed = Tensor::cat(&parts, 0)?;
+        let widths = |layers: &[&BandLinear]| -> Result<Vec<usize>> {
+            let mut w = vec![layers[0].weight.dim(1)?];
+            for l in layers {
+                w.push(l.weight.dim(2)?);
+            }
+            Ok(w)
+        };
+        let op = ElboOp::new(
+            sizes,
+            self.dims,
+            widths(&proj)?,
+            widths(&dec)?,
+            widths(&prior)?,
+            c.var_floor,
+            self.carry.is_some(),
+        );
+        let (xs, eps) =
+            (xs.to_dtype(packed.dtype())?.contiguous()?, eps.to_dtype(packed.dtype())?.contiguous()?);
+        let out = packed.apply_op3(&xs, &eps, op)?.affine(1.0 / n as f64, 0.0)?;
+        Ok(ElboTerms {
+            recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
+            kl: (0..k).map(|j| out.get(k + j)).collect::<Result<_>>()?,
+            frames: batch.frames(),
+            dims: batch.dims(),
+        })
     }
 
     /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`):
@@ -287,6 +344,64 @@ impl BandElbo for Vrnn {
 mod tests {
     use super::*;
     use mosyn_elbo::ParamStore;
+
+    /// The one-op training ELBO against the graph (f64): every band's terms and every parameter's gradient, for
+    /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples.
+    #[test]
+    fn the_fused_elbo_matches_the_graph() -> Result<()> {
+        let dev = Device::Cpu;
+        let (k, t, n, d) = (2, 5, 3, 4);
+        let windows: Vec<ndarray::Array2<f64>> = (0..n)
+            .map(|w| {
+                ndarray::Array2::from_shape_fn((t, d), |(i, c)| (0.37 * (w * 31 + i * 7 + c) as f64).sin())
+            })
+            .collect();
+        let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
+        let batch = BandBatch::from_windows(&views, &BandSpec::with_bands(k), 30.0, DType::F64, &dev)?;
+        for (residual, carry) in [(true, true), (true, false), (false, false)] {
+            let cfg = VrnnConfig {
+                hidden: 4,
+                latent: 3,
+                features: 5,
+                mlp_hidden: 6,
+                residual,
+                carry,
+                ..VrnnConfig::default()
+            };
+            let store = ParamStore::new(5);
+            let model = Vrnn::new(&cfg, &BandSpec::with_bands(k), d, store.var_builder(DType::F64, &dev))?;
+            if carry {
+                // A carry away from its start, so that its gradient is not the one at w = 0 alone.
+                let (_, w) =
+                    store.vars().into_iter().find(|(name, _)| name.ends_with("carry")).expect("carry");
+                w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+            }
+            let ctx = || ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train: true };
+            let a = model.fused_terms(&batch, &mut ctx())?;
+            let b = model.graph_terms(&batch, &mut ctx(), false)?;
+            for (x, y) in a.recon.iter().chain(&a.kl).zip(b.recon.iter().chain(&b.kl)) {
+                let (x, y) = (x.to_scalar::<f64>()?, y.to_scalar::<f64>()?);
+                assert!(
+                    (x - y).abs() < 1e-10 * (1.0 + y.abs()),
+                    "residual {residual} carry {carry}: {x} vs {y}"
+                );
+            }
+            let (ga, gb) = (a.loss(0.7)?.backward()?, b.loss(0.7)?.backward()?);
+            for (name, v) in store.vars() {
+                let (x, y) = (ga.get(v.as_tensor()), gb.get(v.as_tensor()));
+                match (x, y) {
+                    (Some(x), Some(y)) => {
+                        let diff = (x - y)?.abs()?.max_all()?.to_scalar::<f64>()?;
+                        let scale = y.abs()?.max_all()?.to_scalar::<f64>()?;
+                        assert!(diff < 1e-10 * (1.0 + scale), "{name}: gradients differ by {diff}");
+                    }
+                    (None, None) => {}
+                    _ => panic!("residual {residual} carry {carry}: {name} has a gradient on one side only"),
+                }
+            }
+        }
+        Ok(())
+    }
 
     /// The fused filter against the stepped candle graph (f64): every output and every parameter gradient.
     #[test]

@@ -13,6 +13,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// mimalloc keeps the large per-step buffers of training mapped between steps; glibc malloc gave them back to the
+/// OS and faulted them in again each step (a quarter of a VRNN step, docs/performance.md).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Generative models of human motion built on motion decomposition.
 #[derive(Parser, Debug)]
 #[command(name = "mosyn", version, about, propagate_version = true)]

@@ -2,7 +2,8 @@
 //! hand-written backward: the form of an ODE field evaluated hundreds of times per solve, where one graph node
 //! per evaluation instead of ten is most of the cost. Same results as [`super::BandMlp::forward`].
 
-use std::sync::Arc;
+use std::any::Any;
+use std::sync::{Arc, Mutex};
 
 use super::gemm::gemm;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
@@ -10,6 +11,7 @@ use ndarray::ArrayViewMut2;
 
 use super::activation::Activation;
 use super::mlp::BandMlp;
+use super::mlp_kernel::{LayerParams, MlpKernel};
 use super::real::{Real, storage_slice, values, view};
 
 /// A [`BandMlp`] with its parameters packed once (a differentiable `cat`), to be evaluated many times.
@@ -53,10 +55,12 @@ impl FusedBandMlp {
         Ok(FusedBandMlp { packed, linear, widths, k, act: mlp.act })
     }
 
-    /// `(K, N, in)` -> `(K, N, out)`.
+    /// `(K, ..., in)` -> `(K, ..., out)`: every row of every band (a frame-major `(K, T, N, in)` needs no reshape,
+    /// which would be one more full-size node in the backward pass).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let (k, n, d) = x.dims3()?;
-        if k != self.k || d != self.widths[0] {
+        let dims = x.dims();
+        let (k, d) = (dims.first().copied().unwrap_or(0), dims.last().copied().unwrap_or(0));
+        if dims.len() < 3 || k != self.k || d != self.widths[0] {
             candle_core::bail!(
                 "fused MLP: input {:?} for {} bands of width {}",
                 x.dims(),
@@ -64,14 +68,19 @@ impl FusedBandMlp {
                 self.widths[0]
             );
         }
+        let n = dims[1..dims.len() - 1].iter().product();
+        let mut out_dims = dims.to_vec();
+        *out_dims.last_mut().expect("rank") = *self.widths.last().expect("widths");
         let op = FusedOp {
             widths: self.widths.clone(),
             k,
             n,
+            out_dims,
             act: self.act,
             linear: self.linear.clone(),
             // Data inputs (untracked) need no gradient: skip that matmul.
             input_grad: x.track_op(),
+            hidden: Mutex::new(None),
         };
         x.contiguous()?.apply_op2(&self.packed, op)
     }
@@ -81,127 +90,62 @@ struct FusedOp {
     widths: Vec<usize>,
     k: usize,
     n: usize,
+    out_dims: Vec<usize>,
     act: Activation,
     linear: Option<Arc<CpuStorage>>,
     input_grad: bool,
-}
-
-fn act_fwd<T: Real>(act: Activation, a: T) -> T {
-    let zero = T::zero();
-    match act {
-        Activation::Tanh => a.tanh(),
-        Activation::Relu => {
-            if a > zero {
-                a
-            } else {
-                zero
-            }
-        }
-        Activation::Elu => {
-            if a > zero {
-                a
-            } else {
-                a.exp() - T::one()
-            }
-        }
-    }
-}
-
-/// The activation's derivative from its output `h`.
-fn act_grad<T: Real>(act: Activation, h: T) -> T {
-    let (zero, one) = (T::zero(), T::one());
-    match act {
-        Activation::Tanh => one - h * h,
-        Activation::Relu => {
-            if h > zero {
-                one
-            } else {
-                zero
-            }
-        }
-        // elu'(a) = 1 for a > 0, exp(a) = h + 1 otherwise (h > 0 exactly when a > 0).
-        Activation::Elu => {
-            if h > zero {
-                one
-            } else {
-                h + one
-            }
-        }
-    }
+    /// The forward pass's hidden layers' outputs per band (`Vec<Vec<Vec<T>>>`), kept for the backward pass,
+    /// which otherwise recomputes them.
+    hidden: Mutex<Option<Box<dyn Any + Send>>>,
 }
 
 impl FusedOp {
-    /// Offsets of each layer's weight and bias in the packed parameters.
-    fn offsets(&self) -> Vec<(usize, usize)> {
+    fn kernel(&self) -> MlpKernel {
+        MlpKernel { widths: self.widths.clone(), act: self.act }
+    }
+
+    /// Band `j`'s layer parameters in the packed vector.
+    fn params<'a, T: Real>(&self, p: &'a [T], j: usize) -> Vec<LayerParams<'a, T>> {
         let mut at = 0;
         self.widths
             .windows(2)
             .map(|w| {
+                let (fi, fo) = (w[0], w[1]);
                 let wo = at;
-                at += self.k * w[0] * w[1];
+                at += self.k * fi * fo;
                 let bo = at;
-                at += self.k * w[1];
-                (wo, bo)
+                at += self.k * fo;
+                (&p[wo + j * fi * fo..wo + (j + 1) * fi * fo], &p[bo + j * fo..bo + (j + 1) * fo])
             })
             .collect()
     }
 
-    /// Band `j`: the outputs of the first `upto` layers (activated, except the last layer's) for rows `x_j`
-    /// (`(N, in)`).
-    fn forward_band<T: Real>(
-        &self,
-        p: &[T],
-        xj: &[T],
-        a: Option<&[T]>,
-        j: usize,
-        upto: usize,
-    ) -> Vec<Vec<T>> {
-        let n = self.n;
-        let offs = self.offsets();
-        let layers = offs.len();
-        let mut outs: Vec<Vec<T>> = Vec::with_capacity(layers);
-        for (i, (&(wo, bo), w)) in offs.iter().zip(self.widths.windows(2)).enumerate().take(upto) {
-            let (fi, fo) = (w[0], w[1]);
-            let input: &[T] = if i == 0 { xj } else { &outs[i - 1] };
-            let mut y = Vec::with_capacity(n * fo);
-            let bias = &p[bo + j * fo..bo + (j + 1) * fo];
-            for _ in 0..n {
-                y.extend_from_slice(bias);
-            }
-            gemm(
-                T::one(),
-                &view(input, n, fi),
-                &view(&p[wo + j * fi * fo..wo + (j + 1) * fi * fo], fi, fo),
-                T::one(),
-                &mut ArrayViewMut2::from_shape((n, fo), &mut y[..]).expect("size"),
-            );
-            if i + 1 < layers {
-                for v in &mut y {
-                    *v = act_fwd(self.act, *v);
-                }
-            } else if let Some(a) = a {
-                let d = self.widths[0];
+    fn run_fwd<T: Real + candle_core::WithDType>(&self, x: &[T], p: &[T]) -> Result<CpuStorage> {
+        let (k, n, d) = (self.k, self.n, self.widths[0]);
+        let kernel = self.kernel();
+        let layers = kernel.layers();
+        let out_w = *self.widths.last().expect("widths");
+        let a = self.linear.as_deref().and_then(T::slice);
+        let mut out = Vec::with_capacity(k * n * out_w);
+        let mut hidden = Vec::with_capacity(k);
+        for j in 0..k {
+            let xj = &x[j * n * d..(j + 1) * n * d];
+            let mut outs = kernel.forward(&self.params(p, j), xj, n, layers);
+            let mut y = outs.pop().expect("layers");
+            if let Some(a) = a {
                 gemm(
                     T::one(),
                     &view(xj, n, d),
                     &view(&a[j * d * d..(j + 1) * d * d], d, d),
                     T::one(),
-                    &mut ArrayViewMut2::from_shape((n, fo), &mut y[..]).expect("size"),
+                    &mut ArrayViewMut2::from_shape((n, out_w), &mut y[..]).expect("size"),
                 );
             }
-            outs.push(y);
+            out.append(&mut y);
+            hidden.push(outs);
         }
-        outs
-    }
-
-    fn run_fwd<T: Real + candle_core::WithDType>(&self, x: &[T], p: &[T]) -> Result<CpuStorage> {
-        let (k, n, d) = (self.k, self.n, self.widths[0]);
-        let out_w = *self.widths.last().expect("widths");
-        let a = self.linear.as_deref().and_then(T::slice);
-        let mut out = Vec::with_capacity(k * n * out_w);
-        for j in 0..k {
-            let mut outs = self.forward_band(p, &x[j * n * d..(j + 1) * n * d], a, j, self.widths.len() - 1);
-            out.append(outs.last_mut().expect("layers"));
+        if let Ok(mut slot) = self.hidden.lock() {
+            *slot = Some(Box::new(hidden));
         }
         Ok(T::storage(out))
     }
@@ -213,81 +157,49 @@ impl FusedOp {
         grad: &Tensor,
     ) -> Result<(Tensor, Tensor)> {
         let (k, n, d) = (self.k, self.n, self.widths[0]);
+        let kernel = self.kernel();
+        let layers = kernel.layers();
         let xs = values::<T>(x)?;
         let p = values::<T>(packed)?;
         let g_out = values::<T>(&grad.to_dtype(packed.dtype())?)?;
         let a = self.linear.as_deref().and_then(T::slice);
-        let offs = self.offsets();
         let out_w = *self.widths.last().expect("widths");
         let mut gp = vec![T::zero(); p.len()];
         let mut gx = vec![T::zero(); k * n * d];
-        let one = T::one();
+        let kept = self.hidden.lock().ok().and_then(|mut slot| slot.take());
+        let mut kept = kept.and_then(|h| h.downcast::<Vec<Vec<Vec<T>>>>().ok()).map(|h| h.into_iter());
         for j in 0..k {
             let xj = &xs[j * n * d..(j + 1) * n * d];
-            // The backward pass reads the hidden layers' outputs only (not the last layer's).
-            let outs = self.forward_band(&p, xj, a, j, offs.len() - 1);
-            let mut g: Vec<T> = g_out[j * n * out_w..(j + 1) * n * out_w].to_vec();
+            let params = self.params(&p, j);
+            // The hidden layers' outputs of the forward pass, or recomputed when a second backward pass finds
+            // them taken.
+            let hidden = match kept.as_mut().and_then(|h| h.next()) {
+                Some(h) => h,
+                None => kernel.forward(&params, xj, n, layers - 1),
+            };
+            let g = g_out[j * n * out_w..(j + 1) * n * out_w].to_vec();
             let gxj = &mut gx[j * n * d..(j + 1) * n * d];
             if let (Some(a), true) = (a, self.input_grad) {
                 gemm(
-                    one,
+                    T::one(),
                     &view(&g, n, d),
                     &view(&a[j * d * d..(j + 1) * d * d], d, d).t(),
-                    one,
+                    T::one(),
                     &mut ArrayViewMut2::from_shape((n, d), &mut gxj[..]).expect("size"),
                 );
             }
-            for i in (0..offs.len()).rev() {
-                let (wo, bo) = offs[i];
-                let (fi, fo) = (self.widths[i], self.widths[i + 1]);
-                let input: &[T] = if i == 0 { xj } else { &outs[i - 1] };
-                gemm(
-                    one,
-                    &view(input, n, fi).t(),
-                    &view(&g, n, fo),
-                    T::zero(),
-                    &mut ArrayViewMut2::from_shape(
-                        (fi, fo),
-                        &mut gp[wo + j * fi * fo..wo + (j + 1) * fi * fo],
-                    )
-                    .expect("size"),
-                );
-                let gb = &mut gp[bo + j * fo..bo + (j + 1) * fo];
-                for row in g.chunks_exact(fo) {
-                    for (acc, v) in gb.iter_mut().zip(row) {
-                        *acc += *v;
-                    }
-                }
-                let w = view(&p[wo + j * fi * fo..wo + (j + 1) * fi * fo], fi, fo);
-                if i == 0 {
-                    if !self.input_grad {
-                        break;
-                    }
-                    gemm(
-                        one,
-                        &view(&g, n, fo),
-                        &w.t(),
-                        one,
-                        &mut ArrayViewMut2::from_shape((n, d), &mut gxj[..]).expect("size"),
-                    );
-                } else {
-                    let mut gi = vec![T::zero(); n * fi];
-                    gemm(
-                        one,
-                        &view(&g, n, fo),
-                        &w.t(),
-                        T::zero(),
-                        &mut ArrayViewMut2::from_shape((n, fi), &mut gi[..]).expect("size"),
-                    );
-                    for (v, h) in gi.iter_mut().zip(&outs[i - 1]) {
-                        *v *= act_grad(self.act, *h);
-                    }
-                    g = gi;
-                }
+            let grads = kernel.backward(&params, xj, &hidden, g, n, self.input_grad.then_some(gxj));
+            let mut at = 0;
+            for ((gw, gb), w) in grads.iter().zip(self.widths.windows(2)) {
+                let (fi, fo) = (w[0], w[1]);
+                gp[at + j * fi * fo..at + (j + 1) * fi * fo].copy_from_slice(gw);
+                at += k * fi * fo;
+                gp[at + j * fo..at + (j + 1) * fo].copy_from_slice(gb);
+                at += k * fo;
             }
         }
         let dev = packed.device();
-        Ok((Tensor::from_vec(gx, (k, n, d), dev)?, Tensor::from_vec(gp, packed.dims1()?, dev)?))
+        Ok((Tensor::from_vec(gx, x.shape(), dev)?, Tensor::from_vec(gp, packed.dims1()?, dev)?))
     }
 }
 
@@ -315,7 +227,7 @@ impl CustomOp2 for FusedOp {
             )?,
             _ => candle_core::bail!("fused MLP: f32 or f64 only"),
         };
-        Ok((out, Shape::from((self.k, self.n, *self.widths.last().expect("widths")))))
+        Ok((out, Shape::from(self.out_dims.clone())))
     }
 
     fn bwd(

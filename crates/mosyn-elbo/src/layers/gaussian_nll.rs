@@ -8,7 +8,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
-use super::real::{Real, storage_slice, values};
+use super::real::{Real, softplus, storage_slice, values};
 use crate::gaussian::LN_2PI;
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; raw[k, m, d], softplus(raw[k, m, D + d]) + floor)`: `(K)`.
@@ -20,13 +20,6 @@ pub fn gaussian_head_log_density(raw: &Tensor, x: &Tensor, floor: f64) -> Result
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     raw.contiguous()?.apply_op2(&x, HeadOp(Head { k, m, d: w / 2, n: 1, floor }))
-}
-
-fn softplus<T: Real>(r: T) -> T {
-    let zero = T::zero();
-    let a = if r > zero { r } else { zero };
-    let neg_abs = if r > zero { zero - r } else { r };
-    a + (T::one() + neg_abs.exp()).ln()
 }
 
 /// The sum of `v` in 8 interleaved partial sums (vectorisable, unlike one running sum).
@@ -45,11 +38,16 @@ fn lane_sum<T: Real>(v: &[T]) -> T {
 /// The kernel of the Gaussian head ops: `k` bands of `m` rows of `d` dimensions, frame-major with `n` rows a
 /// frame. With a carry `c` (`k x d`), row `r`'s mean starts from `c ⊙ x[r - n]` (zeros for the first frame).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Head {
+pub struct Head {
+    /// Bands.
     pub k: usize,
+    /// Rows per band.
     pub m: usize,
+    /// Dimensions.
     pub d: usize,
+    /// Rows per frame.
     pub n: usize,
+    /// The variance floor.
     pub floor: f64,
 }
 

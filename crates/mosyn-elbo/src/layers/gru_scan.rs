@@ -23,9 +23,9 @@ const OP: &str = "band-gru-scan";
 /// every state, `(K, T, B, H)`, where entry `t` is the state after reading `x_t` (so with `reverse` the final
 /// state is entry 0). Differentiable in the cell's parameters and in `xs`.
 pub fn band_gru_scan(cell: &BandGruCell, xs: &Tensor, reverse: bool) -> Result<Tensor> {
-    let (k, t, b, d) = xs.dims4()?;
+    xs.dims4()?;
     let input = BandMlp::from(cell.input.clone());
-    let gi = input.forward_fused(&xs.reshape((k, t * b, d))?)?.reshape((k, t, b, 3 * cell.size))?;
+    let gi = input.forward_fused(xs)?;
     band_gru_scan_gates(&cell.hidden, &gi, reverse)
 }
 

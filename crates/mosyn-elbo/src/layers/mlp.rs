@@ -75,8 +75,9 @@ impl BandMlp {
         chain(x, &self.layers, self.act, |l, h| l.forward(h))
     }
 
-    /// The same map as one op with a hand-written backward ([`FusedBandMlp`]): for large inputs, where candle's
-    /// separate matmul, bias and activation nodes (and their backward passes) cost more than the arithmetic.
+    /// The same map on `(K, ..., in)` (every row of every band) as one op with a hand-written backward
+    /// ([`FusedBandMlp`]): for large inputs, where candle's separate matmul, bias and activation nodes (and
+    /// their backward passes) cost more than the arithmetic.
     pub fn forward_fused(&self, x: &Tensor) -> Result<Tensor> {
         FusedBandMlp::new(self, None)?.forward(x)
     }

@@ -9,6 +9,7 @@ mod gru;
 mod gru_scan;
 mod linear;
 mod mlp;
+mod mlp_kernel;
 mod prior;
 mod real;
 
@@ -23,8 +24,10 @@ pub use mlp::{BandMlp, Mlp};
 pub use prior::BandPrior;
 
 /// The pieces of the fused CPU kernels, for model crates that write their own (the VRNN's fused cell): the float
-/// types, views of storage, and the product.
+/// types, views of storage, the product, one band's MLP and the Gaussian head's log-density.
 pub mod kernels {
+    pub use super::gaussian_nll::Head;
     pub use super::gemm::gemm;
-    pub use super::real::{Real, gru_row, storage_slice, transposed, values, view};
+    pub use super::mlp_kernel::{LayerGrads, LayerParams, MlpKernel};
+    pub use super::real::{Real, gru_row, softplus, storage_slice, transposed, values, view};
 }

@@ -164,6 +164,13 @@ impl Real for f64 {
     }
 }
 
+/// `ln(1 + e^r)`, stably (`max(r, 0) + ln(1 + e^{-|r|})`).
+pub fn softplus<T: Real>(r: T) -> T {
+    let zero = T::zero();
+    let (a, neg_abs) = if r > zero { (r, zero - r) } else { (zero, r) };
+    a + (T::one() + neg_abs.exp()).ln()
+}
+
 /// `rows x cols` row-major view of `s`.
 pub fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_, T> {
     ArrayView2::from_shape((rows, cols), s).expect("sizes checked by the caller")
