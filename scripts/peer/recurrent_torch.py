@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """PyTorch peer of `cargo bench -p mosyn-train --bench recurrent_step`: one training step (band ELBO forward +
-backward) of the banded VRNN and STORN at DVAE-style sizes (GRU 64, latent 16, features and MLPs 64), 3 bands.
+backward) of the banded VRNN and STORN at the `small` sizes (GRU 64, latent 8, features and MLPs 32) and the
+DVAE-style ones (GRU 64, latent 16, features and MLPs 64), 1 or 3 bands: cases `small/1 ... dvae/3`.
 
 Written the way a strong PyTorch user would:
 - VRNN: the bands batched through per-band linear layers (baddbmm), a GRU cell in the same equations as
@@ -8,10 +9,10 @@ Written the way a strong PyTorch user would:
   prior and decoder over all frames after it.
 - STORN: one nn.GRU per band (PyTorch's native CPU kernel) for the inference network and one for the generative
   network over [z_t, x_{t-1}], per-band linear layers for the posterior and the decoder.
-Same batch as the Rust side: it reads `target/bench/recurrent_batch.npy` (+ .json), which the Rust bench writes,
-so run that first.
+Same batches as the Rust side: it reads `target/bench/recurrent_batch_k{1,3}.npy` (+ .json), which the Rust bench
+writes, so run that first.
 
-Usage: .venv/bin/python scripts/peer/recurrent_torch.py [--threads 1] [--repeat 20]
+Usage: .venv/bin/python scripts/peer/recurrent_torch.py [--threads 1] [--repeat 20] [--cases small/1,dvae/3]
 """
 import argparse
 import json
@@ -123,28 +124,36 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--models", default="vrnn,storn")
+    ap.add_argument("--cases", default="small/1,small/3,dvae/1,dvae/3")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     torch.manual_seed(1)
-    meta = json.loads((ROOT / "target/bench/recurrent_batch.json").read_text())
-    b, k, t, d = meta["batch"], meta["bands"], meta["frames"], meta["dims"]
-    bands = torch.from_numpy(np.load(ROOT / "target/bench/recurrent_batch.npy")).float().reshape(b, k, t, d)
-    xs = bands.permute(1, 2, 0, 3).contiguous()  # (K, T, B, D)
+    sizes = {
+        "vrnn": {"small": dict(h=64, z=8, f=32, m=32), "dvae": dict(h=64, z=16, f=64, m=64)},
+        "storn": {"small": dict(h=64, hq=64, z=8, m=32), "dvae": dict(h=64, hq=64, z=16, m=64)},
+    }
     for name in a.models.split(","):
-        model = {"vrnn": Vrnn, "storn": Storn}[name](k, d)
-        params = sum(p.numel() for p in model.parameters())
-        times = []
-        for i in range(a.repeat + 2):
-            model.zero_grad()
-            t0 = time.perf_counter()
-            loss = model.loss(xs)
-            loss.backward()
-            if i >= 2:
-                times.append(time.perf_counter() - t0)
-        print(
-            f"torch {name} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, "
-            f"fwd+bwd median {1e3 * np.median(times):.2f} ms (min {1e3 * min(times):.2f})"
-        )
+        for case in a.cases.split(","):
+            preset, bands = case.split("/")
+            meta = json.loads((ROOT / f"target/bench/recurrent_batch_k{bands}.json").read_text())
+            b, k, t, d = meta["batch"], meta["bands"], meta["frames"], meta["dims"]
+            raw = np.load(ROOT / f"target/bench/recurrent_batch_k{bands}.npy")
+            bands_t = torch.from_numpy(raw).float().reshape(b, k, t, d)
+            xs = bands_t.permute(1, 2, 0, 3).contiguous()  # (K, T, B, D)
+            model = {"vrnn": Vrnn, "storn": Storn}[name](k, d, **sizes[name][preset])
+            params = sum(p.numel() for p in model.parameters())
+            times = []
+            for i in range(a.repeat + 2):
+                model.zero_grad()
+                t0 = time.perf_counter()
+                loss = model.loss(xs)
+                loss.backward()
+                if i >= 2:
+                    times.append(time.perf_counter() - t0)
+            print(
+                f"torch {name} {case} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, "
+                f"fwd+bwd median {1e3 * np.median(times):.2f} ms (min {1e3 * min(times):.2f})"
+            )
 
 
 if __name__ == "__main__":

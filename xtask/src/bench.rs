@@ -78,7 +78,8 @@ pub fn parse_divan(bench: &str, text: &str) -> Vec<Row> {
 }
 
 /// The benches: (crate, bench target).
-const BENCHES: [(&str, &str); 5] = [
+const BENCHES: [(&str, &str); 6] = [
+    ("mosyn-elbo", "gemm"),
     ("mosyn-bands", "decompose"),
     ("mosyn-data", "parse"),
     ("mosyn-ode", "dopri5"),
@@ -111,7 +112,16 @@ const PEERS: [Peer; 4] = [
     (
         &["scripts/peer/recurrent_torch.py", "--threads", "1"],
         "recurrent_step",
-        &[("vrnn_train_step", "torch vrnn threads 1"), ("storn_train_step", "torch storn threads 1")],
+        &[
+            ("vrnn/small/1", "torch vrnn small/1 threads 1"),
+            ("vrnn/small/3", "torch vrnn small/3 threads 1"),
+            ("vrnn/dvae/1", "torch vrnn dvae/1 threads 1"),
+            ("vrnn/dvae/3", "torch vrnn dvae/3 threads 1"),
+            ("storn/small/1", "torch storn small/1 threads 1"),
+            ("storn/small/3", "torch storn small/3 threads 1"),
+            ("storn/dvae/1", "torch storn dvae/1 threads 1"),
+            ("storn/dvae/3", "torch storn dvae/3 threads 1"),
+        ],
     ),
 ];
 
@@ -154,6 +164,31 @@ fn run_peer(python: &Path, args: &[&str]) -> Result<String, String> {
         return Err(format!("{} failed:\n{}", args[0], String::from_utf8_lossy(&out.stderr)));
     }
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// GFLOP/s from a divan throughput (`95.2 Gitem/s`, one item a FLOP).
+fn gflops(throughput: &str) -> Option<f64> {
+    let (v, unit) = throughput.split_once(' ')?;
+    let scale = match unit {
+        "Titem/s" => 1e3,
+        "Gitem/s" => 1.0,
+        "Mitem/s" => 1e-3,
+        _ => return None,
+    };
+    Some(v.parse::<f64>().ok()? * scale)
+}
+
+/// FLOP a step by row name (`vrnn/dvae/3`), from the `{"vrnn dvae/3": 2991587328, ...}` the recurrent step
+/// bench writes.
+fn step_flops() -> Vec<(String, f64)> {
+    let text = std::fs::read_to_string(root().join("target/bench/recurrent_flops.json")).unwrap_or_default();
+    text.lines()
+        .filter_map(|l| {
+            let (k, v) = l.trim().trim_end_matches(',').split_once(':')?;
+            let name = k.trim().trim_matches('"').replacen(' ', "/", 1);
+            Some((name, v.trim().parse().ok()?))
+        })
+        .collect()
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -200,8 +235,15 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
             }
         }
     }
+    // The product peak: the best rate of the gemm bench; each training step's FLOP rate as a share of it.
+    let peak = ours
+        .iter()
+        .filter(|(r, _)| r.bench == "gemm")
+        .filter_map(|(r, _)| gflops(r.throughput.as_deref()?))
+        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
+    let flops = step_flops();
     let mut table = String::from(
-        "| bench | case | mosyn median | throughput | peer median | peer / mosyn |\n|---|---|---|---|---|---|\n",
+        "| bench | case | mosyn median | throughput | GFLOP/s (of peak) | peer median | peer / mosyn |\n|---|---|---|---|---|---|---|\n",
     );
     let mut json = String::from("[\n");
     let count = ours.len();
@@ -215,11 +257,31 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
             .and_then(|(_, label)| theirs.iter_mut().find(|(s, l, _)| *s == row.bench && l == label))
             .map(|(_, label, vs)| (label.clone(), median(vs)));
         let tp = row.throughput.clone().unwrap_or_default();
+        let rate = (row.bench == "recurrent_step")
+            .then(|| flops.iter().find(|(n, _)| *n == row.name))
+            .flatten()
+            .map(|(_, f)| (f / 1e9, f / 1e6 / m));
+        let rate_cell = match (rate, peak) {
+            (Some((_, r)), Some(p)) => format!("{r:.1} ({:.0}%)", 100.0 * r / p),
+            (Some((_, r)), None) => format!("{r:.1}"),
+            _ => String::new(),
+        };
+        let rate_json = match rate {
+            Some((g, r)) => format!(
+                ", \"gflop\": {g}, \"gflop_per_s\": {r}, \"share_of_peak\": {}",
+                peak.map_or("null".to_string(), |p| (r / p).to_string())
+            ),
+            None => String::new(),
+        };
         let (pm, ratio) = match &pair {
             Some((_, p)) => (format!("{p:.2} ms"), format!("{:.2}x", p / m)),
             None => (String::new(), String::new()),
         };
-        let _ = writeln!(table, "| {} | {} | {m:.2} ms | {tp} | {pm} | {ratio} |", row.bench, row.name);
+        let _ = writeln!(
+            table,
+            "| {} | {} | {m:.2} ms | {tp} | {rate_cell} | {pm} | {ratio} |",
+            row.bench, row.name
+        );
         let peer_json = match &pair {
             Some((l, p)) => format!(
                 ", \"peer\": {}, \"peer_median_ms\": {p}, \"peer_over_mosyn\": {}",
@@ -230,7 +292,7 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
         };
         let _ = writeln!(
             json,
-            "  {{\"bench\": {}, \"case\": {}, \"median_ms\": {m}, \"rounds\": {}, \"throughput\": {}{peer_json}}}{}",
+            "  {{\"bench\": {}, \"case\": {}, \"median_ms\": {m}, \"rounds\": {}, \"throughput\": {}{rate_json}{peer_json}}}{}",
             json_str(&row.bench),
             json_str(&row.name),
             v.len(),
@@ -262,7 +324,12 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
             e.peak_rss_mb.map_or("null".to_string(), |m| m.to_string())
         ));
     }
-    let json = format!("{{\"benches\": {}, \"epochs\": [{}]}}\n", json.trim_end(), ej.join(", "));
+    let json = format!(
+        "{{\"product_peak_gflop_per_s\": {}, \"benches\": {}, \"epochs\": [{}]}}\n",
+        peak.map_or("null".to_string(), |p| p.to_string()),
+        json.trim_end(),
+        ej.join(", ")
+    );
     let dir = root().join("target/bench");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let path = dir.join("results.json");
@@ -300,5 +367,8 @@ mod tests {
         );
         assert_eq!(p, [("torch rk4 threads 1".to_string(), 198.1)]);
         assert_eq!(millis("3.954", "s"), Some(3954.0));
+        assert_eq!(gflops("95.5 Gitem/s"), Some(95.5));
+        assert_eq!(gflops("1.2 Titem/s"), Some(1200.0));
+        assert_eq!(gflops("1.504 GB/s"), None);
     }
 }

@@ -1,9 +1,16 @@
-//! One training step (band ELBO forward + backward) of the banded VRNN and STORN at DVAE-style sizes — GRU 64,
-//! latent 16, features and MLPs 64 — on 32 real CMU windows of 64 frames (30 fps, D = 76), 3 bands.
-//! The peer is `scripts/peer/recurrent_torch.py`, which reads the same batch from
-//! `target/bench/recurrent_batch.npy` (written here) and builds the same models in PyTorch.
+//! One training step (band ELBO forward + backward) of the banded VRNN and STORN at two sizes — `small` (the
+//! default presets: GRU 64, latent 8, features and MLPs 32) and `dvae` (GRU 64, latent 16, features and MLPs 64)
+//! — and 1 or 3 bands, on 32 real CMU windows of 64 frames (30 fps, D = 76).
+//! The peer is `scripts/peer/recurrent_torch.py`, which reads the same batches from
+//! `target/bench/recurrent_batch_k{1,3}.npy` (written here) and builds the same models in PyTorch.
+//! Each case's FLOP count (products only: `2 in out` a row for every `(K, in, out)` weight, applied once a frame
+//! in both models, and backward as twice forward) goes to `target/bench/recurrent_flops.json`.
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-train --bench recurrent_step`.
 #![allow(clippy::print_stderr)]
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
 
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
@@ -17,45 +24,77 @@ use mosyn_vrnn::{Vrnn, VrnnConfig};
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// FLOP a step by case (`vrnn dvae/3`), written when the process ends.
+static FLOPS: Mutex<BTreeMap<String, f64>> = Mutex::new(BTreeMap::new());
+
 fn main() {
     divan::main();
+    let json: Vec<String> = FLOPS.lock().unwrap().iter().map(|(k, v)| format!("  \"{k}\": {v}")).collect();
+    std::fs::write(out_dir().join("recurrent_flops.json"), format!("{{\n{}\n}}\n", json.join(",\n")))
+        .unwrap();
 }
 
 const BATCH: usize = 32;
 const FRAMES: usize = 64;
+const CASES: [&str; 4] = ["small/1", "small/3", "dvae/1", "dvae/3"];
 
-/// `BATCH` windows spread over the training set, banded; also written for the peer.
-fn batch() -> BandBatch {
+fn out_dir() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench")
+}
+
+/// `BATCH` windows spread over the training set, in `k` bands; also written for the peer.
+fn batch(k: usize) -> BandBatch {
     let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
     let b =
-        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(3), w.fps, DType::F32, &Device::Cpu)
+        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(k), w.fps, DType::F32, &Device::Cpu)
             .unwrap();
     let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
     let (n, k, t, d) = b.bands.dims4().unwrap();
-    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    write_peer_batch(&out, "recurrent_batch", v, [n, k, t, d], b.fps).unwrap();
+    write_peer_batch(&out_dir(), &format!("recurrent_batch_k{k}"), v, [n, k, t, d], b.fps).unwrap();
     b
 }
 
-fn step<M: BandElbo>(cfg: &M::Config, bencher: divan::Bencher<'_, '_>) {
-    let b = batch();
+/// `(preset, bands)` of a case `preset/bands`.
+fn case(c: &str) -> (&str, usize) {
+    let (p, k) = c.split_once('/').unwrap();
+    (p, k.parse().unwrap())
+}
+
+fn step<M: BandElbo>(cfg: &M::Config, case: &str, bencher: divan::Bencher<'_, '_>) {
+    let b = batch(self::case(case).1);
     let store = ParamStore::new(1);
     let model = M::new(cfg, &b.spec, b.dims(), store.var_builder(DType::F32, &Device::Cpu)).unwrap();
+    let rows = (b.frames() * b.size()) as f64;
+    let forward: f64 = store
+        .vars()
+        .iter()
+        .filter_map(|(_, v)| match v.dims() {
+            [k, i, o] if *i > 1 => Some(2.0 * (k * i * o) as f64 * rows),
+            _ => None,
+        })
+        .sum();
+    FLOPS.lock().unwrap().insert(format!("{} {case}", M::NAME), 3.0 * forward);
     let mut ctx = ElboCtx { rng: SeededRng::new(3), kl_weight: 1.0, samples: 1, train: true };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
-    eprintln!("{}: {} parameters, loss {:.4}", M::NAME, store.count(), loss.to_scalar::<f32>().unwrap());
+    eprintln!(
+        "{} {case}: {} parameters, loss {:.4}, {:.2} GFLOP a step",
+        M::NAME,
+        store.count(),
+        loss.to_scalar::<f32>().unwrap(),
+        3.0 * forward / 1e9
+    );
     bencher.bench_local(|| {
         let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
         loss.backward().unwrap()
     });
 }
 
-#[divan::bench(sample_count = 20)]
-fn vrnn_train_step(bencher: divan::Bencher<'_, '_>) {
-    step::<Vrnn>(&VrnnConfig::dvae(), bencher);
+#[divan::bench(args = CASES, sample_count = 20)]
+fn vrnn(bencher: divan::Bencher<'_, '_>, case: &str) {
+    step::<Vrnn>(&VrnnConfig::preset(self::case(case).0).unwrap(), case, bencher);
 }
 
-#[divan::bench(sample_count = 20)]
-fn storn_train_step(bencher: divan::Bencher<'_, '_>) {
-    step::<Storn>(&StornConfig::dvae(), bencher);
+#[divan::bench(args = CASES, sample_count = 20)]
+fn storn(bencher: divan::Bencher<'_, '_>, case: &str) {
+    step::<Storn>(&StornConfig::preset(self::case(case).0).unwrap(), case, bencher);
 }
