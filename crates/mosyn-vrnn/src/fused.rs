@@ -13,7 +13,9 @@ use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::layers::kernels::{Real, gemm, gru_row, softplus, storage_slice, transposed, values, view};
+use mosyn_elbo::layers::kernels::{
+    Real, affine, gemm, gru_row, softplus, storage_slice, transposed, values, view,
+};
 
 const OP: &str = "vrnn filter";
 use ndarray::ArrayViewMut2;
@@ -128,20 +130,6 @@ pub(crate) struct Cache<T> {
     r: Vec<T>,
     u: Vec<T>,
     nn: Vec<T>,
-}
-
-/// `y = x W + b` for `rows` rows into `y` (`rows x cols`).
-fn affine<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, cols: usize, y: &mut [T]) {
-    for row in y.chunks_exact_mut(cols) {
-        row.copy_from_slice(b);
-    }
-    gemm(
-        T::one(),
-        &view(x, rows, inner),
-        &view(w, inner, cols),
-        T::one(),
-        &mut ArrayViewMut2::from_shape((rows, cols), y).expect("size"),
-    );
 }
 
 /// The forward pass of band `j`: writes its `(T, N, O)` output rows, returns the cache.

@@ -67,6 +67,20 @@ fn act_grad<T: Real>(act: Activation, h: T) -> T {
     }
 }
 
+/// `y = x W + b` for `rows` rows into `y` (`rows x cols`): `x` is `rows x inner`, `w` is `inner x cols`.
+pub fn affine<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, cols: usize, y: &mut [T]) {
+    for row in y.chunks_exact_mut(cols) {
+        row.copy_from_slice(b);
+    }
+    gemm(
+        T::one(),
+        &view(x, rows, inner),
+        &view(w, inner, cols),
+        T::one(),
+        &mut ArrayViewMut2::from_shape((rows, cols), y).expect("size"),
+    );
+}
+
 impl MlpKernel {
     /// The number of layers.
     pub fn layers(&self) -> usize {
@@ -87,17 +101,8 @@ impl MlpKernel {
         for (i, (&(w, b), fw)) in params.iter().zip(self.widths.windows(2)).enumerate().take(upto) {
             let (fi, fo) = (fw[0], fw[1]);
             let input: &[T] = if i == 0 { x } else { &outs[i - 1] };
-            let mut y = Vec::with_capacity(n * fo);
-            for _ in 0..n {
-                y.extend_from_slice(b);
-            }
-            gemm(
-                T::one(),
-                &view(input, n, fi),
-                &view(w, fi, fo),
-                T::one(),
-                &mut ArrayViewMut2::from_shape((n, fo), &mut y[..]).expect("size"),
-            );
+            let mut y = vec![T::zero(); n * fo];
+            affine(input, w, b, n, fi, fo, &mut y);
             if i + 1 < layers {
                 for v in &mut y {
                     *v = act_fwd(self.act, *v);
