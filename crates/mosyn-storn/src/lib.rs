@@ -5,6 +5,7 @@
 //! - [`Storn`]: the model, a [`mosyn_elbo::BandElbo`].
 
 mod config;
+mod fused_elbo;
 mod model;
 
 pub use config::StornConfig;

@@ -24,6 +24,7 @@ use mosyn_elbo::recurrent::{
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
 use crate::config::StornConfig;
+use crate::fused_elbo::{ElboOp, Sizes};
 
 /// The model.
 #[derive(Debug)]
@@ -88,6 +89,51 @@ impl Storn {
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
+        if sequence { self.graph_terms(batch, ctx, true) } else { self.fused_terms(batch, ctx) }
+    }
+
+    /// The band ELBO's terms as one op ([`ElboOp`]): the same values and gradients as [`Self::graph_terms`],
+    /// and the same noise drawn from `ctx`.
+    fn fused_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
+        let xs = band_major(batch, ctx.samples.max(1))?;
+        let (k, t, n, d) = xs.dims4()?;
+        let c = &self.cfg;
+        let eps = ctx.rng.normal_tensor((k, t, n, c.latent), xs.dtype(), xs.device())?;
+        let sizes = Sizes { k, t, n, d, z: c.latent, hq: c.inference_hidden, h: c.hidden };
+        let maps = [
+            &self.inference.input,
+            &self.inference.hidden,
+            &self.posterior,
+            &self.generative.input,
+            &self.generative.hidden,
+        ];
+        let mut parts = Vec::new();
+        for l in maps.into_iter().chain(&self.decoder.layers) {
+            parts.push(l.weight.flatten_all()?);
+            parts.push(l.bias.flatten_all()?);
+        }
+        if let Some(carry) = &self.carry {
+            parts.push(carry.coefficients()?.flatten_all()?);
+        }
+        let packed = Tensor::cat(&parts, 0)?;
+        let mut widths = vec![self.decoder.layers[0].weight.dim(1)?];
+        for l in &self.decoder.layers {
+            widths.push(l.weight.dim(2)?);
+        }
+        let op = ElboOp::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some());
+        let (xs, eps) =
+            (xs.to_dtype(packed.dtype())?.contiguous()?, eps.to_dtype(packed.dtype())?.contiguous()?);
+        let out = packed.apply_op3(&xs, &eps, op)?.affine(1.0 / n as f64, 0.0)?;
+        Ok(ElboTerms {
+            recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
+            kl: (0..k).map(|j| out.get(k + j)).collect::<Result<_>>()?,
+            frames: batch.frames(),
+            dims: d,
+        })
+    }
+
+    /// The terms from the graph of candle ops (the GRU scans, then the maps, the draw and the KL).
+    fn graph_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
         let s = ctx.samples.max(1);
         let (g, q) = self.forward(batch, s, ctx)?;
         elbo_terms(batch, s, &g, &kl_std_normal(&q.mu, &q.var.log()?)?, sequence)
@@ -180,5 +226,68 @@ impl BandElbo for Storn {
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
         self.run_prior(h, x, horizon, &mut ctx.rng)?.into_band_gaussians()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosyn_elbo::ParamStore;
+
+    /// The one-op training ELBO against the graph (f64): every band's terms and every parameter's gradient, for
+    /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples.
+    #[test]
+    fn the_fused_elbo_matches_the_graph() -> Result<()> {
+        let dev = Device::Cpu;
+        let (k, t, n, d) = (2, 5, 3, 4);
+        let windows: Vec<ndarray::Array2<f64>> = (0..n)
+            .map(|w| {
+                ndarray::Array2::from_shape_fn((t, d), |(i, c)| (0.41 * (w * 29 + i * 5 + c) as f64).cos())
+            })
+            .collect();
+        let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
+        let batch = BandBatch::from_windows(&views, &BandSpec::with_bands(k), 30.0, DType::F64, &dev)?;
+        for (residual, carry) in [(true, true), (true, false), (false, false)] {
+            let cfg = StornConfig {
+                hidden: 4,
+                inference_hidden: 5,
+                latent: 3,
+                mlp_hidden: 6,
+                residual,
+                carry,
+                ..StornConfig::default()
+            };
+            let store = ParamStore::new(5);
+            let model = Storn::new(&cfg, &BandSpec::with_bands(k), d, store.var_builder(DType::F64, &dev))?;
+            if carry {
+                // A carry away from its start, so that its gradient is not the one at w = 0 alone.
+                let (_, w) =
+                    store.vars().into_iter().find(|(name, _)| name.ends_with("carry")).expect("carry");
+                w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+            }
+            let ctx = || ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train: true };
+            let a = model.fused_terms(&batch, &mut ctx())?;
+            let b = model.graph_terms(&batch, &mut ctx(), false)?;
+            for (x, y) in a.recon.iter().chain(&a.kl).zip(b.recon.iter().chain(&b.kl)) {
+                let (x, y) = (x.to_scalar::<f64>()?, y.to_scalar::<f64>()?);
+                assert!(
+                    (x - y).abs() < 1e-10 * (1.0 + y.abs()),
+                    "residual {residual} carry {carry}: {x} vs {y}"
+                );
+            }
+            let (ga, gb) = (a.loss(0.7)?.backward()?, b.loss(0.7)?.backward()?);
+            for (name, v) in store.vars() {
+                match (ga.get(v.as_tensor()), gb.get(v.as_tensor())) {
+                    (Some(x), Some(y)) => {
+                        let diff = (x - y)?.abs()?.max_all()?.to_scalar::<f64>()?;
+                        let scale = y.abs()?.max_all()?.to_scalar::<f64>()?;
+                        assert!(diff < 1e-10 * (1.0 + scale), "{name}: gradients differ by {diff}");
+                    }
+                    (None, None) => {}
+                    _ => panic!("residual {residual} carry {carry}: {name} has a gradient on one side only"),
+                }
+            }
+        }
+        Ok(())
     }
 }

@@ -74,23 +74,33 @@ impl Dims {
     fn band_states(&self) -> usize {
         self.t * self.b * self.h
     }
-
-    /// The step order: time index of step `s`.
-    fn time(&self, s: usize, reverse: bool) -> usize {
-        if reverse { self.t - 1 - s } else { s }
-    }
 }
 
 struct ScanOp {
     dims: Dims,
     reverse: bool,
-    /// The forward pass's gates (`Vec<Cache<T>>`), taken by the backward pass.
+    /// The forward pass's gates (`Vec<ScanCache<T>>`), taken by the backward pass.
     cache: Mutex<Option<Box<dyn Any + Send>>>,
+}
+
+/// One band's GRU over a whole sequence from its precomputed input gates, forward and backward on row-major
+/// slices: `t` steps of `b` rows, state `h`, forwards in time or (`reverse`) backwards. The kernel under
+/// [`band_gru_scan_gates`], and under model crates' fused ops (STORN's training ELBO).
+#[derive(Debug, Clone, Copy)]
+pub struct GruScan {
+    /// Steps.
+    pub t: usize,
+    /// Rows a step.
+    pub b: usize,
+    /// State width.
+    pub h: usize,
+    /// Backwards in time.
+    pub reverse: bool,
 }
 
 /// What the backward pass needs from the forward pass of one band: per step (in time index order) the state
 /// before the step and the gates `r`, `z`, `n` and `W_hn h + b_hn`, each `(B, H)`.
-struct Cache<T> {
+pub struct ScanCache<T> {
     h_prev: Vec<T>,
     r: Vec<T>,
     z: Vec<T>,
@@ -98,139 +108,157 @@ struct Cache<T> {
     ghn: Vec<T>,
 }
 
-/// Forward pass of one band from its gates `gi` (`(T, B, 3H)`): writes its states into `out` (`(T, B, H)`).
-fn forward_band<T: Real>(p: &[T], gi: &[T], dm: Dims, j: usize, reverse: bool, out: &mut [T]) -> Cache<T> {
-    let Dims { t: nt, b, h, .. } = dm;
-    let g = 3 * h;
-    let ob = dm.bias_offset();
-    let wh = view(&p[j * h * g..(j + 1) * h * g], h, g);
-    let bh = &p[ob + j * g..ob + (j + 1) * g];
-    let mut cc = Cache {
-        h_prev: vec![T::zero(); nt * b * h],
-        r: vec![T::zero(); nt * b * h],
-        z: vec![T::zero(); nt * b * h],
-        n: vec![T::zero(); nt * b * h],
-        ghn: vec![T::zero(); nt * b * h],
-    };
-    let mut hcur = vec![T::zero(); b * h];
-    let mut gh = vec![T::zero(); b * g];
-    for s in 0..nt {
-        let t = dm.time(s, reverse);
-        gemm(
-            T::one(),
-            &view(&hcur, b, h),
-            &wh,
-            T::zero(),
-            &mut ArrayViewMut2::from_shape((b, g), &mut gh[..]).expect("size"),
-        );
-        let o = &mut out[t * b * h..(t + 1) * b * h];
-        cc.h_prev[t * b * h..(t + 1) * b * h].copy_from_slice(&hcur);
-        for row in 0..b {
-            let at = (t * b + row) * h..(t * b + row + 1) * h;
-            gru_row(
-                &gi[(t * b + row) * g..(t * b + row + 1) * g],
-                &gh[row * g..(row + 1) * g],
-                bh,
-                &hcur[row * h..(row + 1) * h],
-                &mut cc.r[at.clone()],
-                &mut cc.z[at.clone()],
-                &mut cc.ghn[at.clone()],
-                &mut cc.n[at],
-                &mut o[row * h..(row + 1) * h],
-            );
-        }
-        hcur.copy_from_slice(o);
+impl GruScan {
+    /// The step order: time index of step `s`.
+    fn time(&self, s: usize) -> usize {
+        if self.reverse { self.t - 1 - s } else { s }
     }
-    cc
-}
 
-/// Backward pass of band `j` given `ds` (`(T, B, H)`, the loss gradient of its states): writes the gradient of
-/// its gates into `dgi` (`(T, B, 3H)`) and of its hidden weights into the packed gradient `gp`.
-#[allow(clippy::too_many_arguments)]
-fn backward_band<T: Real>(
-    p: &[T],
-    dm: Dims,
-    j: usize,
-    reverse: bool,
-    cc: &Cache<T>,
-    ds: &[T],
-    dgi: &mut [T],
-    gp: &mut [T],
-) {
-    let Dims { t: nt, b, h, .. } = dm;
-    let g = 3 * h;
-    let ob = dm.bias_offset();
-    // W_h^T by rows, once: the per-step products then read it without a copy.
-    let wht = transposed(&p[j * h * g..(j + 1) * h * g], h, g);
-    let wh_t = view(&wht, g, h);
-    // Every step's hidden-gate gradient (time index order), for one weight-gradient GEMM at the end.
-    let mut dgh_all = vec![T::zero(); nt * b * g];
-    let mut dbh = vec![T::zero(); g];
-    let mut dh = vec![T::zero(); b * h];
-    let mut dh_prev = vec![T::zero(); b * h];
-    let one = T::one();
-    for s in (0..nt).rev() {
-        let t = dm.time(s, reverse);
-        let dst = &ds[t * b * h..(t + 1) * b * h];
-        for row in 0..b {
-            let dgir = &mut dgi[(t * b + row) * g..(t * b + row + 1) * g];
-            let dghr = &mut dgh_all[(t * b + row) * g..(t * b + row + 1) * g];
-            for c in 0..h {
-                let i = row * h + c;
-                let at = t * b * h + i;
-                let (r, z, n, ghn, hp) = (cc.r[at], cc.z[at], cc.n[at], cc.ghn[at], cc.h_prev[at]);
-                let dhi = dh[i] + dst[i];
-                let dn = dhi * (one - z);
-                let dz = dhi * (hp - n);
-                dh_prev[i] = dhi * z;
-                let dnp = dn * (one - n * n);
-                let drp = dnp * ghn * r * (one - r);
-                let dzp = dz * z * (one - z);
-                dgir[c] = drp;
-                dgir[h + c] = dzp;
-                dgir[2 * h + c] = dnp;
-                dghr[c] = drp;
-                dghr[h + c] = dzp;
-                dghr[2 * h + c] = dnp * r;
+    /// The forward pass from the gates `gi` (`(T, B, 3H)`, gates r, z, n) with hidden weights `wh` (`H x 3H`) and
+    /// bias `bh` (`3H`), from a zero state: writes the states into `out` (`(T, B, H)`).
+    pub fn forward<T: Real>(&self, wh: &[T], bh: &[T], gi: &[T], out: &mut [T]) -> ScanCache<T> {
+        let GruScan { t: nt, b, h, .. } = *self;
+        let g = 3 * h;
+        let wh = view(wh, h, g);
+        let mut cc = ScanCache {
+            h_prev: vec![T::zero(); nt * b * h],
+            r: vec![T::zero(); nt * b * h],
+            z: vec![T::zero(); nt * b * h],
+            n: vec![T::zero(); nt * b * h],
+            ghn: vec![T::zero(); nt * b * h],
+        };
+        let mut hcur = vec![T::zero(); b * h];
+        let mut gh = vec![T::zero(); b * g];
+        for s in 0..nt {
+            let t = self.time(s);
+            gemm(
+                T::one(),
+                &view(&hcur, b, h),
+                &wh,
+                T::zero(),
+                &mut ArrayViewMut2::from_shape((b, g), &mut gh[..]).expect("size"),
+            );
+            let o = &mut out[t * b * h..(t + 1) * b * h];
+            cc.h_prev[t * b * h..(t + 1) * b * h].copy_from_slice(&hcur);
+            for row in 0..b {
+                let at = (t * b + row) * h..(t * b + row + 1) * h;
+                gru_row(
+                    &gi[(t * b + row) * g..(t * b + row + 1) * g],
+                    &gh[row * g..(row + 1) * g],
+                    bh,
+                    &hcur[row * h..(row + 1) * h],
+                    &mut cc.r[at.clone()],
+                    &mut cc.z[at.clone()],
+                    &mut cc.ghn[at.clone()],
+                    &mut cc.n[at],
+                    &mut o[row * h..(row + 1) * h],
+                );
             }
+            hcur.copy_from_slice(o);
         }
-        let dgh = &dgh_all[t * b * g..(t + 1) * b * g];
-        let dgh_v = view(dgh, b, g);
-        // db_h += sum over rows; dh_prev += dGH W_h^T.
-        for row in dgh.chunks_exact(g) {
-            for (acc, v) in dbh.iter_mut().zip(row) {
-                *acc += *v;
+        cc
+    }
+
+    /// The backward pass given `ds` (`(T, B, H)`, the loss gradient of the states): writes the gradient of the
+    /// gates into `dgi` (`(T, B, 3H)`), of `wh` into `gwh` and of `bh` into `gbh`.
+    pub fn backward<T: Real>(
+        &self,
+        wh: &[T],
+        cc: &ScanCache<T>,
+        ds: &[T],
+        dgi: &mut [T],
+        gwh: &mut [T],
+        gbh: &mut [T],
+    ) {
+        let GruScan { t: nt, b, h, .. } = *self;
+        let g = 3 * h;
+        // W_h^T by rows, once: the per-step products then read it without a copy.
+        let wht = transposed(wh, h, g);
+        let wh_t = view(&wht, g, h);
+        // Every step's hidden-gate gradient (time index order), for one weight-gradient GEMM at the end.
+        let mut dgh_all = vec![T::zero(); nt * b * g];
+        let mut dbh = vec![T::zero(); g];
+        let mut dh = vec![T::zero(); b * h];
+        let mut dh_prev = vec![T::zero(); b * h];
+        let one = T::one();
+        for s in (0..nt).rev() {
+            let t = self.time(s);
+            let dst = &ds[t * b * h..(t + 1) * b * h];
+            for row in 0..b {
+                let dgir = &mut dgi[(t * b + row) * g..(t * b + row + 1) * g];
+                let dghr = &mut dgh_all[(t * b + row) * g..(t * b + row + 1) * g];
+                for c in 0..h {
+                    let i = row * h + c;
+                    let at = t * b * h + i;
+                    let (r, z, n, ghn, hp) = (cc.r[at], cc.z[at], cc.n[at], cc.ghn[at], cc.h_prev[at]);
+                    let dhi = dh[i] + dst[i];
+                    let dn = dhi * (one - z);
+                    let dz = dhi * (hp - n);
+                    dh_prev[i] = dhi * z;
+                    let dnp = dn * (one - n * n);
+                    let drp = dnp * ghn * r * (one - r);
+                    let dzp = dz * z * (one - z);
+                    dgir[c] = drp;
+                    dgir[h + c] = dzp;
+                    dgir[2 * h + c] = dnp;
+                    dghr[c] = drp;
+                    dghr[h + c] = dzp;
+                    dghr[2 * h + c] = dnp * r;
+                }
             }
+            let dgh = &dgh_all[t * b * g..(t + 1) * b * g];
+            let dgh_v = view(dgh, b, g);
+            // db_h += sum over rows; dh_prev += dGH W_h^T.
+            for row in dgh.chunks_exact(g) {
+                for (acc, v) in dbh.iter_mut().zip(row) {
+                    *acc += *v;
+                }
+            }
+            gemm(
+                one,
+                &dgh_v,
+                &wh_t,
+                one,
+                &mut ArrayViewMut2::from_shape((b, h), &mut dh_prev[..]).expect("size"),
+            );
+            std::mem::swap(&mut dh, &mut dh_prev);
         }
+        // dW_h = sum over steps of h_prev^T dGH, as one GEMM over all steps' rows.
         gemm(
             one,
-            &dgh_v,
-            &wh_t,
-            one,
-            &mut ArrayViewMut2::from_shape((b, h), &mut dh_prev[..]).expect("size"),
+            &view(&cc.h_prev, nt * b, h).t(),
+            &view(&dgh_all, nt * b, g),
+            T::zero(),
+            &mut ArrayViewMut2::from_shape((h, g), gwh).expect("size"),
         );
-        std::mem::swap(&mut dh, &mut dh_prev);
+        gbh.copy_from_slice(&dbh);
     }
-    // dW_h = sum over steps of h_prev^T dGH, as one GEMM over all steps' rows.
-    gemm(
-        one,
-        &view(&cc.h_prev, nt * b, h).t(),
-        &view(&dgh_all, nt * b, g),
-        T::zero(),
-        &mut ArrayViewMut2::from_shape((h, g), &mut gp[j * h * g..(j + 1) * h * g]).expect("size"),
-    );
-    gp[ob + j * g..ob + (j + 1) * g].copy_from_slice(&dbh);
 }
 
 impl ScanOp {
+    fn kernel(&self) -> GruScan {
+        let dm = self.dims;
+        GruScan { t: dm.t, b: dm.b, h: dm.h, reverse: self.reverse }
+    }
+
+    /// Band `j`'s hidden weights and bias in the packed parameters.
+    fn band<'a, T>(&self, p: &'a [T], j: usize) -> (&'a [T], &'a [T]) {
+        let (h, ob) = (self.dims.h, self.dims.bias_offset());
+        (&p[j * h * 3 * h..(j + 1) * h * 3 * h], &p[ob + j * 3 * h..ob + (j + 1) * 3 * h])
+    }
+
     fn run_fwd<T: Real + candle_core::WithDType>(&self, p: &[T], gi: &[T]) -> CpuStorage {
         let dm = self.dims;
         let (ng, ns) = (dm.band_gates(), dm.band_states());
         let mut states = vec![T::zero(); dm.k * ns];
-        let caches: Vec<Cache<T>> = states
+        let kernel = self.kernel();
+        let caches: Vec<ScanCache<T>> = states
             .chunks_mut(ns)
             .enumerate()
-            .map(|(j, out)| forward_band(p, &gi[j * ng..(j + 1) * ng], dm, j, self.reverse, out))
+            .map(|(j, out)| {
+                let (wh, bh) = self.band(p, j);
+                kernel.forward(wh, bh, &gi[j * ng..(j + 1) * ng], out)
+            })
             .collect();
         // Kept for the backward pass (which would otherwise recompute them).
         if let Ok(mut slot) = self.cache.lock() {
@@ -250,21 +278,28 @@ impl ScanOp {
         let p = values::<T>(params)?;
         let ds = values::<T>(&grad.to_dtype(params.dtype())?)?;
         let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
-        let caches: Vec<Cache<T>> = match kept.and_then(|c| c.downcast::<Vec<Cache<T>>>().ok()) {
+        let kernel = self.kernel();
+        let caches: Vec<ScanCache<T>> = match kept.and_then(|c| c.downcast::<Vec<ScanCache<T>>>().ok()) {
             Some(c) => *c,
             None => {
                 let gi = values::<T>(gates)?;
                 let mut scratch = vec![T::zero(); ns];
                 (0..dm.k)
-                    .map(|j| forward_band(&p, &gi[j * ng..(j + 1) * ng], dm, j, self.reverse, &mut scratch))
+                    .map(|j| {
+                        let (wh, bh) = self.band(&p, j);
+                        kernel.forward(wh, bh, &gi[j * ng..(j + 1) * ng], &mut scratch)
+                    })
                     .collect()
             }
         };
         let mut gp = vec![T::zero(); dm.packed_len()];
         let mut dgi = vec![T::zero(); dm.k * ng];
+        let (h, g) = (dm.h, 3 * dm.h);
+        let (gw, gb) = gp.split_at_mut(dm.bias_offset());
         for (j, cc) in caches.iter().enumerate() {
             let dgj = &mut dgi[j * ng..(j + 1) * ng];
-            backward_band(&p, dm, j, self.reverse, cc, &ds[j * ns..(j + 1) * ns], dgj, &mut gp);
+            let (gwh, gbh) = (&mut gw[j * h * g..(j + 1) * h * g], &mut gb[j * g..(j + 1) * g]);
+            kernel.backward(self.band(&p, j).0, cc, &ds[j * ns..(j + 1) * ns], dgj, gwh, gbh);
         }
         Ok((
             Tensor::from_vec(gp, dm.packed_len(), params.device())?,

@@ -1,0 +1,380 @@
+//! STORN's band ELBO for training as one candle op: per band the inference GRU over the band, the posterior and
+//! its draw, the generative GRU on `[z_t, x_{t-1}]`, the decoder and its Gaussian log-density (with the residual
+//! carry), and the KL to N(0, I), forward and backward by hand on per-band slices with the shared kernels
+//! ([`GruScan`], [`MlpKernel`], the Gaussian head).
+//!
+//! Why one op: candle's backward pass gives every tracked tensor a zero-filled gradient and adds into it, and
+//! every `narrow` a zero-padded copy of its source; the posterior's head, the draw and the KL were a dozen such
+//! nodes on `(K, T, N, Z)` tensors, and the GRUs' inputs and outputs more on `(K, T, N, 3H)`. Here the only
+//! tracked tensors are the packed parameters and the `(2K)` output: per band the summed log-density, then per
+//! band the summed KL. Same values and gradients as the graph (`Storn::graph_terms`), tested to 1e-10 in f64.
+
+use std::any::Any;
+use std::sync::Mutex;
+
+use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
+use mosyn_elbo::layers::Activation;
+use mosyn_elbo::layers::kernels::{
+    GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine, gemm, softplus, storage_slice, values,
+    view,
+};
+use ndarray::ArrayViewMut2;
+
+const OP: &str = "storn band elbo";
+
+/// Sizes: bands, frames, rows a frame, frame dimension, latent, inference and generative states.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sizes {
+    pub k: usize,
+    pub t: usize,
+    pub n: usize,
+    pub d: usize,
+    pub z: usize,
+    pub hq: usize,
+    pub h: usize,
+}
+
+/// The op: sizes, the decoder's widths and activation, the variance floor, and whether the decoder is residual
+/// (then the packed parameters end with the carry `c`, `K x D`).
+pub(crate) struct ElboOp {
+    pub s: Sizes,
+    pub dec: MlpKernel,
+    pub floor: f64,
+    pub residual: bool,
+    cache: Mutex<Option<Box<dyn Any + Send>>>,
+}
+
+/// What one band's forward pass keeps for its backward pass.
+struct BandCache<T> {
+    states_q: Vec<T>,
+    scan_q: ScanCache<T>,
+    raw_var: Vec<T>,
+    var: Vec<T>,
+    sd: Vec<T>,
+    mu: Vec<T>,
+    z: Vec<T>,
+    states: Vec<T>,
+    scan: ScanCache<T>,
+    dec: Vec<Vec<T>>,
+}
+
+/// One band's parameters, in packing order.
+struct Band<'a, T> {
+    wiq: &'a [T],
+    biq: &'a [T],
+    whq: &'a [T],
+    bhq: &'a [T],
+    wp: &'a [T],
+    bp: &'a [T],
+    wig: &'a [T],
+    big: &'a [T],
+    whg: &'a [T],
+    bhg: &'a [T],
+    dec: Vec<LayerParams<'a, T>>,
+    carry: Option<&'a [T]>,
+}
+
+impl ElboOp {
+    pub fn new(s: Sizes, dec_widths: Vec<usize>, act: Activation, floor: f64, residual: bool) -> Self {
+        let dec = MlpKernel { widths: dec_widths, act };
+        ElboOp { s, dec, floor, residual, cache: Mutex::new(None) }
+    }
+
+    /// `(rows, cols)` of every packed parameter per band, in order: the inference GRU's input and hidden maps,
+    /// the posterior, the generative GRU's input (`Z + D` rows: `z` first) and hidden maps, the decoder's layers,
+    /// then the carry.
+    fn shapes(&self) -> Vec<(usize, usize)> {
+        let Sizes { d, z, hq, h, .. } = self.s;
+        let mut v = vec![
+            (d, 3 * hq),
+            (1, 3 * hq),
+            (hq, 3 * hq),
+            (1, 3 * hq),
+            (hq, 2 * z),
+            (1, 2 * z),
+            (z + d, 3 * h),
+            (1, 3 * h),
+            (h, 3 * h),
+            (1, 3 * h),
+        ];
+        for w in self.dec.widths.windows(2) {
+            v.push((w[0], w[1]));
+            v.push((1, w[1]));
+        }
+        if self.residual {
+            v.push((1, d));
+        }
+        v
+    }
+
+    /// Where each parameter's band `j` sits in the packed vector, and the packed length.
+    fn ranges(&self, j: usize) -> (Vec<std::ops::Range<usize>>, usize) {
+        let mut at = 0;
+        let r = self
+            .shapes()
+            .iter()
+            .map(|(r, c)| {
+                let len = r * c;
+                let range = at + j * len..at + (j + 1) * len;
+                at += self.s.k * len;
+                range
+            })
+            .collect();
+        (r, at)
+    }
+
+    fn band<'a, T: Real>(&self, p: &'a [T], j: usize) -> Band<'a, T> {
+        let (r, _) = self.ranges(j);
+        let part = |i: usize| &p[r[i].clone()];
+        let layers = self.dec.layers();
+        Band {
+            wiq: part(0),
+            biq: part(1),
+            whq: part(2),
+            bhq: part(3),
+            wp: part(4),
+            bp: part(5),
+            wig: part(6),
+            big: part(7),
+            whg: part(8),
+            bhg: part(9),
+            dec: (0..layers).map(|l| (part(10 + 2 * l), part(11 + 2 * l))).collect(),
+            carry: self.residual.then(|| part(10 + 2 * layers)),
+        }
+    }
+
+    fn scans(&self) -> (GruScan, GruScan) {
+        let Sizes { t, n, hq, h, .. } = self.s;
+        (GruScan { t, b: n, h: hq, reverse: false }, GruScan { t, b: n, h, reverse: false })
+    }
+
+    /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
+    fn forward_band<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+        let Sizes { t, n, d, z, hq, h, .. } = self.s;
+        let rows = t * n;
+        let b = self.band(p, j);
+        let (scan_q, scan_g) = self.scans();
+        let (floor, half, one) = (T::from_f64(self.floor), T::from_f64(0.5), T::one());
+        // Inference: s_t = GRU_q(x_t, s_{t-1}); q(z_t) from s_t; the draw.
+        let mut gi = vec![T::zero(); rows * 3 * hq];
+        affine(x, b.wiq, b.biq, rows, d, 3 * hq, &mut gi);
+        let mut states_q = vec![T::zero(); rows * hq];
+        let cache_q = scan_q.forward(b.whq, b.bhq, &gi, &mut states_q);
+        let mut q = vec![T::zero(); rows * 2 * z];
+        affine(&states_q, b.wp, b.bp, rows, hq, 2 * z, &mut q);
+        let (mut mu, mut raw_var) = (vec![T::zero(); rows * z], vec![T::zero(); rows * z]);
+        let (mut var, mut sd, mut zs) =
+            (vec![T::zero(); rows * z], vec![T::zero(); rows * z], vec![T::zero(); rows * z]);
+        let mut kl = 0.0f64;
+        for r in 0..rows {
+            for i in 0..z {
+                let (m, rv) = (q[r * 2 * z + i], q[r * 2 * z + z + i]);
+                let v = softplus(rv) + floor;
+                let s = v.sqrt();
+                let k = r * z + i;
+                (mu[k], raw_var[k], var[k], sd[k]) = (m, rv, v, s);
+                zs[k] = m + s * eps[k];
+                kl += (half * (v + m * m - one - v.ln())).to_f64();
+            }
+        }
+        // Generative: h_t = GRU_g([z_t, x_{t-1}], h_{t-1}), x_0 = 0; the input gates as z W_z + b + x_{t-1} W_x.
+        let mut gg = vec![T::zero(); rows * 3 * h];
+        affine(&zs, &b.wig[..z * 3 * h], b.big, rows, z, 3 * h, &mut gg);
+        if t > 1 {
+            let prev = rows - n;
+            gemm(
+                T::one(),
+                &view(&x[..prev * d], prev, d),
+                &view(&b.wig[z * 3 * h..], d, 3 * h),
+                T::one(),
+                &mut ArrayViewMut2::from_shape((prev, 3 * h), &mut gg[n * 3 * h..]).expect("size"),
+            );
+        }
+        let mut states = vec![T::zero(); rows * h];
+        let cache_g = scan_g.forward(b.whg, b.bhg, &gg, &mut states);
+        let dec = self.dec.forward(&b.dec, &states, rows, self.dec.layers());
+        let head = Head { k: 1, m: rows, d, n, floor: self.floor };
+        let recon = head.fwd(dec.last().expect("layers"), x, b.carry)[0];
+        let cache =
+            BandCache { states_q, scan_q: cache_q, raw_var, var, sd, mu, z: zs, states, scan: cache_g, dec };
+        (recon, T::from_f64(kl), cache)
+    }
+
+    /// Band `j`'s backward pass from the gradients `g_rec`, `g_kl` of its two outputs: its parameters'
+    /// gradients written into `gp`.
+    #[allow(clippy::too_many_arguments)]
+    fn backward_band<T: Real>(
+        &self,
+        p: &[T],
+        x: &[T],
+        eps: &[T],
+        c: &BandCache<T>,
+        g_rec: T,
+        g_kl: T,
+        j: usize,
+        gp: &mut [T],
+    ) {
+        let Sizes { t, n, d, z, hq, h, .. } = self.s;
+        let rows = t * n;
+        let b = self.band(p, j);
+        let (scan_q, scan_g) = self.scans();
+        let (half, one) = (T::from_f64(0.5), T::one());
+        let (r, _) = self.ranges(j);
+        let mut put = |i: usize, g: &[T]| gp[r[i].clone()].copy_from_slice(g);
+        // The decoder, then the generative GRU.
+        let head = Head { k: 1, m: rows, d, n, floor: self.floor };
+        let (graw, gc) = head.bwd(c.dec.last().expect("layers"), x, b.carry, &[g_rec]);
+        let layers = self.dec.layers();
+        let mut dstates = vec![T::zero(); rows * h];
+        let dec_grads =
+            self.dec.backward(&b.dec, &c.states, &c.dec[..layers - 1], graw, rows, Some(&mut dstates));
+        let mut dgg = vec![T::zero(); rows * 3 * h];
+        let (mut gwh, mut gbh) = (vec![T::zero(); h * 3 * h], vec![T::zero(); 3 * h]);
+        scan_g.backward(b.whg, &c.scan, &dstates, &mut dgg, &mut gwh, &mut gbh);
+        put(8, &gwh);
+        put(9, &gbh);
+        // The generative input gates: W_x from the previous frames, then W_z and the bias as one layer (into dz).
+        let mut gwig = vec![T::zero(); (z + d) * 3 * h];
+        if t > 1 {
+            let prev = rows - n;
+            gemm(
+                one,
+                &view(&x[..prev * d], prev, d).t(),
+                &view(&dgg[n * 3 * h..], prev, 3 * h),
+                T::zero(),
+                &mut ArrayViewMut2::from_shape((d, 3 * h), &mut gwig[z * 3 * h..]).expect("size"),
+            );
+        }
+        let from_z = MlpKernel { widths: vec![z, 3 * h], act: Activation::Tanh };
+        let mut dz = vec![T::zero(); rows * z];
+        let gz = from_z.backward(&[(&b.wig[..z * 3 * h], b.big)], &c.z, &[], dgg, rows, Some(&mut dz));
+        gwig[..z * 3 * h].copy_from_slice(&gz[0].0);
+        put(6, &gwig);
+        put(7, &gz[0].1);
+        // The draw z = μ + σ ε and the KL to N(0, I), into the posterior head's raw output.
+        let mut dq = vec![T::zero(); rows * 2 * z];
+        for row in 0..rows {
+            for i in 0..z {
+                let k = row * z + i;
+                let (m, v, s) = (c.mu[k], c.var[k], c.sd[k]);
+                let dmu = dz[k] + g_kl * m;
+                let dvar = dz[k] * eps[k] * half / s + g_kl * half * (one - one / v);
+                dq[row * 2 * z + i] = dmu;
+                dq[row * 2 * z + z + i] = dvar * c.raw_var[k].sigmoid();
+            }
+        }
+        let post = MlpKernel { widths: vec![hq, 2 * z], act: Activation::Tanh };
+        let mut dsq = vec![T::zero(); rows * hq];
+        let gpost = post.backward(&[(b.wp, b.bp)], &c.states_q, &[], dq, rows, Some(&mut dsq));
+        put(4, &gpost[0].0);
+        put(5, &gpost[0].1);
+        // The inference GRU and its input map (the data needs no gradient).
+        let mut dgi = vec![T::zero(); rows * 3 * hq];
+        let (mut gwq, mut gbq) = (vec![T::zero(); hq * 3 * hq], vec![T::zero(); 3 * hq]);
+        scan_q.backward(b.whq, &c.scan_q, &dsq, &mut dgi, &mut gwq, &mut gbq);
+        put(2, &gwq);
+        put(3, &gbq);
+        let input = MlpKernel { widths: vec![d, 3 * hq], act: Activation::Tanh };
+        let gin = input.backward(&[(b.wiq, b.biq)], x, &[], dgi, rows, None);
+        put(0, &gin[0].0);
+        put(1, &gin[0].1);
+        for (l, (gw, gb)) in dec_grads.iter().enumerate() {
+            put(10 + 2 * l, gw);
+            put(11 + 2 * l, gb);
+        }
+        if self.residual {
+            put(10 + 2 * layers, &gc);
+        }
+    }
+
+    fn fwd<T: Real>(&self, p: &[T], x: &[T], eps: &[T]) -> Vec<T> {
+        let s = self.s;
+        let (bx, be) = (s.t * s.n * s.d, s.t * s.n * s.z);
+        let mut out = vec![T::zero(); 2 * s.k];
+        let mut caches = Vec::with_capacity(s.k);
+        for j in 0..s.k {
+            let (rec, kl, c) = self.forward_band(p, &x[j * bx..(j + 1) * bx], &eps[j * be..(j + 1) * be], j);
+            out[j] = rec;
+            out[s.k + j] = kl;
+            caches.push(c);
+        }
+        if let Ok(mut slot) = self.cache.lock() {
+            *slot = Some(Box::new(caches));
+        }
+        out
+    }
+
+    fn bwd_t<T: Real + candle_core::WithDType>(
+        &self,
+        p: &Tensor,
+        x: &Tensor,
+        eps: &Tensor,
+        grad: &Tensor,
+    ) -> Result<Tensor> {
+        let s = self.s;
+        let (bx, be) = (s.t * s.n * s.d, s.t * s.n * s.z);
+        let (pv, xv, ev, gv) = (values::<T>(p)?, values::<T>(x)?, values::<T>(eps)?, values::<T>(grad)?);
+        let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
+        let caches: Vec<BandCache<T>> = match kept.and_then(|c| c.downcast::<Vec<BandCache<T>>>().ok()) {
+            Some(c) => *c,
+            None => (0..s.k)
+                .map(|j| self.forward_band(&pv, &xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be], j).2)
+                .collect(),
+        };
+        let mut gp = vec![T::zero(); pv.len()];
+        for (j, c) in caches.iter().enumerate() {
+            let (xj, ej) = (&xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be]);
+            self.backward_band(&pv, xj, ej, c, gv[j], gv[s.k + j], j, &mut gp);
+        }
+        Tensor::from_vec(gp, pv.len(), p.device())
+    }
+}
+
+impl CustomOp3 for ElboOp {
+    fn name(&self) -> &'static str {
+        "storn-band-elbo"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let s = self.s;
+        let (np, nx, ne) = (self.ranges(0).1, s.k * s.t * s.n * s.d, s.k * s.t * s.n * s.z);
+        let out = match s1 {
+            CpuStorage::F32(_) => f32::storage(self.fwd(
+                storage_slice::<f32>(s1, l1, Some(np), OP, "parameters")?,
+                storage_slice(s2, l2, Some(nx), OP, "bands")?,
+                storage_slice(s3, l3, Some(ne), OP, "noise")?,
+            )),
+            CpuStorage::F64(_) => f64::storage(self.fwd(
+                storage_slice::<f64>(s1, l1, Some(np), OP, "parameters")?,
+                storage_slice(s2, l2, Some(nx), OP, "bands")?,
+                storage_slice(s3, l3, Some(ne), OP, "noise")?,
+            )),
+            _ => candle_core::bail!("{OP}: f32 or f64 only"),
+        };
+        Ok((out, Shape::from(2 * s.k)))
+    }
+
+    fn bwd(
+        &self,
+        p: &Tensor,
+        x: &Tensor,
+        eps: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let gp = match p.dtype() {
+            DType::F32 => self.bwd_t::<f32>(p, x, eps, grad)?,
+            DType::F64 => self.bwd_t::<f64>(p, x, eps, grad)?,
+            other => candle_core::bail!("{OP}: f32 or f64 only, got {other:?}"),
+        };
+        Ok((Some(gp), None, None))
+    }
+}
