@@ -15,8 +15,8 @@ use std::sync::Mutex;
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine, gemm, softplus, storage_slice, values,
-    view,
+    GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, softplus, storage_slice,
+    values, view,
 };
 use ndarray::ArrayViewMut2;
 
@@ -156,12 +156,10 @@ impl ElboOp {
         let (scan_q, scan_g) = self.scans();
         let (floor, half, one) = (T::from_f64(self.floor), T::from_f64(0.5), T::one());
         // Inference: s_t = GRU_q(x_t, s_{t-1}); q(z_t) from s_t; the draw.
-        let mut gi = vec![T::zero(); rows * 3 * hq];
-        affine(x, b.wiq, b.biq, rows, d, 3 * hq, &mut gi);
+        let gi = affine_new(x, b.wiq, b.biq, rows, d, 3 * hq);
         let mut states_q = vec![T::zero(); rows * hq];
         let cache_q = scan_q.forward(b.whq, b.bhq, &gi, &mut states_q);
-        let mut q = vec![T::zero(); rows * 2 * z];
-        affine(&states_q, b.wp, b.bp, rows, hq, 2 * z, &mut q);
+        let q = affine_new(&states_q, b.wp, b.bp, rows, hq, 2 * z);
         let (mut mu, mut raw_var) = (vec![T::zero(); rows * z], vec![T::zero(); rows * z]);
         let (mut var, mut sd, mut zs) =
             (vec![T::zero(); rows * z], vec![T::zero(); rows * z], vec![T::zero(); rows * z]);
@@ -178,8 +176,7 @@ impl ElboOp {
             }
         }
         // Generative: h_t = GRU_g([z_t, x_{t-1}], h_{t-1}), x_0 = 0; the input gates as z W_z + b + x_{t-1} W_x.
-        let mut gg = vec![T::zero(); rows * 3 * h];
-        affine(&zs, &b.wig[..z * 3 * h], b.big, rows, z, 3 * h, &mut gg);
+        let mut gg = affine_new(&zs, &b.wig[..z * 3 * h], b.big, rows, z, 3 * h);
         if t > 1 {
             let prev = rows - n;
             gemm(

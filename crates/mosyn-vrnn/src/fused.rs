@@ -146,8 +146,8 @@ pub(crate) fn forward_band<T: Real>(
     let (w, o) = (s.w(), s.out());
     let b = band(p, s, j);
     let mut c = Cache {
-        hh: vec![T::zero(); nt * n * w],
-        e: vec![T::zero(); nt * n * m],
+        hh: Vec::with_capacity(nt * n * w),
+        e: Vec::with_capacity(nt * n * m),
         raw: vec![T::zero(); nt * n * z],
         sd: vec![T::zero(); nt * n * z],
         r: vec![T::zero(); nt * n * h],
@@ -165,14 +165,24 @@ pub(crate) fn forward_band<T: Real>(
     );
     for t in 0..nt {
         let at = &a[t * n * w..(t + 1) * n * w];
-        let hh = &mut c.hh[t * n * w..(t + 1) * n * w];
-        affine(&hcur, b.wh, b.bh, n, h, w, hh);
-        let e = &mut c.e[t * n * m..(t + 1) * n * m];
-        for row in 0..n {
-            for i in 0..m {
-                e[row * m + i] = (at[row * w + i] + hh[row * w + i]).tanh();
-            }
+        // hh and e grow frame by frame (no zero-fill of buffers that are written whole).
+        for _ in 0..n {
+            c.hh.extend_from_slice(b.bh);
         }
+        gemm(
+            T::one(),
+            &view(&hcur, n, h),
+            &view(b.wh, h, w),
+            T::one(),
+            &mut ArrayViewMut2::from_shape((n, w), &mut c.hh[t * n * w..]).expect("size"),
+        );
+        let hh = &c.hh[t * n * w..(t + 1) * n * w];
+        for row in 0..n {
+            c.e.extend(
+                hh[row * w..row * w + m].iter().zip(&at[row * w..row * w + m]).map(|(p, q)| (*p + *q).tanh()),
+            );
+        }
+        let e = &c.e[t * n * m..(t + 1) * n * m];
         affine(e, b.wq, b.bq, n, m, 2 * z, &mut q);
         let orow = &mut out[t * n * o..(t + 1) * n * o];
         for row in 0..n {

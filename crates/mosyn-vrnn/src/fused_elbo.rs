@@ -13,7 +13,9 @@ use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use mosyn_elbo::layers::Activation;
-use mosyn_elbo::layers::kernels::{Head, LayerParams, MlpKernel, Real, softplus, storage_slice, values};
+use mosyn_elbo::layers::kernels::{
+    Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, storage_slice, values,
+};
 
 use crate::fused::{Cache, Sizes, backward_band, forward_band};
 
@@ -200,13 +202,13 @@ impl ElboOp {
             let (gm, gv) = g[r * o + h + f..r * o + h + f + 2 * z].split_at_mut(z);
             let (gpm, gpv) = gpraw[r * 2 * z..(r + 1) * 2 * z].split_at_mut(z);
             for i in 0..z {
-                let pv = softplus(pr[z + i]) + floor;
-                let inv = one / pv;
+                let (sp, sig) = softplus_sigmoid(pr[z + i]);
+                let inv = one / (sp + floor);
                 let e = mu[i] - pr[i];
                 gm[i] = g_kl * e * inv;
                 gv[i] = g_kl * half * (inv - one / var[i]);
                 gpm[i] = T::zero() - gm[i];
-                gpv[i] = g_kl * half * (inv - (var[i] + e * e) * inv * inv) * pr[z + i].sigmoid();
+                gpv[i] = g_kl * half * (inv - (var[i] + e * e) * inv * inv) * sig;
             }
         }
         let mut ghp = vec![T::zero(); rows * h];

@@ -8,7 +8,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
-use super::real::{Real, softplus, storage_slice, values};
+use super::real::{Real, softplus, softplus_sigmoid, storage_slice, values};
 use crate::gaussian::LN_2PI;
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; raw[k, m, d], softplus(raw[k, m, D + d]) + floor)`: `(K)`.
@@ -110,12 +110,12 @@ impl Head {
                 let (cj, p) = self.carried(x, c, j, row, &zeros);
                 let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
                 for i in 0..d {
-                    let v = softplus(rv[i]) + floor;
-                    let inv = one / v;
+                    let (sp, sig) = softplus_sigmoid(rv[i]);
+                    let inv = one / (sp + floor);
                     let e = xr[i] - cj[i] * p[i] - mu[i];
                     om[i] = gj * e * inv;
                     // d/dv = (e^2 / v^2 - 1 / v) / 2; dv/dr = sigmoid(r).
-                    ov[i] = gj * half * (e * e * inv * inv - inv) * rv[i].sigmoid();
+                    ov[i] = gj * half * (e * e * inv * inv - inv) * sig;
                 }
                 if c.is_some() {
                     // d/dc = (e / v) x_prev, the mean's gradient times the previous frame.

@@ -81,6 +81,22 @@ pub fn affine<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, col
     );
 }
 
+/// `x W + b` for `rows` rows as a new `rows x cols` vector, built from the bias rows (no zero-fill first).
+pub fn affine_new<T: Real>(x: &[T], w: &[T], b: &[T], rows: usize, inner: usize, cols: usize) -> Vec<T> {
+    let mut y = Vec::with_capacity(rows * cols);
+    for _ in 0..rows {
+        y.extend_from_slice(b);
+    }
+    gemm(
+        T::one(),
+        &view(x, rows, inner),
+        &view(w, inner, cols),
+        T::one(),
+        &mut ArrayViewMut2::from_shape((rows, cols), &mut y[..]).expect("size"),
+    );
+    y
+}
+
 impl MlpKernel {
     /// The number of layers.
     pub fn layers(&self) -> usize {
@@ -101,8 +117,7 @@ impl MlpKernel {
         for (i, (&(w, b), fw)) in params.iter().zip(self.widths.windows(2)).enumerate().take(upto) {
             let (fi, fo) = (fw[0], fw[1]);
             let input: &[T] = if i == 0 { x } else { &outs[i - 1] };
-            let mut y = vec![T::zero(); n * fo];
-            affine(input, w, b, n, fi, fo, &mut y);
+            let mut y = affine_new(input, w, b, n, fi, fo);
             if i + 1 < layers {
                 for v in &mut y {
                     *v = act_fwd(self.act, *v);

@@ -29,6 +29,8 @@ pub mod kernels {
     pub use super::gaussian_nll::Head;
     pub use super::gemm::gemm;
     pub use super::gru_scan::{GruScan, ScanCache};
-    pub use super::mlp_kernel::{LayerGrads, LayerParams, MlpKernel, affine};
-    pub use super::real::{Real, gru_row, softplus, storage_slice, transposed, values, view};
+    pub use super::mlp_kernel::{LayerGrads, LayerParams, MlpKernel, affine, affine_new};
+    pub use super::real::{
+        Real, gru_row, softplus, softplus_sigmoid, storage_slice, transposed, values, view,
+    };
 }

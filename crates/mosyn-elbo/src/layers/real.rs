@@ -171,6 +171,15 @@ pub fn softplus<T: Real>(r: T) -> T {
     a + (T::one() + neg_abs.exp()).ln()
 }
 
+/// `(softplus(r), sigmoid(r))` from one `exp` and one `ln` (the sigmoid is softplus's derivative).
+pub fn softplus_sigmoid<T: Real>(r: T) -> (T, T) {
+    let (zero, one) = (T::zero(), T::one());
+    let (a, neg_abs) = if r > zero { (r, zero - r) } else { (zero, r) };
+    let e = neg_abs.exp();
+    let inv = one / (one + e);
+    (a + (one + e).ln(), if r > zero { inv } else { e * inv })
+}
+
 /// `rows x cols` row-major view of `s`.
 pub fn view<T: Real>(s: &[T], rows: usize, cols: usize) -> ArrayView2<'_, T> {
     ArrayView2::from_shape((rows, cols), s).expect("sizes checked by the caller")
