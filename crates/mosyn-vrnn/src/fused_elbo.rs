@@ -14,7 +14,7 @@ use std::sync::Mutex;
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, storage_slice, values,
+    Head, LayerParams, MlpKernel, Real, per_band, softplus, softplus_sigmoid, storage_slice, values,
 };
 
 use crate::fused::{Cache, Sizes, backward_band, forward_band};
@@ -245,10 +245,12 @@ impl ElboOp {
     fn fwd<T: Real>(&self, p: &[T], x: &[T], eps: &[T]) -> Vec<T> {
         let s = self.s;
         let (bx, be) = (s.t * s.n * self.d, s.t * s.n * s.z);
+        // Bands are independent: one task each when rayon has more than one thread.
+        let bands: Vec<(T, T, BandCache<T>)> =
+            per_band(s.k, |j| self.forward_band(p, &x[j * bx..(j + 1) * bx], &eps[j * be..(j + 1) * be], j));
         let mut out = vec![T::zero(); 2 * s.k];
         let mut caches = Vec::with_capacity(s.k);
-        for j in 0..s.k {
-            let (rec, kl, c) = self.forward_band(p, &x[j * bx..(j + 1) * bx], &eps[j * be..(j + 1) * be], j);
+        for (j, (rec, kl, c)) in bands.into_iter().enumerate() {
             out[j] = rec;
             out[s.k + j] = kl;
             caches.push(c);
@@ -276,10 +278,19 @@ impl ElboOp {
                 .map(|j| self.forward_band(&pv, &xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be], j).2)
                 .collect(),
         };
-        let mut gp = vec![T::zero(); pv.len()];
-        for (j, c) in caches.iter().enumerate() {
+        // Each band writes only its own parameters' slots: per-band vectors, summed.
+        let grads: Vec<Vec<T>> = per_band(s.k, |j| {
+            let mut gp = vec![T::zero(); pv.len()];
             let (xj, ej) = (&xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be]);
-            self.backward_band(&pv, xj, ej, c, gv[j], gv[s.k + j], j, &mut gp);
+            self.backward_band(&pv, xj, ej, &caches[j], gv[j], gv[s.k + j], j, &mut gp);
+            gp
+        });
+        let mut bands = grads.into_iter();
+        let mut gp = bands.next().unwrap_or_else(|| vec![T::zero(); pv.len()]);
+        for g in bands {
+            for (a, b) in gp.iter_mut().zip(g) {
+                *a += b;
+            }
         }
         Tensor::from_vec(gp, pv.len(), p.device())
     }

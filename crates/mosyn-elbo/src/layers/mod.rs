@@ -10,6 +10,7 @@ mod gru_scan;
 mod linear;
 mod mlp;
 mod mlp_kernel;
+mod per_band;
 mod prior;
 mod real;
 
@@ -30,6 +31,7 @@ pub mod kernels {
     pub use super::gemm::gemm;
     pub use super::gru_scan::{GruScan, ScanCache};
     pub use super::mlp_kernel::{LayerGrads, LayerParams, MlpKernel, affine, affine_new};
+    pub use super::per_band::per_band;
     pub use super::real::{
         Real, gru_row, softplus, softplus_sigmoid, storage_slice, transposed, values, view,
     };
