@@ -191,6 +191,26 @@ fn step_flops() -> Vec<(String, f64)> {
         .collect()
 }
 
+/// Peak resident memory of the dopri5 bench's solves, one process each (`--exact NAME`, one sample), and of a
+/// process that runs none: `(case, peak MiB)`, the floor first.
+fn ode_memory() -> Result<Vec<(String, f64)>, String> {
+    let mut out = Vec::new();
+    for case in ["none", "forward", "forward_backward", "adjoint_forward_backward"] {
+        let mut c = cargo();
+        let name = format!("dopri5::{case}");
+        c.args(["bench", "--quiet", "-p", "mosyn-ode", "--bench", "dopri5", "--", "--exact", &name]);
+        c.args(["--sample-count", "1", "--sample-size", "1"]).env("RAYON_NUM_THREADS", "1");
+        let o = c.output().map_err(|e| format!("cargo bench -p mosyn-ode: {e}"))?;
+        let err = String::from_utf8_lossy(&o.stderr);
+        let mib = err
+            .lines()
+            .find_map(|l| l.strip_prefix("peak RSS: ")?.strip_suffix(" MiB")?.parse::<f64>().ok())
+            .ok_or_else(|| format!("dopri5 bench {case}: no peak RSS line in its output:\n{err}"))?;
+        out.push((case.to_string(), mib));
+    }
+    Ok(out)
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -301,6 +321,19 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
         );
     }
     json.push_str("]\n");
+    // The ODE solves' memory: through the solver keeps every step's graph, the adjoint does not.
+    let memory = if epochs_only { Vec::new() } else { ode_memory()? };
+    if let Some((_, floor)) = memory.first() {
+        let _ = writeln!(
+            table,
+            "\n| dopri5 memory (one process each) | peak RSS | above a process that solves nothing |\n|---|---|---|"
+        );
+        for (case, mib) in &memory[1..] {
+            let _ = writeln!(table, "| {case} | {mib:.1} MiB | {:.1} MiB |", mib - floor);
+        }
+    }
+    let mem_json: Vec<String> =
+        memory.iter().map(|(c, m)| format!("{{\"case\": {}, \"peak_rss_mb\": {m}}}", json_str(c))).collect();
     // One whole epoch of every model: steps per second and peak memory of the process.
     let epochs = crate::epochs::epochs(quick)?;
     let _ = writeln!(
@@ -325,9 +358,10 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
         ));
     }
     let json = format!(
-        "{{\"product_peak_gflop_per_s\": {}, \"benches\": {}, \"epochs\": [{}]}}\n",
+        "{{\"product_peak_gflop_per_s\": {}, \"benches\": {}, \"ode_memory\": [{}], \"epochs\": [{}]}}\n",
         peak.map_or("null".to_string(), |p| p.to_string()),
         json.trim_end(),
+        mem_json.join(", "),
         ej.join(", ")
     );
     let dir = root().join("target/bench");

@@ -1,7 +1,7 @@
 //! dopri5 on the shared MLP field (96 -> 128 -> 128 -> 96, ELU), batch 64, 512 output times t = i / 100,
 //! rtol 1e-5, atol 1e-7: forward, forward + backward through the solver, and forward + backward by the adjoint.
 //! The peer is `scripts/peer/ode_torchdiffeq.py` (same weights: both sides draw them from SplitMix64 seed 7).
-//! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-ode`.
+//! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-ode`; it ends by printing the process's peak resident memory.
 #![allow(clippy::print_stderr)]
 
 use std::sync::Arc;
@@ -12,6 +12,15 @@ use mosyn_ode::{AdjointOptions, SolveOptions, odeint, odeint_adjoint};
 
 fn main() {
     divan::main();
+    // The process's peak resident memory: `cargo xtask bench` runs one bench a process (`--exact NAME`) and
+    // reports each one's peak above that of a process that runs none.
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:")?.trim().strip_suffix("kB")?.trim().parse::<f64>().ok());
+    if let Some(kb) = kb {
+        eprintln!("peak RSS: {:.1} MiB", kb / 1024.0);
+    }
 }
 
 struct Setup {
