@@ -39,7 +39,7 @@ pub fn parse_divan(bench: &str, text: &str) -> Vec<Row> {
     let mut groups: Vec<(usize, String)> = Vec::new();
     for line in text.lines() {
         // The tree prefix (`│  ├─ `) up to the first name or number character, then the `│`-separated columns.
-        let start = line.find(|c: char| c.is_alphanumeric()).unwrap_or(line.len());
+        let start = line.find(|c: char| c.is_alphanumeric() || c == '(').unwrap_or(line.len());
         let depth = line[..start].chars().count() / 3;
         let fields: Vec<&str> = line[start..].split('│').collect();
         if fields.len() < 4 {
