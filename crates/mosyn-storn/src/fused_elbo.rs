@@ -1,4 +1,4 @@
-//! STORN's band ELBO for training as one candle op: per band the inference GRU over the band, the posterior and
+//! STORN's band ELBO for training as one candle op (a [`BandElboKernel`] in mosyn-elbo's op shell): per band the inference GRU over the band, the posterior and
 //! its draw, the generative GRU on `[z_t, x_{t-1}]`, the decoder and its Gaussian log-density (with the residual
 //! carry), and the KL to N(0, I), forward and backward by hand on per-band slices with the shared kernels
 //! ([`GruScan`], [`MlpKernel`], the Gaussian head).
@@ -9,18 +9,11 @@
 //! tracked tensors are the packed parameters and the `(2K)` output: per band the summed log-density, then per
 //! band the summed KL. Same values and gradients as the graph (`Storn::graph_terms`), tested to 1e-10 in f64.
 
-use std::any::Any;
-use std::sync::Mutex;
-
-use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, per_band, softplus,
-    storage_slice, values, view,
+    BandElboKernel, GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, softplus, view,
 };
 use ndarray::ArrayViewMut2;
-
-const OP: &str = "storn band elbo";
 
 /// Sizes: bands, frames, rows a frame, frame dimension, latent, inference and generative states.
 #[derive(Debug, Clone, Copy)]
@@ -36,16 +29,15 @@ pub(crate) struct Sizes {
 
 /// The op: sizes, the decoder's widths and activation, the variance floor, and whether the decoder is residual
 /// (then the packed parameters end with the carry `c`, `K x D`).
-pub(crate) struct ElboOp {
+pub(crate) struct ElboKernel {
     pub s: Sizes,
     pub dec: MlpKernel,
     pub floor: f64,
     pub residual: bool,
-    cache: Mutex<Option<Box<dyn Any + Send>>>,
 }
 
 /// What one band's forward pass keeps for its backward pass.
-struct BandCache<T> {
+pub(crate) struct BandCache<T> {
     states_q: Vec<T>,
     scan_q: ScanCache<T>,
     raw_var: Vec<T>,
@@ -74,10 +66,10 @@ struct Band<'a, T> {
     carry: Option<&'a [T]>,
 }
 
-impl ElboOp {
+impl ElboKernel {
     pub fn new(s: Sizes, dec_widths: Vec<usize>, act: Activation, floor: f64, residual: bool) -> Self {
         let dec = MlpKernel { widths: dec_widths, act };
-        ElboOp { s, dec, floor, residual, cache: Mutex::new(None) }
+        ElboKernel { s, dec, floor, residual }
     }
 
     /// `(rows, cols)` of every packed parameter per band, in order: the inference GRU's input and hidden maps,
@@ -149,7 +141,7 @@ impl ElboOp {
     }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
-    fn forward_band<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+    fn band_forward<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
         let Sizes { t, n, d, z, hq, h, .. } = self.s;
         let rows = t * n;
         let b = self.band(p, j);
@@ -200,7 +192,7 @@ impl ElboOp {
     /// Band `j`'s backward pass from the gradients `g_rec`, `g_kl` of its two outputs: its parameters'
     /// gradients written into `gp`.
     #[allow(clippy::too_many_arguments)]
-    fn backward_band<T: Real>(
+    fn band_backward<T: Real>(
         &self,
         p: &[T],
         x: &[T],
@@ -283,106 +275,35 @@ impl ElboOp {
             put(10 + 2 * layers, &gc);
         }
     }
-
-    fn fwd<T: Real>(&self, p: &[T], x: &[T], eps: &[T]) -> Vec<T> {
-        let s = self.s;
-        let (bx, be) = (s.t * s.n * s.d, s.t * s.n * s.z);
-        // Bands are independent: one task each when rayon has more than one thread.
-        let bands: Vec<(T, T, BandCache<T>)> =
-            per_band(s.k, |j| self.forward_band(p, &x[j * bx..(j + 1) * bx], &eps[j * be..(j + 1) * be], j));
-        let mut out = vec![T::zero(); 2 * s.k];
-        let mut caches = Vec::with_capacity(s.k);
-        for (j, (rec, kl, c)) in bands.into_iter().enumerate() {
-            out[j] = rec;
-            out[s.k + j] = kl;
-            caches.push(c);
-        }
-        if let Ok(mut slot) = self.cache.lock() {
-            *slot = Some(Box::new(caches));
-        }
-        out
-    }
-
-    fn bwd_t<T: Real + candle_core::WithDType>(
-        &self,
-        p: &Tensor,
-        x: &Tensor,
-        eps: &Tensor,
-        grad: &Tensor,
-    ) -> Result<Tensor> {
-        let s = self.s;
-        let (bx, be) = (s.t * s.n * s.d, s.t * s.n * s.z);
-        let (pv, xv, ev, gv) = (values::<T>(p)?, values::<T>(x)?, values::<T>(eps)?, values::<T>(grad)?);
-        let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
-        let caches: Vec<BandCache<T>> = match kept.and_then(|c| c.downcast::<Vec<BandCache<T>>>().ok()) {
-            Some(c) => *c,
-            None => (0..s.k)
-                .map(|j| self.forward_band(&pv, &xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be], j).2)
-                .collect(),
-        };
-        // Each band writes only its own parameters' slots: per-band vectors, summed.
-        let grads: Vec<Vec<T>> = per_band(s.k, |j| {
-            let mut gp = vec![T::zero(); pv.len()];
-            let (xj, ej) = (&xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be]);
-            self.backward_band(&pv, xj, ej, &caches[j], gv[j], gv[s.k + j], j, &mut gp);
-            gp
-        });
-        let mut bands = grads.into_iter();
-        let mut gp = bands.next().unwrap_or_else(|| vec![T::zero(); pv.len()]);
-        for g in bands {
-            for (a, b) in gp.iter_mut().zip(g) {
-                *a += b;
-            }
-        }
-        Tensor::from_vec(gp, pv.len(), p.device())
-    }
 }
 
-impl CustomOp3 for ElboOp {
-    fn name(&self) -> &'static str {
-        "storn-band-elbo"
+impl BandElboKernel for ElboKernel {
+    type Cache<T: Real + 'static> = BandCache<T>;
+    const NAME: &'static str = "storn band elbo";
+
+    fn bands(&self) -> usize {
+        self.s.k
     }
 
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let s = self.s;
-        let (np, nx, ne) = (self.ranges(0).1, s.k * s.t * s.n * s.d, s.k * s.t * s.n * s.z);
-        let out = match s1 {
-            CpuStorage::F32(_) => f32::storage(self.fwd(
-                storage_slice::<f32>(s1, l1, Some(np), OP, "parameters")?,
-                storage_slice(s2, l2, Some(nx), OP, "bands")?,
-                storage_slice(s3, l3, Some(ne), OP, "noise")?,
-            )),
-            CpuStorage::F64(_) => f64::storage(self.fwd(
-                storage_slice::<f64>(s1, l1, Some(np), OP, "parameters")?,
-                storage_slice(s2, l2, Some(nx), OP, "bands")?,
-                storage_slice(s3, l3, Some(ne), OP, "noise")?,
-            )),
-            _ => candle_core::bail!("{OP}: f32 or f64 only"),
-        };
-        Ok((out, Shape::from(2 * s.k)))
+    fn lens(&self) -> (usize, usize, usize) {
+        (self.ranges(0).1, self.s.t * self.s.n * self.s.d, self.s.t * self.s.n * self.s.z)
     }
 
-    fn bwd(
+    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+        self.band_forward(p, x, eps, j)
+    }
+
+    fn backward_band<T: Real + 'static>(
         &self,
-        p: &Tensor,
-        x: &Tensor,
-        eps: &Tensor,
-        _res: &Tensor,
-        grad: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let gp = match p.dtype() {
-            DType::F32 => self.bwd_t::<f32>(p, x, eps, grad)?,
-            DType::F64 => self.bwd_t::<f64>(p, x, eps, grad)?,
-            other => candle_core::bail!("{OP}: f32 or f64 only, got {other:?}"),
-        };
-        Ok((Some(gp), None, None))
+        p: &[T],
+        x: &[T],
+        eps: &[T],
+        cache: &BandCache<T>,
+        g_rec: T,
+        g_kl: T,
+        j: usize,
+        gp: &mut [T],
+    ) {
+        self.band_backward(p, x, eps, cache, g_rec, g_kl, j, gp)
     }
 }

@@ -17,6 +17,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
+use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, previous_frames,
@@ -24,7 +25,7 @@ use mosyn_elbo::recurrent::{
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
 use crate::config::StornConfig;
-use crate::fused_elbo::{ElboOp, Sizes};
+use crate::fused_elbo::{ElboKernel, Sizes};
 
 /// The model.
 #[derive(Debug)]
@@ -92,7 +93,7 @@ impl Storn {
         if sequence { self.graph_terms(batch, ctx, true) } else { self.fused_terms(batch, ctx) }
     }
 
-    /// The band ELBO's terms as one op ([`ElboOp`]): the same values and gradients as [`Self::graph_terms`],
+    /// The band ELBO's terms as one op ([`ElboKernel`]): the same values and gradients as [`Self::graph_terms`],
     /// and the same noise drawn from `ctx`.
     fn fused_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
         let xs = band_major(batch, ctx.samples.max(1))?;
@@ -120,10 +121,8 @@ impl Storn {
         for l in &self.decoder.layers {
             widths.push(l.weight.dim(2)?);
         }
-        let op = ElboOp::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some());
-        let (xs, eps) =
-            (xs.to_dtype(packed.dtype())?.contiguous()?, eps.to_dtype(packed.dtype())?.contiguous()?);
-        let out = packed.apply_op3(&xs, &eps, op)?.affine(1.0 / n as f64, 0.0)?;
+        let op = ElboKernel::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some());
+        let out = band_elbo_op(op, &packed, &xs, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
             kl: (0..k).map(|j| out.get(k + j)).collect::<Result<_>>()?,

@@ -1,4 +1,4 @@
-//! The VRNN's band ELBO for training (tanh activations) as one candle op: per band, the projection
+//! The VRNN's band ELBO for training (tanh activations) as one candle op (a [`BandElboKernel`] in mosyn-elbo's op shell): per band, the projection
 //! `a_t = from_x(φ^x(x_t))`, the posterior recurrence ([`crate::fused`]), the decoder and its Gaussian
 //! log-density (with the residual carry), the prior and the closed-form KL, forward and backward by hand.
 //!
@@ -8,22 +8,16 @@
 //! tensors are the packed parameters and the `(2K)` output: per band the summed log-density, then per band the
 //! summed KL. Same values and gradients as the graph (`Vrnn::terms` unfused), tested to 1e-10 in f64.
 
-use std::any::Any;
-use std::sync::Mutex;
-
-use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    Head, LayerParams, MlpKernel, Real, per_band, softplus, softplus_sigmoid, storage_slice, values,
+    BandElboKernel, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid,
 };
 
 use crate::fused::{Cache, Sizes, backward_band, forward_band};
 
-const OP: &str = "vrnn band elbo";
-
 /// The op: the recurrence's sizes, the frame dimension `d`, the three MLPs' widths, the variance floor and
 /// whether the decoder is residual (then the packed parameters end with the carry `c`, `K x D`).
-pub(crate) struct ElboOp {
+pub(crate) struct ElboKernel {
     pub s: Sizes,
     pub d: usize,
     pub proj: Vec<usize>,
@@ -31,11 +25,10 @@ pub(crate) struct ElboOp {
     pub prior: Vec<usize>,
     pub floor: f64,
     pub residual: bool,
-    cache: Mutex<Option<Box<dyn Any + Send>>>,
 }
 
 /// What one band's forward pass keeps for its backward pass.
-struct BandCache<T> {
+pub(crate) struct BandCache<T> {
     proj: Vec<Vec<T>>,
     out: Vec<T>,
     filter: Cache<T>,
@@ -53,7 +46,7 @@ struct Layout3<'a, T> {
     carry: Option<&'a [T]>,
 }
 
-impl ElboOp {
+impl ElboKernel {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         s: Sizes,
@@ -64,7 +57,7 @@ impl ElboOp {
         floor: f64,
         residual: bool,
     ) -> Self {
-        ElboOp { s, d, proj, dec, prior, floor, residual, cache: Mutex::new(None) }
+        ElboKernel { s, d, proj, dec, prior, floor, residual }
     }
 
     fn kernels(&self) -> [MlpKernel; 3] {
@@ -124,7 +117,7 @@ impl ElboOp {
     }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
-    fn forward_band<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+    fn band_forward<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();
@@ -167,7 +160,7 @@ impl ElboOp {
     /// Band `j`'s backward pass from the gradients `g_rec`, `g_kl` of its two outputs: its parameters'
     /// gradients written into `gp`.
     #[allow(clippy::too_many_arguments)]
-    fn backward_band<T: Real>(
+    fn band_backward<T: Real>(
         &self,
         p: &[T],
         x: &[T],
@@ -241,106 +234,35 @@ impl ElboOp {
             gp[carry_at + j * self.d..carry_at + (j + 1) * self.d].copy_from_slice(&gc);
         }
     }
-
-    fn fwd<T: Real>(&self, p: &[T], x: &[T], eps: &[T]) -> Vec<T> {
-        let s = self.s;
-        let (bx, be) = (s.t * s.n * self.d, s.t * s.n * s.z);
-        // Bands are independent: one task each when rayon has more than one thread.
-        let bands: Vec<(T, T, BandCache<T>)> =
-            per_band(s.k, |j| self.forward_band(p, &x[j * bx..(j + 1) * bx], &eps[j * be..(j + 1) * be], j));
-        let mut out = vec![T::zero(); 2 * s.k];
-        let mut caches = Vec::with_capacity(s.k);
-        for (j, (rec, kl, c)) in bands.into_iter().enumerate() {
-            out[j] = rec;
-            out[s.k + j] = kl;
-            caches.push(c);
-        }
-        if let Ok(mut slot) = self.cache.lock() {
-            *slot = Some(Box::new(caches));
-        }
-        out
-    }
-
-    fn bwd_t<T: Real + candle_core::WithDType>(
-        &self,
-        p: &Tensor,
-        x: &Tensor,
-        eps: &Tensor,
-        grad: &Tensor,
-    ) -> Result<Tensor> {
-        let s = self.s;
-        let (bx, be) = (s.t * s.n * self.d, s.t * s.n * s.z);
-        let (pv, xv, ev, gv) = (values::<T>(p)?, values::<T>(x)?, values::<T>(eps)?, values::<T>(grad)?);
-        let kept = self.cache.lock().ok().and_then(|mut slot| slot.take());
-        let caches: Vec<BandCache<T>> = match kept.and_then(|c| c.downcast::<Vec<BandCache<T>>>().ok()) {
-            Some(c) => *c,
-            None => (0..s.k)
-                .map(|j| self.forward_band(&pv, &xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be], j).2)
-                .collect(),
-        };
-        // Each band writes only its own parameters' slots: per-band vectors, summed.
-        let grads: Vec<Vec<T>> = per_band(s.k, |j| {
-            let mut gp = vec![T::zero(); pv.len()];
-            let (xj, ej) = (&xv[j * bx..(j + 1) * bx], &ev[j * be..(j + 1) * be]);
-            self.backward_band(&pv, xj, ej, &caches[j], gv[j], gv[s.k + j], j, &mut gp);
-            gp
-        });
-        let mut bands = grads.into_iter();
-        let mut gp = bands.next().unwrap_or_else(|| vec![T::zero(); pv.len()]);
-        for g in bands {
-            for (a, b) in gp.iter_mut().zip(g) {
-                *a += b;
-            }
-        }
-        Tensor::from_vec(gp, pv.len(), p.device())
-    }
 }
 
-impl CustomOp3 for ElboOp {
-    fn name(&self) -> &'static str {
-        "vrnn-band-elbo"
+impl BandElboKernel for ElboKernel {
+    type Cache<T: Real + 'static> = BandCache<T>;
+    const NAME: &'static str = "vrnn band elbo";
+
+    fn bands(&self) -> usize {
+        self.s.k
     }
 
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let s = self.s;
-        let (np, nx, ne) = (self.offsets().2, s.k * s.t * s.n * self.d, s.k * s.t * s.n * s.z);
-        let out = match s1 {
-            CpuStorage::F32(_) => f32::storage(self.fwd(
-                storage_slice::<f32>(s1, l1, Some(np), OP, "parameters")?,
-                storage_slice(s2, l2, Some(nx), OP, "bands")?,
-                storage_slice(s3, l3, Some(ne), OP, "noise")?,
-            )),
-            CpuStorage::F64(_) => f64::storage(self.fwd(
-                storage_slice::<f64>(s1, l1, Some(np), OP, "parameters")?,
-                storage_slice(s2, l2, Some(nx), OP, "bands")?,
-                storage_slice(s3, l3, Some(ne), OP, "noise")?,
-            )),
-            _ => candle_core::bail!("{OP}: f32 or f64 only"),
-        };
-        Ok((out, Shape::from(2 * s.k)))
+    fn lens(&self) -> (usize, usize, usize) {
+        (self.offsets().2, self.s.t * self.s.n * self.d, self.s.t * self.s.n * self.s.z)
     }
 
-    fn bwd(
+    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+        self.band_forward(p, x, eps, j)
+    }
+
+    fn backward_band<T: Real + 'static>(
         &self,
-        p: &Tensor,
-        x: &Tensor,
-        eps: &Tensor,
-        _res: &Tensor,
-        grad: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let gp = match p.dtype() {
-            DType::F32 => self.bwd_t::<f32>(p, x, eps, grad)?,
-            DType::F64 => self.bwd_t::<f64>(p, x, eps, grad)?,
-            other => candle_core::bail!("{OP}: f32 or f64 only, got {other:?}"),
-        };
-        Ok((Some(gp), None, None))
+        p: &[T],
+        x: &[T],
+        eps: &[T],
+        cache: &BandCache<T>,
+        g_rec: T,
+        g_kl: T,
+        j: usize,
+        gp: &mut [T],
+    ) {
+        self.band_backward(p, x, eps, cache, g_rec, g_kl, j, gp)
     }
 }

@@ -13,6 +13,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
+use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights,
@@ -21,7 +22,7 @@ use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelCo
 
 use crate::config::VrnnConfig;
 use crate::fused::{FilterOp, Sizes};
-use crate::fused_elbo::ElboOp;
+use crate::fused_elbo::ElboKernel;
 
 /// The model.
 #[derive(Debug)]
@@ -193,7 +194,7 @@ impl Vrnn {
         elbo_terms(batch, s, &g, &kl_diag(&f.mu, &f.var, &pm, &pv)?, sequence)
     }
 
-    /// The band ELBO's terms as one op ([`ElboOp`], tanh activations): the same values and gradients as
+    /// The band ELBO's terms as one op ([`ElboKernel`], tanh activations): the same values and gradients as
     /// [`Self::graph_terms`], and the same noise drawn from `ctx`.
     fn fused_terms(&self, batch: &BandBatch, ctx: &mut ElboCtx) -> Result<ElboTerms> {
         let xs = band_major(batch, ctx.samples.max(1))?;
@@ -222,7 +223,7 @@ impl Vrnn {
             }
             Ok(w)
         };
-        let op = ElboOp::new(
+        let op = ElboKernel::new(
             sizes,
             self.dims,
             widths(&proj)?,
@@ -231,9 +232,7 @@ impl Vrnn {
             c.var_floor,
             self.carry.is_some(),
         );
-        let (xs, eps) =
-            (xs.to_dtype(packed.dtype())?.contiguous()?, eps.to_dtype(packed.dtype())?.contiguous()?);
-        let out = packed.apply_op3(&xs, &eps, op)?.affine(1.0 / n as f64, 0.0)?;
+        let out = band_elbo_op(op, &packed, &xs, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
             kl: (0..k).map(|j| out.get(k + j)).collect::<Result<_>>()?,

@@ -1,6 +1,7 @@
 //! Shared layers (one file each): fast activations, linear and per-band linear maps, MLPs, a per-band Gaussian prior, a fused Gaussian-head log-density (and its residual form with a carry), a fused GRU cell, and a whole-sequence band GRU with a hand-written backward.
 
 mod activation;
+mod band_elbo_op;
 mod fused_mlp;
 mod gaussian_carry;
 mod gaussian_nll;
@@ -27,6 +28,7 @@ pub use prior::BandPrior;
 /// The pieces of the fused CPU kernels, for model crates that write their own (the VRNN's fused cell): the float
 /// types, views of storage, the product, one band's MLP and the Gaussian head's log-density.
 pub mod kernels {
+    pub use super::band_elbo_op::{BandElboKernel, band_elbo_op};
     pub use super::gaussian_nll::Head;
     pub use super::gemm::gemm;
     pub use super::gru_scan::{GruScan, ScanCache};
