@@ -2,11 +2,80 @@
 //! shapes of generation and prediction, reproducible draws, the one-band identity of the sequence ELBO, and the
 //! band ELBO's gradient against central finite differences (use f64 and a tiny model).
 
-use candle_core::{Result, Tensor, bail};
+use candle_core::{DType, Device, Result, Tensor, bail};
+use mosyn_bands::BandSpec;
 
 use crate::batch::BandBatch;
 use crate::model::{BandElbo, ElboCtx, iwae_bound};
 use crate::params::ParamStore;
+use crate::rng::SeededRng;
+use crate::terms::ElboTerms;
+
+/// Two computations of the same ELBO terms (a fused op and the graph it replaces) agree: every band's terms to
+/// `tol` relative, and the gradient of the loss at `kl_weight` for every variable of `store` (or neither has one).
+pub fn check_same_terms(
+    store: &ParamStore,
+    a: &ElboTerms,
+    b: &ElboTerms,
+    kl_weight: f64,
+    tol: f64,
+) -> Result<()> {
+    for (x, y) in a.recon.iter().chain(&a.kl).zip(b.recon.iter().chain(&b.kl)) {
+        let (x, y) =
+            (x.to_dtype(DType::F64)?.to_scalar::<f64>()?, y.to_dtype(DType::F64)?.to_scalar::<f64>()?);
+        if (x - y).abs() > tol * (1.0 + y.abs()) {
+            bail!("terms differ: {x} against {y}");
+        }
+    }
+    let (ga, gb) = (a.loss(kl_weight)?.backward()?, b.loss(kl_weight)?.backward()?);
+    for (name, v) in store.vars() {
+        match (ga.get(v.as_tensor()), gb.get(v.as_tensor())) {
+            (Some(x), Some(y)) => {
+                let diff = (x - y)?.abs()?.max_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+                let scale = y.abs()?.max_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+                if diff > tol * (1.0 + scale) {
+                    bail!("{name}: gradients differ by {diff}");
+                }
+            }
+            (None, None) => {}
+            _ => bail!("{name} has a gradient on one side only"),
+        }
+    }
+    Ok(())
+}
+
+/// A fused training ELBO against the graph it replaces, in f64 on a small synthetic batch (2 bands, 3 windows of
+/// 5 frames x 4 dims; math only) with 2 samples, for each decoder variant `(residual, carry)`: residual with a
+/// learned carry (moved off its start, so its gradient is not the one at 0 alone), with a fixed carry, and
+/// plain. `make` builds the model for a variant on `store`; `fused` and `graph` compute the band ELBO's terms.
+pub fn check_fused_against_graph<M>(
+    make: impl Fn(bool, bool, &ParamStore, &BandSpec, usize) -> Result<M>,
+    fused: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
+    graph: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
+) -> Result<()> {
+    let (k, t, n, d) = (2, 5, 3, 4);
+    let windows: Vec<ndarray::Array2<f64>> = (0..n)
+        .map(|w| ndarray::Array2::from_shape_fn((t, d), |(i, c)| (0.37 * (w * 31 + i * 7 + c) as f64).sin()))
+        .collect();
+    let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
+    let spec = BandSpec::with_bands(k);
+    let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
+    for (residual, carry) in [(true, true), (true, false), (false, false)] {
+        let store = ParamStore::new(5);
+        let model = make(residual, carry, &store, &spec, d)?;
+        if carry {
+            let Some((_, w)) = store.vars().into_iter().find(|(name, _)| name.ends_with("carry")) else {
+                bail!("a learned carry, but no carry variable");
+            };
+            w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+        }
+        let ctx = || ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train: true };
+        let (a, b) = (fused(&model, &batch, &mut ctx())?, graph(&model, &batch, &mut ctx())?);
+        check_same_terms(&store, &a, &b, 0.7, 1e-10)
+            .map_err(|e| candle_core::Error::Msg(format!("residual {residual} carry {carry}: {e}")))?;
+    }
+    Ok(())
+}
 
 /// Finite band and sequence ELBOs with one non-negative KL per band, a finite IWAE bound, generation and
 /// prediction of the promised shapes, and the same draws for the same seed.
@@ -94,9 +163,9 @@ pub fn check_gradient<M: BandElbo>(
 }
 
 fn max_abs(t: &Tensor) -> Result<f64> {
-    t.abs()?.max_all()?.to_dtype(candle_core::DType::F64)?.to_scalar::<f64>()
+    t.abs()?.max_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()
 }
 
 fn all_finite(t: &Tensor) -> Result<bool> {
-    Ok(t.flatten_all()?.to_dtype(candle_core::DType::F64)?.to_vec1::<f64>()?.iter().all(|v| v.is_finite()))
+    Ok(t.flatten_all()?.to_dtype(DType::F64)?.to_vec1::<f64>()?.iter().all(|v| v.is_finite()))
 }

@@ -139,9 +139,22 @@ impl ElboKernel {
         let Sizes { t, n, hq, h, .. } = self.s;
         (GruScan { t, b: n, h: hq, reverse: false }, GruScan { t, b: n, h, reverse: false })
     }
+}
+
+impl BandElboKernel for ElboKernel {
+    type Cache<T: Real + 'static> = BandCache<T>;
+    const NAME: &'static str = "storn band elbo";
+
+    fn bands(&self) -> usize {
+        self.s.k
+    }
+
+    fn lens(&self) -> (usize, usize, usize) {
+        (self.ranges(0).1, self.s.t * self.s.n * self.s.d, self.s.t * self.s.n * self.s.z)
+    }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
-    fn band_forward<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
         let Sizes { t, n, d, z, hq, h, .. } = self.s;
         let rows = t * n;
         let b = self.band(p, j);
@@ -192,7 +205,7 @@ impl ElboKernel {
     /// Band `j`'s backward pass from the gradients `g_rec`, `g_kl` of its two outputs: its parameters'
     /// gradients written into `gp`.
     #[allow(clippy::too_many_arguments)]
-    fn band_backward<T: Real>(
+    fn backward_band<T: Real + 'static>(
         &self,
         p: &[T],
         x: &[T],
@@ -274,36 +287,5 @@ impl ElboKernel {
         if self.residual {
             put(10 + 2 * layers, &gc);
         }
-    }
-}
-
-impl BandElboKernel for ElboKernel {
-    type Cache<T: Real + 'static> = BandCache<T>;
-    const NAME: &'static str = "storn band elbo";
-
-    fn bands(&self) -> usize {
-        self.s.k
-    }
-
-    fn lens(&self) -> (usize, usize, usize) {
-        (self.ranges(0).1, self.s.t * self.s.n * self.s.d, self.s.t * self.s.n * self.s.z)
-    }
-
-    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
-        self.band_forward(p, x, eps, j)
-    }
-
-    fn backward_band<T: Real + 'static>(
-        &self,
-        p: &[T],
-        x: &[T],
-        eps: &[T],
-        cache: &BandCache<T>,
-        g_rec: T,
-        g_kl: T,
-        j: usize,
-        gp: &mut [T],
-    ) {
-        self.band_backward(p, x, eps, cache, g_rec, g_kl, j, gp)
     }
 }

@@ -237,56 +237,21 @@ mod tests {
     /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples.
     #[test]
     fn the_fused_elbo_matches_the_graph() -> Result<()> {
-        let dev = Device::Cpu;
-        let (k, t, n, d) = (2, 5, 3, 4);
-        let windows: Vec<ndarray::Array2<f64>> = (0..n)
-            .map(|w| {
-                ndarray::Array2::from_shape_fn((t, d), |(i, c)| (0.41 * (w * 29 + i * 5 + c) as f64).cos())
-            })
-            .collect();
-        let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
-        let batch = BandBatch::from_windows(&views, &BandSpec::with_bands(k), 30.0, DType::F64, &dev)?;
-        for (residual, carry) in [(true, true), (true, false), (false, false)] {
-            let cfg = StornConfig {
-                hidden: 4,
-                inference_hidden: 5,
-                latent: 3,
-                mlp_hidden: 6,
-                residual,
-                carry,
-                ..StornConfig::default()
-            };
-            let store = ParamStore::new(5);
-            let model = Storn::new(&cfg, &BandSpec::with_bands(k), d, store.var_builder(DType::F64, &dev))?;
-            if carry {
-                // A carry away from its start, so that its gradient is not the one at w = 0 alone.
-                let (_, w) =
-                    store.vars().into_iter().find(|(name, _)| name.ends_with("carry")).expect("carry");
-                w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
-            }
-            let ctx = || ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train: true };
-            let a = model.fused_terms(&batch, &mut ctx())?;
-            let b = model.graph_terms(&batch, &mut ctx(), false)?;
-            for (x, y) in a.recon.iter().chain(&a.kl).zip(b.recon.iter().chain(&b.kl)) {
-                let (x, y) = (x.to_scalar::<f64>()?, y.to_scalar::<f64>()?);
-                assert!(
-                    (x - y).abs() < 1e-10 * (1.0 + y.abs()),
-                    "residual {residual} carry {carry}: {x} vs {y}"
-                );
-            }
-            let (ga, gb) = (a.loss(0.7)?.backward()?, b.loss(0.7)?.backward()?);
-            for (name, v) in store.vars() {
-                match (ga.get(v.as_tensor()), gb.get(v.as_tensor())) {
-                    (Some(x), Some(y)) => {
-                        let diff = (x - y)?.abs()?.max_all()?.to_scalar::<f64>()?;
-                        let scale = y.abs()?.max_all()?.to_scalar::<f64>()?;
-                        assert!(diff < 1e-10 * (1.0 + scale), "{name}: gradients differ by {diff}");
-                    }
-                    (None, None) => {}
-                    _ => panic!("residual {residual} carry {carry}: {name} has a gradient on one side only"),
-                }
-            }
-        }
-        Ok(())
+        mosyn_elbo::conformance::check_fused_against_graph(
+            |residual, carry, store: &ParamStore, spec, d| {
+                let cfg = StornConfig {
+                    hidden: 4,
+                    inference_hidden: 5,
+                    latent: 3,
+                    mlp_hidden: 6,
+                    residual,
+                    carry,
+                    ..StornConfig::default()
+                };
+                Storn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))
+            },
+            |m, b, ctx| m.fused_terms(b, ctx),
+            |m, b, ctx| m.graph_terms(b, ctx, false),
+        )
     }
 }

@@ -115,9 +115,22 @@ impl ElboKernel {
     fn head(&self) -> Head {
         Head { k: 1, m: self.s.t * self.s.n, d: self.d, n: self.s.n, floor: self.floor }
     }
+}
+
+impl BandElboKernel for ElboKernel {
+    type Cache<T: Real + 'static> = BandCache<T>;
+    const NAME: &'static str = "vrnn band elbo";
+
+    fn bands(&self) -> usize {
+        self.s.k
+    }
+
+    fn lens(&self) -> (usize, usize, usize) {
+        (self.offsets().2, self.s.t * self.s.n * self.d, self.s.t * self.s.n * self.s.z)
+    }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
-    fn band_forward<T: Real>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();
@@ -160,7 +173,7 @@ impl ElboKernel {
     /// Band `j`'s backward pass from the gradients `g_rec`, `g_kl` of its two outputs: its parameters'
     /// gradients written into `gp`.
     #[allow(clippy::too_many_arguments)]
-    fn band_backward<T: Real>(
+    fn backward_band<T: Real + 'static>(
         &self,
         p: &[T],
         x: &[T],
@@ -233,36 +246,5 @@ impl ElboKernel {
         if self.residual {
             gp[carry_at + j * self.d..carry_at + (j + 1) * self.d].copy_from_slice(&gc);
         }
-    }
-}
-
-impl BandElboKernel for ElboKernel {
-    type Cache<T: Real + 'static> = BandCache<T>;
-    const NAME: &'static str = "vrnn band elbo";
-
-    fn bands(&self) -> usize {
-        self.s.k
-    }
-
-    fn lens(&self) -> (usize, usize, usize) {
-        (self.offsets().2, self.s.t * self.s.n * self.d, self.s.t * self.s.n * self.s.z)
-    }
-
-    fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
-        self.band_forward(p, x, eps, j)
-    }
-
-    fn backward_band<T: Real + 'static>(
-        &self,
-        p: &[T],
-        x: &[T],
-        eps: &[T],
-        cache: &BandCache<T>,
-        g_rec: T,
-        g_kl: T,
-        j: usize,
-        gp: &mut [T],
-    ) {
-        self.band_backward(p, x, eps, cache, g_rec, g_kl, j, gp)
     }
 }
