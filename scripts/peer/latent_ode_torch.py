@@ -4,7 +4,7 @@ backward) of the banded latent ODE at the paper's sizes, written the way a PyTor
 band (PyTorch's fused CPU kernel) over the band reversed in time, batched per-band linear layers (baddbmm) for the
 posterior, the block-diagonal dynamics (fixed oscillator blocks + MLP 96 -> 128 -> 96, tanh) and the decoders
 (96 -> 128 -> D), learned per-band output variances, torchdiffeq.odeint. Same batch as the Rust side: it reads
-`target/bench/latent_ode_batch.npy` (+ .json), which the Rust bench writes, so run that first.
+`target/bench/latent_ode_batch_k{1,3}.npy` (+ .json), which the Rust bench writes, so run that first.
 
 Usage: .venv/bin/python scripts/peer/latent_ode_torch.py [--threads 1] [--repeat 10]
 """
@@ -77,12 +77,19 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=10)
+    ap.add_argument("--bands", default="1,3")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     torch.manual_seed(1)
-    meta = json.loads((ROOT / "target/bench/latent_ode_batch.json").read_text())
+    for bands_k in a.bands.split(","):
+        run(a, int(bands_k))
+
+
+def run(a, bands_k):
+    meta = json.loads((ROOT / f"target/bench/latent_ode_batch_k{bands_k}.json").read_text())
     b, k, t, d = meta["batch"], meta["bands"], meta["frames"], meta["dims"]
-    bands = torch.from_numpy(np.load(ROOT / "target/bench/latent_ode_batch.npy")).float().reshape(b, k, t, d)
+    raw = np.load(ROOT / f"target/bench/latent_ode_batch_k{bands_k}.npy")
+    bands = torch.from_numpy(raw).float().reshape(b, k, t, d)
     ts = torch.arange(t, dtype=torch.float32) / meta["fps"]
     model = LatentOde(k, d)
     params = sum(p.numel() for p in model.parameters())
@@ -101,7 +108,7 @@ def main():
             if i >= 2:
                 times.append(time.perf_counter() - t0)
         print(
-            f"torch {name} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, nfe {nfe}, "
+            f"torch {name} k={k} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, nfe {nfe}, "
             f"fwd+bwd median {1e3 * np.median(times):.1f} ms (min {1e3 * min(times):.1f})"
         )
 

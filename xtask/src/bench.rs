@@ -107,7 +107,12 @@ const PEERS: [Peer; 4] = [
     (
         &["scripts/peer/latent_ode_torch.py", "--threads", "1"],
         "train_step",
-        &[("train_step_rk4", "torch rk4 threads 1"), ("train_step_dopri5", "torch dopri5 threads 1")],
+        &[
+            ("train_step_rk4/1", "torch rk4 k=1 threads 1"),
+            ("train_step_rk4/3", "torch rk4 k=3 threads 1"),
+            ("train_step_dopri5/1", "torch dopri5 k=1 threads 1"),
+            ("train_step_dopri5/3", "torch dopri5 k=3 threads 1"),
+        ],
     ),
     (
         &["scripts/peer/recurrent_torch.py", "--threads", "1"],

@@ -1,9 +1,9 @@
-//! One training step (band ELBO forward + backward) of the banded latent ODE at the paper's sizes — 3 bands,
+//! One training step (band ELBO forward + backward) of the banded latent ODE at the paper's sizes — 1 or 3 bands,
 //! latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D — on 32 real CMU windows of 64
 //! frames (30 fps, D = 76 model dimensions, unwrapped Euler angles): RK4 with one step per frame (252 function
 //! evaluations on both sides) and dopri5 at rtol 1e-3, atol 1e-4.
 //! The peer is `scripts/peer/latent_ode_torch.py`, which reads the same batch from
-//! `target/bench/latent_ode_batch.npy` (written here) and builds the same model in PyTorch + torchdiffeq.
+//! `target/bench/latent_ode_batch_k{1,3}.npy` (written here) and builds the same model in PyTorch + torchdiffeq.
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-latent-ode`.
 #![allow(clippy::print_stderr)]
 
@@ -25,21 +25,22 @@ fn main() {
 const BATCH: usize = 32;
 const FRAMES: usize = 64;
 
-fn batch() -> BandBatch {
+/// `BATCH` windows in `k` bands; also written for the peer.
+fn batch(k: usize) -> BandBatch {
     let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
     let b =
-        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(3), w.fps, DType::F32, &Device::Cpu)
+        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(k), w.fps, DType::F32, &Device::Cpu)
             .unwrap();
     // The peer's input: bands (B, K, T, D) as (B K, T, D) f64, plus the rate in the sidecar.
     let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
     let (n, k, t, d) = b.bands.dims4().unwrap();
     let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    write_peer_batch(&out, "latent_ode_batch", v, [n, k, t, d], b.fps).unwrap();
+    write_peer_batch(&out, &format!("latent_ode_batch_k{k}"), v, [n, k, t, d], b.fps).unwrap();
     b
 }
 
-fn step(method: OdeMethod, bencher: divan::Bencher<'_, '_>) {
-    let b = batch();
+fn step(method: OdeMethod, bands: usize, bencher: divan::Bencher<'_, '_>) {
+    let b = batch(bands);
     let cfg =
         LatentOdeConfig { method, step: 1.0 / b.fps, rtol: 1e-3, atol: 1e-4, ..LatentOdeConfig::paper() };
     let store = ParamStore::new(1);
@@ -48,7 +49,7 @@ fn step(method: OdeMethod, bencher: divan::Bencher<'_, '_>) {
     let mut ctx = ElboCtx { rng: SeededRng::new(3), kl_weight: 1.0, samples: 1, train: true };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
     eprintln!(
-        "latent ODE {method:?}: {} parameters, loss {:.4}, nfe {}",
+        "latent ODE {method:?} k={bands}: {} parameters, loss {:.4}, nfe {}",
         store.count(),
         loss.to_scalar::<f32>().unwrap(),
         model.last_nfe()
@@ -59,12 +60,12 @@ fn step(method: OdeMethod, bencher: divan::Bencher<'_, '_>) {
     });
 }
 
-#[divan::bench(sample_count = 10)]
-fn train_step_rk4(bencher: divan::Bencher<'_, '_>) {
-    step(OdeMethod::Rk4, bencher);
+#[divan::bench(args = [1, 3], sample_count = 10)]
+fn train_step_rk4(bencher: divan::Bencher<'_, '_>, bands: usize) {
+    step(OdeMethod::Rk4, bands, bencher);
 }
 
-#[divan::bench(sample_count = 10)]
-fn train_step_dopri5(bencher: divan::Bencher<'_, '_>) {
-    step(OdeMethod::Dopri5, bencher);
+#[divan::bench(args = [1, 3], sample_count = 10)]
+fn train_step_dopri5(bencher: divan::Bencher<'_, '_>, bands: usize) {
+    step(OdeMethod::Dopri5, bands, bencher);
 }
