@@ -83,14 +83,6 @@ impl Carry {
     }
 }
 
-/// `f` (a per-band map on `(K, M, in)`) applied to every frame of `x` (`(K, T, N, in)`): `(K, T, N, out)`.
-pub fn per_frame(x: &Tensor, f: impl Fn(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
-    let (k, t, n, w) = x.dims4()?;
-    let y = f(&x.reshape((k, t * n, w))?)?;
-    let out = y.dims()[2];
-    y.reshape((k, t, n, out))
-}
-
 /// A Gaussian head's output `(..., 2 W)` as the mean (first half) and floored variance (softplus of the second
 /// half, plus `floor`), each `(..., W)`.
 pub fn gaussian_head(raw: &Tensor, floor: f64) -> Result<(Tensor, Tensor)> {
