@@ -106,10 +106,32 @@ pub fn check_contract<M: BandElbo>(model: &M, batch: &BandBatch) -> Result<()> {
         if max_abs(&(&g.mean - &again.mean)?)? != 0.0 || !all_finite(&g.mean)? {
             bail!("{}: generation with one seed is not reproducible or not finite", M::NAME);
         }
+        if let (Some(x), Some(y)) = (&g.draws, &again.draws) {
+            check_draws(M::NAME, &g, x, y)?;
+        }
     }
     let p = model.predict(batch, 7, 3, &mut ctx)?;
     if p.mean.dims() != [b * 3, k, 7, d] || !all_finite(&p.mean)? {
         bail!("{}: prediction {:?}", M::NAME, p.mean.dims());
+    }
+    Ok(())
+}
+
+/// An autoregressive model's ancestral draws `x` (and `again`, the same seed's): of the means' shape,
+/// reproducible, and draws of the frames' Gaussians: each frame's mean was computed after the draws before it, so
+/// the standardised residuals `(x - mean) / σ` have mean about 0 and variance about 1.
+fn check_draws(name: &str, g: &crate::BandGaussians, x: &Tensor, again: &Tensor) -> Result<()> {
+    if x.dims() != g.mean.dims() || max_abs(&(x - again)?)? != 0.0 || !all_finite(x)? {
+        bail!("{name}: draws {:?} for means {:?}, or not reproducible", x.dims(), g.mean.dims());
+    }
+    let r = ((x - &g.mean)? / g.var.sqrt()?)?.flatten_all()?.to_dtype(DType::F64)?.to_vec1::<f64>()?;
+    let n = r.len() as f64;
+    let mean = r.iter().sum::<f64>() / n;
+    let var = r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    if r.len() >= 100 && (mean.abs() > 5.0 / n.sqrt() || !(0.8..1.25).contains(&var)) {
+        bail!(
+            "{name}: draws are not the frames' Gaussians' (standardised mean {mean}, variance {var}, n {n})"
+        );
     }
     Ok(())
 }

@@ -37,6 +37,10 @@ pub struct BandGaussians {
     pub mean: Tensor,
     /// Variances (floored).
     pub var: Tensor,
+    /// The draws an autoregressive model fed back while it generated these frames (`(N, K, F, D)`): its
+    /// ancestral sample, of which `mean` is each frame's expectation given the draws before it. `None` for a
+    /// model whose frames are independent given the latent (the latent ODE).
+    pub draws: Option<Tensor>,
 }
 
 impl BandGaussians {
@@ -45,8 +49,12 @@ impl BandGaussians {
         Ok((self.mean.sum(1)?, self.var.sum(1)?))
     }
 
-    /// A draw of `x` from the combined Gaussian, `(N, F, D)`.
+    /// A draw of `x`, `(N, F, D)`: the model's own ancestral draws summed over bands where it has them, else a
+    /// draw from the combined Gaussian of every frame.
     pub fn sample(&self, rng: &mut SeededRng) -> Result<Tensor> {
+        if let Some(d) = &self.draws {
+            return d.sum(1);
+        }
         let (m, v) = self.combined()?;
         let eps = rng.normal_tensor(m.shape(), m.dtype(), m.device())?;
         m + (v.sqrt()? * eps)?

@@ -169,6 +169,7 @@ impl FrameGaussians {
         Ok(BandGaussians {
             mean: mean.permute((2, 0, 1, 3))?.contiguous()?,
             var: var.permute((2, 0, 1, 3))?.contiguous()?,
+            draws: None,
         })
     }
 }
@@ -179,6 +180,7 @@ impl FrameGaussians {
 pub struct Ancestral {
     raws: Vec<Tensor>,
     offsets: Vec<Tensor>,
+    draws: Vec<Tensor>,
     floor: f64,
     carry: Option<Carry>,
 }
@@ -186,8 +188,9 @@ pub struct Ancestral {
 impl Ancestral {
     /// Room for `frames` frames of heads with variance floor `floor`, residual with `carry`.
     pub fn new(frames: usize, floor: f64, carry: Option<&Carry>) -> Self {
-        let (raws, offsets) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
-        Ancestral { raws, offsets, floor, carry: carry.cloned() }
+        let (raws, offsets, draws) =
+            (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::with_capacity(frames));
+        Ancestral { raws, offsets, draws, floor, carry: carry.cloned() }
     }
 
     /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
@@ -200,14 +203,18 @@ impl Ancestral {
             self.offsets.push(o);
         }
         self.raws.push(raw);
+        self.draws.push(x.clone());
         Ok(x)
     }
 
-    /// The frames' Gaussians, band-major `(K, T, N, ·)`.
-    pub fn finish(self) -> Result<FrameGaussians> {
+    /// The frames' Gaussians with the draws that were fed back (the ancestral sample).
+    pub fn finish(self) -> Result<BandGaussians> {
         let offset =
             if self.carry.is_some() { Some(Offset::Frames(Tensor::stack(&self.offsets, 1)?)) } else { None };
-        Ok(FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset })
+        let g = FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset };
+        // (K, N, D) per frame -> (N, K, F, D).
+        let draws = Tensor::stack(&self.draws, 2)?.permute((1, 0, 2, 3))?.contiguous()?;
+        Ok(BandGaussians { draws: Some(draws), ..g.into_band_gaussians()? })
     }
 }
 

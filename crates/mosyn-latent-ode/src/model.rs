@@ -193,7 +193,7 @@ impl LatentOde {
             Some(r) => r.unsqueeze(0)?.broadcast_as(mean.shape())?.contiguous()?,
             None => out.narrow(3, d, d)?.contiguous()?,
         };
-        Ok(BandGaussians { mean, var: floored_variance(&raw, self.cfg.var_floor)? })
+        Ok(BandGaussians { mean, var: floored_variance(&raw, self.cfg.var_floor)?, draws: None })
     }
 
     /// Encode, sample `s` latents per window, solve, decode: `(Gaussians, mu, logvar, z0)`.
@@ -318,7 +318,11 @@ impl BandElbo for LatentOde {
         let (z0, _) = self.sample(&mu, &logvar, samples, ctx)?;
         let c = context.frames();
         let g = self.decode(&self.solve(&z0, c + horizon, context.fps)?)?;
-        Ok(BandGaussians { mean: g.mean.narrow(2, c, horizon)?, var: g.var.narrow(2, c, horizon)? })
+        Ok(BandGaussians {
+            mean: g.mean.narrow(2, c, horizon)?,
+            var: g.var.narrow(2, c, horizon)?,
+            draws: None,
+        })
     }
 
     /// Per-band output variances start at the variance of each band and dimension in the first batch.

@@ -11,7 +11,7 @@
 //!
 //! Training needs no per-frame graph: both GRUs are whole-sequence ops with a hand-written backward
 //! ([`band_gru_scan`]), and the maps around them are batched over all frames. Generation feeds each frame's
-//! mean back as `x_{t-1}`.
+//! draw back as `x_{t-1}` (ancestral sampling); those draws come back with the means.
 
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
@@ -145,7 +145,7 @@ impl Storn {
         mut x_prev: Tensor,
         frames: usize,
         rng: &mut SeededRng,
-    ) -> Result<FrameGaussians> {
+    ) -> Result<BandGaussians> {
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref());
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
@@ -202,7 +202,7 @@ impl BandElbo for Storn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, &mut ctx.rng)?.into_band_gaussians()
+        self.run_prior(h, x, frames, &mut ctx.rng)
     }
 
     /// `E_q[z_t]` of every window and frame.
@@ -224,7 +224,7 @@ impl BandElbo for Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, &mut ctx.rng)?.into_band_gaussians()
+        self.run_prior(h, x, horizon, &mut ctx.rng)
     }
 }
 

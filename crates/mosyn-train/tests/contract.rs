@@ -1,5 +1,6 @@
 //! The `BandElbo` contract for every model on real embedded CMU windows (`mosyn_elbo::conformance`): finite
-//! terms with KL >= 0, IWAE, generation and prediction shapes, reproducible draws; the one-band identity of the
+//! terms with KL >= 0, IWAE, generation and prediction shapes, reproducible draws, the recurrent models' ancestral
+//! draws consistent with their means; the one-band identity of the
 //! sequence ELBO; and the gradient of the whole band ELBO against finite differences (f64, tiny models).
 
 use candle_core::{DType, Device, Result};
@@ -49,6 +50,13 @@ fn conforms<M: BandElbo>(tiny: &M::Config, min_checked: usize) -> Result<()> {
     Ok(())
 }
 
+/// Whether the default model's generation returns its ancestral draws (checked by `check_contract` when it does).
+fn has_draws<M: BandElbo>() -> Result<bool> {
+    let b = batch(2, 6, usize::MAX, 3, DType::F32);
+    let (m, _) = model::<M>(&M::Config::default(), &b, 1, DType::F32)?;
+    Ok(m.generate(2, 5, b.fps, &mut mosyn_elbo::ElboCtx::eval(1))?.draws.is_some())
+}
+
 fn tiny_latent_ode(learned_prior: bool) -> LatentOdeConfig {
     LatentOdeConfig {
         latent: 3,
@@ -72,6 +80,10 @@ fn the_latent_ode_conforms() -> Result<()> {
     let (m, _) = model::<LatentOde>(&LatentOdeConfig::default(), &b, 1, DType::F32)?;
     m.elbo(&b, &mut mosyn_elbo::ElboCtx::eval(1))?;
     assert!(m.last_nfe() > 0);
+    assert!(
+        !has_draws::<LatentOde>()?,
+        "the latent ODE's frames are independent given z0: no draws fed back"
+    );
     Ok(())
 }
 
@@ -80,6 +92,7 @@ fn the_latent_ode_conforms() -> Result<()> {
 fn the_vrnn_conforms() -> Result<()> {
     let tiny = VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() };
     assert!(tiny.residual && tiny.carry);
+    assert!(has_draws::<Vrnn>()?);
     conforms::<Vrnn>(&tiny, 30)?;
     conforms::<Vrnn>(&VrnnConfig { carry: false, ..tiny.clone() }, 30)?;
     conforms::<Vrnn>(&VrnnConfig { residual: false, ..tiny }, 30)
@@ -91,6 +104,7 @@ fn the_storn_conforms() -> Result<()> {
     let tiny =
         StornConfig { hidden: 5, inference_hidden: 4, latent: 3, mlp_hidden: 4, ..StornConfig::default() };
     assert!(tiny.residual && tiny.carry);
+    assert!(has_draws::<Storn>()?);
     conforms::<Storn>(&tiny, 30)?;
     conforms::<Storn>(&StornConfig { carry: false, ..tiny.clone() }, 30)?;
     conforms::<Storn>(&StornConfig { residual: false, ..tiny }, 30)

@@ -58,7 +58,9 @@ impl Default for RunConfig {
 /// What `sample` and `predict` share: where to write, which weights, which draws.
 #[derive(clap::Args, Debug)]
 pub struct DrawArgs {
-    /// Add the decoders' noise (default: the mean of each Gaussian, the paper's "maximum likelihood" sequences).
+    /// Write draws: for the VRNN and STORN the frames they fed back while generating (their ancestral samples),
+    /// for the latent ODE each frame's Gaussian drawn from (default: the mean of each Gaussian, the paper's
+    /// "maximum likelihood" sequences).
     #[arg(long)]
     pub noise: bool,
     /// Seed of the latent draws.

@@ -82,7 +82,9 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let fps = data.train.first().map_or(1.0, |t| t.fps);
     let mut ctx = ElboCtx::eval(a.draw.seed);
     let g = model.generate(a.n, a.frames, fps, &mut ctx)?;
-    let xs = frames_of(&g, a.draw.noise, &mut ctx.rng)?;
+    let means = frames_of(&g, false, &mut ctx.rng)?;
+    let draws = frames_of(&g, true, &mut ctx.rng)?;
+    let xs = if a.draw.noise { &draws } else { &means };
     let mut reps = Vec::new();
     for (i, x) in xs.iter().enumerate() {
         reps.push(write_motion(&a.draw.out, &format!("sample_{i:03}"), &data, fps, x)?);
@@ -101,9 +103,16 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
                 .map(move |s| t.x.slice(ndarray::s![s..s + a.frames, ..]).to_owned())
         })
         .collect();
-    let gen_stats = motion_stats(&xs, &c.bands)?;
+    let gen_stats = motion_stats(xs, &c.bands)?;
     let ref_stats = if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) };
-    let stats = serde_json::json!({ "samples": gen_stats, "reference": ref_stats, "noise": a.draw.noise });
+    // `samples` are the frames written; `means` and `draws` both kinds, for the report.
+    let stats = serde_json::json!({
+        "samples": gen_stats,
+        "means": motion_stats(&means, &c.bands)?,
+        "draws": motion_stats(&draws, &c.bands)?,
+        "reference": ref_stats,
+        "noise": a.draw.noise,
+    });
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let channels = plot_channels(&data);
     let panels = reps

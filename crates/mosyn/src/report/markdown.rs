@@ -134,37 +134,42 @@ fn observations(res: &Value) -> Vec<String> {
             format!("At {t} ms zero velocity scores {z:.3}; better: {}.", beat.join(", "))
         });
     }
-    // Generation.
-    let (mut like, mut unlike) = (Vec::new(), Vec::new());
-    for r in &rows {
-        let (Some(sp), Some(va)) =
-            (stat(&r["generation"]["speed_ratio"]), stat(&r["generation"]["variance_ratio"]))
-        else {
-            continue;
-        };
-        let e: Vec<f64> = r["generation"]["band_energy_ratio"]
-            .as_array()
-            .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
-            .unwrap_or_default();
-        let within = |x: f64| (0.5..=2.0).contains(&x);
-        let text = format!(
-            "{} (speed {:.2}x, variance {:.2}x, band energy {})",
-            name(r),
-            sp.mean,
-            va.mean,
-            e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
-        );
-        if within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x)) {
-            like.push(text);
-        } else {
-            unlike.push(text);
+    // Generation, of the means and of the ancestral draws.
+    for (key, what) in [("generation", "means"), ("generation_draws", "ancestral draws")] {
+        let (mut like, mut unlike) = (Vec::new(), Vec::new());
+        for r in &rows {
+            let g = &r[key];
+            let (Some(sp), Some(va)) = (stat(&g["speed_ratio"]), stat(&g["variance_ratio"])) else {
+                continue;
+            };
+            let e: Vec<f64> = g["band_energy_ratio"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
+                .unwrap_or_default();
+            let within = |x: f64| (0.5..=2.0).contains(&x);
+            let text = format!(
+                "{} (speed {:.2}x, variance {:.2}x, band energy {})",
+                name(r),
+                sp.mean,
+                va.mean,
+                e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
+            );
+            if within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x)) {
+                like.push(text);
+            } else {
+                unlike.push(text);
+            }
         }
-    }
-    if !like.is_empty() {
-        obs.push(format!("Unconditional samples within 2x of the test data in speed, variance and every band's energy: {}.", like.join("; ")));
-    }
-    if !unlike.is_empty() {
-        obs.push(format!("Outside 2x somewhere: {}.", unlike.join("; ")));
+        if !like.is_empty() {
+            obs.push(format!(
+                "Unconditional samples ({what}) within 2x of the test data in speed, variance and every band's \
+                 energy: {}.",
+                like.join("; ")
+            ));
+        }
+        if !unlike.is_empty() {
+            obs.push(format!("Samples ({what}) outside 2x somewhere: {}.", unlike.join("; ")));
+        }
     }
     obs
 }
@@ -337,19 +342,30 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          statistic to the test data's (1 = like the data; below 1: too still, above: too lively).\n",
         s["gen_n"], s["gen_frames"]
     );
-    let _ = writeln!(out, "| model | mean joint speed | variance | band energy (base, then textures) |");
-    let _ = writeln!(out, "|---|---:|---:|---|");
+    let _ = writeln!(
+        out,
+        "Two kinds of frames: the **means** of each frame's Gaussian (the paper's \"maximum likelihood\" sequences, \
+         what `mosyn sample` writes by default) and the **ancestral draws** (`--noise`: the frames the VRNN and \
+         STORN fed back while generating; for the latent ODE, each frame drawn from its Gaussian).\n"
+    );
+    let _ = writeln!(
+        out,
+        "| model | speed (means) | variance (means) | band energy (means) | speed (draws) | variance (draws) | \
+         band energy (draws) |"
+    );
+    let _ = writeln!(out, "|---|---:|---:|---|---:|---:|---|");
     for r in &rows {
-        let g = &r["generation"];
-        let e: Vec<String> =
-            g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
+        let cells = |g: &Value| {
+            let e: Vec<String> =
+                g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
+            format!("{} | {} | {}", show(&g["speed_ratio"], 2), show(&g["variance_ratio"], 2), e.join(" / "))
+        };
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} |",
+            "| {} | {} | {} |",
             name(r),
-            show(&g["speed_ratio"], 2),
-            show(&g["variance_ratio"], 2),
-            e.join(" / ")
+            cells(&r["generation"]),
+            cells(&r["generation_draws"])
         );
     }
     out.push('\n');

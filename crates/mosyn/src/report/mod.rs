@@ -211,19 +211,32 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             .collect()
     };
     let motions: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
-    let ratio = |k: &str| -> Vec<f64> {
-        motions.iter().filter_map(|m| Some(num(&m["samples"][k])? / num(&m["reference"][k])?)).collect()
-    };
-    let energy: Vec<Vec<f64>> = motions
-        .iter()
-        .map(|m| {
-            nums(&m["samples"]["band_energy"])
-                .iter()
-                .zip(nums(&m["reference"]["band_energy"]))
-                .map(|(s, r)| s / r)
-                .collect()
+    // The generated frames' movement against the test windows': of the means (`means`, or `samples` in files
+    // from before both were recorded) and of the ancestral draws.
+    let movement = |kind: &str| -> Value {
+        let of = |m: &Value| {
+            if kind == "means" && m.get("means").is_none() { m["samples"].clone() } else { m[kind].clone() }
+        };
+        let ratio = |k: &str| -> Vec<f64> {
+            motions.iter().filter_map(|m| Some(num(&of(m)[k])? / num(&m["reference"][k])?)).collect()
+        };
+        let energy: Vec<Vec<f64>> = motions
+            .iter()
+            .map(|m| {
+                nums(&of(m)["band_energy"])
+                    .iter()
+                    .zip(nums(&m["reference"]["band_energy"]))
+                    .map(|(s, r)| s / r)
+                    .collect()
+            })
+            .filter(|e: &Vec<f64>| !e.is_empty())
+            .collect();
+        json!({
+            "speed_ratio": opt_stat(ratio("speed")),
+            "variance_ratio": opt_stat(ratio("variance")),
+            "band_energy_ratio": stats_json(&stats_of(&energy)),
         })
-        .collect();
+    };
     let samples = benches.first().and_then(|b| {
         b["errors"]
             .as_object()?
@@ -265,11 +278,8 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             "mmfde": opt_stat(over_actions("multimodal", "mmfde")),
             "pseudo_per_window": opt_stat(over_actions("multimodal", "pseudo_per_window")),
         },
-        "generation": {
-            "speed_ratio": opt_stat(ratio("speed")),
-            "variance_ratio": opt_stat(ratio("variance")),
-            "band_energy_ratio": stats_json(&stats_of(&energy)),
-        },
+        "generation": movement("means"),
+        "generation_draws": movement("draws"),
         "train_seconds": opt_stat(seconds),
     })
 }
