@@ -76,7 +76,24 @@ fn init_logging() {
         .try_init();
 }
 
+/// A build for x86-64-v3 (`.cargo/config.toml`) on a CPU without AVX2 or FMA: say so rather than die of an
+/// illegal instruction later (this check runs before any of the kernels).
+fn cpu_lacks_build_features() -> Option<&'static str> {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    if !(std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")) {
+        return Some(
+            "this mosyn was built for x86-64-v3 (AVX2, FMA), which this CPU lacks; rebuild with \
+                     RUSTFLAGS=\"-C target-cpu=x86-64\"",
+        );
+    }
+    None
+}
+
 fn main() -> ExitCode {
+    if let Some(why) = cpu_lacks_build_features() {
+        eprintln!("mosyn: error: {why}");
+        return ExitCode::FAILURE;
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
