@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
 """PyTorch + torchdiffeq peer of `cargo bench -p mosyn-latent-ode`: one training step (band ELBO forward +
-backward) of the banded latent ODE at the paper's sizes, written the way a PyTorch user would: one nn.GRU per
-band (PyTorch's fused CPU kernel) over the band reversed in time, batched per-band linear layers (baddbmm) for the
-posterior, the block-diagonal dynamics (fixed oscillator blocks + MLP 96 -> 128 -> 96, tanh) and the decoders
-(96 -> 128 -> D), learned per-band output variances, torchdiffeq.odeint. Same batch as the Rust side: it reads
-`target/bench/latent_ode_batch_k{1,3}.npy` (+ .json), which the Rust bench writes, so run that first.
+backward) of the banded latent ODE at mosyn's `paper` and `small` presets, written the way a PyTorch user would:
+one nn.GRU per band (PyTorch's fused CPU kernel) over the band reversed in time, batched per-band linear layers
+(baddbmm) for the posterior, the block-diagonal dynamics (fixed oscillator blocks + an MLP, tanh, with the
+field's component along z removed: the norm-preserving flow both presets use) and the decoders, learned per-band
+output variances, torchdiffeq.odeint. Sizes per band:
+- paper: GRU 128, latent 96, field 96 -> 128 -> 96, decoder 96 -> 128 -> D;
+- small: GRU 64, latent 16, field 16 -> 64 -> 64 -> 16, decoder 16 -> 64 -> D.
+Same batch as the Rust side: it reads `target/bench/latent_ode_batch_k{1,3}.npy` (+ .json), which the Rust
+bench writes, so run that first.
 
-Usage: .venv/bin/python scripts/peer/latent_ode_torch.py [--threads 1] [--repeat 10]
+Usage: .venv/bin/python scripts/peer/latent_ode_torch.py [--threads 1] [--repeat 10] [--presets paper,small]
+    [--bands 1,3]
 """
 import argparse
 import json
@@ -36,26 +41,34 @@ def oscillators(k, l, lo, hi):
     return r.expand(k, l, l).contiguous()
 
 
+# Per preset: latent, GRU, field hidden widths, decoder hidden.
+PRESETS = {"paper": (96, 128, [128], 128), "small": (16, 64, [64, 64], 64)}
+
+
 class Dynamics(torch.nn.Module):
-    def __init__(self, k, l, h):
+    def __init__(self, k, l, hidden):
         super().__init__()
-        self.mlp = BandMlp(k, [l, h, l])
+        self.mlp = BandMlp(k, [l, *hidden, l])
         self.register_buffer("rot", oscillators(k, l, 0.25, 4.0))
         self.nfe = 0
 
     def forward(self, t, z):  # (K, N, L)
         self.nfe += 1
-        return torch.bmm(z, self.rot) + self.mlp(z)
+        f = torch.bmm(z, self.rot) + self.mlp(z)
+        # Norm-preserving: f less its component along z.
+        zz = (z * z).sum(-1, keepdim=True) + 1e-6
+        return f - z * ((f * z).sum(-1, keepdim=True) / zz)
 
 
 class LatentOde(torch.nn.Module):
-    def __init__(self, k, d, latent=96, hidden=128):
+    def __init__(self, k, d, preset):
         super().__init__()
+        latent, gru, field, dec = PRESETS[preset]
         self.k, self.l = k, latent
-        self.enc = torch.nn.ModuleList(torch.nn.GRU(d, hidden, batch_first=True) for _ in range(k))
-        self.post = BandLinear(k, hidden, 2 * latent)
-        self.dyn = Dynamics(k, latent, hidden)
-        self.dec = BandMlp(k, [latent, hidden, d])
+        self.enc = torch.nn.ModuleList(torch.nn.GRU(d, gru, batch_first=True) for _ in range(k))
+        self.post = BandLinear(k, gru, 2 * latent)
+        self.dyn = Dynamics(k, latent, field)
+        self.dec = BandMlp(k, [latent, dec, d])
         self.raw_var = torch.nn.Parameter(torch.zeros(k, 1, d))
 
     def loss(self, bands, ts, method, options):
@@ -78,20 +91,22 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--bands", default="1,3")
+    ap.add_argument("--presets", default="paper,small")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     torch.manual_seed(1)
-    for bands_k in a.bands.split(","):
-        run(a, int(bands_k))
+    for preset in a.presets.split(","):
+        for bands_k in a.bands.split(","):
+            run(a, preset, int(bands_k))
 
 
-def run(a, bands_k):
+def run(a, preset, bands_k):
     meta = json.loads((ROOT / f"target/bench/latent_ode_batch_k{bands_k}.json").read_text())
     b, k, t, d = meta["batch"], meta["bands"], meta["frames"], meta["dims"]
     raw = np.load(ROOT / f"target/bench/latent_ode_batch_k{bands_k}.npy")
     bands = torch.from_numpy(raw).float().reshape(b, k, t, d)
     ts = torch.arange(t, dtype=torch.float32) / meta["fps"]
-    model = LatentOde(k, d)
+    model = LatentOde(k, d, preset)
     params = sum(p.numel() for p in model.parameters())
     for name, method, options in [
         ("rk4", "rk4", dict(options=dict(step_size=1 / meta["fps"]))),
@@ -108,7 +123,7 @@ def run(a, bands_k):
             if i >= 2:
                 times.append(time.perf_counter() - t0)
         print(
-            f"torch {name} k={k} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, nfe {nfe}, "
+            f"torch {name} {preset}/{k} threads {a.threads}: {params} parameters, loss {loss.item():.4f}, nfe {nfe}, "
             f"fwd+bwd median {1e3 * np.median(times):.1f} ms (min {1e3 * min(times):.1f})"
         )
 

@@ -108,10 +108,14 @@ const PEERS: [Peer; 4] = [
         &["scripts/peer/latent_ode_torch.py", "--threads", "1"],
         "train_step",
         &[
-            ("train_step_rk4/1", "torch rk4 k=1 threads 1"),
-            ("train_step_rk4/3", "torch rk4 k=3 threads 1"),
-            ("train_step_dopri5/1", "torch dopri5 k=1 threads 1"),
-            ("train_step_dopri5/3", "torch dopri5 k=3 threads 1"),
+            ("train_step_rk4/paper/1", "torch rk4 paper/1 threads 1"),
+            ("train_step_rk4/paper/3", "torch rk4 paper/3 threads 1"),
+            ("train_step_rk4/small/1", "torch rk4 small/1 threads 1"),
+            ("train_step_rk4/small/3", "torch rk4 small/3 threads 1"),
+            ("train_step_dopri5/paper/1", "torch dopri5 paper/1 threads 1"),
+            ("train_step_dopri5/paper/3", "torch dopri5 paper/3 threads 1"),
+            ("train_step_dopri5/small/1", "torch dopri5 small/1 threads 1"),
+            ("train_step_dopri5/small/3", "torch dopri5 small/3 threads 1"),
         ],
     ),
     (

@@ -1,7 +1,9 @@
-//! One training step (band ELBO forward + backward) of the banded latent ODE at the paper's sizes — 1 or 3 bands,
-//! latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D — on 32 real CMU windows of 64
-//! frames (30 fps, D = 76 model dimensions, unwrapped Euler angles): RK4 with one step per frame (252 function
-//! evaluations on both sides) and dopri5 at rtol 1e-3, atol 1e-4.
+//! One training step (band ELBO forward + backward) of the banded latent ODE at two presets and 1 or 3 bands —
+//! `paper` (latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D) and `small` (the
+//! default: latent 16, GRU 64, ODE MLP 16 -> 64 -> 64 -> 16, decoder 16 -> 64 -> D), both with the
+//! norm-preserving field and fixed oscillators — on 32 real CMU windows of 64 frames (30 fps, D = 76 model
+//! dimensions, unwrapped Euler angles): RK4 with one step per frame (252 function evaluations on both sides) and
+//! dopri5 at rtol 1e-3, atol 1e-4.
 //! The peer is `scripts/peer/latent_ode_torch.py`, which reads the same batch from
 //! `target/bench/latent_ode_batch_k{1,3}.npy` (written here) and builds the same model in PyTorch + torchdiffeq.
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-latent-ode`.
@@ -39,17 +41,22 @@ fn batch(k: usize) -> BandBatch {
     b
 }
 
-fn step(method: OdeMethod, bands: usize, bencher: divan::Bencher<'_, '_>) {
+/// The cases: preset / bands.
+const CASES: [&str; 4] = ["paper/1", "paper/3", "small/1", "small/3"];
+
+fn step(method: OdeMethod, case: &str, bencher: divan::Bencher<'_, '_>) {
+    let (preset, bands) = case.split_once('/').expect("preset/bands");
+    let bands: usize = bands.parse().expect("bands");
     let b = batch(bands);
-    let cfg =
-        LatentOdeConfig { method, step: 1.0 / b.fps, rtol: 1e-3, atol: 1e-4, ..LatentOdeConfig::paper() };
+    let base = LatentOdeConfig::preset(preset).expect("preset");
+    let cfg = LatentOdeConfig { method, step: 1.0 / b.fps, rtol: 1e-3, atol: 1e-4, ..base };
     let store = ParamStore::new(1);
     let model = LatentOde::new(&cfg, &b.spec, b.dims(), store.var_builder(DType::F32, &Device::Cpu)).unwrap();
     model.init_from_data(&b, &store).unwrap();
     let mut ctx = ElboCtx { rng: SeededRng::new(3), kl_weight: 1.0, samples: 1, train: true };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
     eprintln!(
-        "latent ODE {method:?} k={bands}: {} parameters, loss {:.4}, nfe {}",
+        "latent ODE {method:?} {case}: {} parameters, loss {:.4}, nfe {}",
         store.count(),
         loss.to_scalar::<f32>().unwrap(),
         model.last_nfe()
@@ -60,12 +67,12 @@ fn step(method: OdeMethod, bands: usize, bencher: divan::Bencher<'_, '_>) {
     });
 }
 
-#[divan::bench(args = [1, 3], sample_count = 10)]
-fn train_step_rk4(bencher: divan::Bencher<'_, '_>, bands: usize) {
-    step(OdeMethod::Rk4, bands, bencher);
+#[divan::bench(args = CASES, sample_count = 10)]
+fn train_step_rk4(bencher: divan::Bencher<'_, '_>, case: &str) {
+    step(OdeMethod::Rk4, case, bencher);
 }
 
-#[divan::bench(args = [1, 3], sample_count = 10)]
-fn train_step_dopri5(bencher: divan::Bencher<'_, '_>, bands: usize) {
-    step(OdeMethod::Dopri5, bands, bencher);
+#[divan::bench(args = CASES, sample_count = 10)]
+fn train_step_dopri5(bencher: divan::Bencher<'_, '_>, case: &str) {
+    step(OdeMethod::Dopri5, case, bencher);
 }
