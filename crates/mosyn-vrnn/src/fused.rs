@@ -18,7 +18,7 @@ use mosyn_elbo::layers::kernels::{
 };
 
 const OP: &str = "vrnn filter";
-use ndarray::ArrayViewMut2;
+use ndarray::{ArrayView2, ArrayViewMut2};
 
 /// Sizes: bands, frames, rows, GRU state, encoder width, latent, features.
 #[derive(Debug, Clone, Copy)]
@@ -232,23 +232,24 @@ pub(crate) fn forward_band<T: Real>(
     c
 }
 
-/// `acc (rows x cols) = x^T y` summed over all frames' rows: `x` is `(R, rows)`, `y` is `(R, cols)`.
-fn weight_grad<T: Real>(x: &[T], y: &[T], r: usize, rows: usize, cols: usize, acc: &mut [T]) {
-    gemm(
-        T::one(),
-        &view(x, r, rows).t(),
-        &view(y, r, cols),
-        T::zero(),
-        &mut ArrayViewMut2::from_shape((rows, cols), acc).expect("size"),
-    );
+/// `acc (rows x cols) = x^T y` summed over all frames' rows: `x` is `(R, rows)`, `y` is `(R, cols)`, either
+/// strided (columns of wider rows).
+fn weight_grad<T: Real>(x: ArrayView2<'_, T>, y: ArrayView2<'_, T>, acc: &mut [T]) {
+    let (rows, cols) = (x.ncols(), y.ncols());
+    gemm(T::one(), &x.t(), &y, T::zero(), &mut ArrayViewMut2::from_shape((rows, cols), acc).expect("size"));
 }
 
-fn col_sums<T: Real>(y: &[T], cols: usize, acc: &mut [T]) {
-    for row in y.chunks_exact(cols) {
+fn col_sums<T: Real>(y: ArrayView2<'_, T>, acc: &mut [T]) {
+    for row in y.rows() {
         for (a, v) in acc.iter_mut().zip(row) {
             *a += *v;
         }
     }
+}
+
+/// Columns `from..to` of the `rows x width` row-major `s`, as a strided view.
+fn columns<T: Real>(s: &[T], rows: usize, width: usize, from: usize, to: usize) -> ArrayView2<'_, T> {
+    view(s, rows, width).slice_move(ndarray::s![.., from..to])
 }
 
 /// `out (rows x inner) = g (rows x cols) W^T`, from `wt` = `W^T` by rows (`cols x inner`), accumulated when
@@ -290,13 +291,10 @@ pub(crate) fn backward_band<T: Real>(
         transposed(b.wq, m, 2 * z),
         transposed(b.wh, h, w),
     );
-    // All frames' gradients of the maps' outputs, for one weight-gradient product each at the end.
-    let (mut dhh, mut dq, mut dfzp, mut dgz) = (
-        vec![T::zero(); rn * w],
-        vec![T::zero(); rn * 2 * z],
-        vec![T::zero(); rn * f],
-        vec![T::zero(); rn * 3 * h],
-    );
+    // All frames' gradients of the maps' outputs, for one weight-gradient product each at the end (from_z's
+    // are the GRU columns of `da`).
+    let (mut dhh, mut dq, mut dfzp) =
+        (vec![T::zero(); rn * w], vec![T::zero(); rn * 2 * z], vec![T::zero(); rn * f]);
     let mut dh = vec![T::zero(); n * h]; // gradient of the state after the current frame
     let (mut dfz, mut dz, mut de) = (vec![T::zero(); n * f], vec![T::zero(); n * z], vec![T::zero(); n * m]);
     let mut dh_prev = vec![T::zero(); n * h];
@@ -306,7 +304,6 @@ pub(crate) fn backward_band<T: Real>(
         let hh = &c.hh[t * n * w..(t + 1) * n * w];
         let dat = &mut da[t * n * w..(t + 1) * n * w];
         let dhh_t = &mut dhh[t * n * w..(t + 1) * n * w];
-        let dgz_t = &mut dgz[t * n * 3 * h..(t + 1) * n * 3 * h];
         // GRU.
         for row in 0..n {
             for i in 0..h {
@@ -321,17 +318,22 @@ pub(crate) fn backward_band<T: Real>(
                 let ghn = hh[row * w + m + 2 * h + i];
                 let drp = dnp * ghn * r * (one - r);
                 let dup = du * u * (one - u);
-                for (g_idx, v) in [drp, dup, dnp].into_iter().enumerate() {
-                    dat[row * w + m + g_idx * h + i] = v;
-                    dgz_t[row * 3 * h + g_idx * h + i] = v;
-                }
+                dat[row * w + m + i] = drp;
+                dat[row * w + m + h + i] = dup;
+                dat[row * w + m + 2 * h + i] = dnp;
                 dhh_t[row * w + m + i] = drp;
                 dhh_t[row * w + m + h + i] = dup;
                 dhh_t[row * w + m + 2 * h + i] = dnp * r;
             }
         }
         // φ^z and from_z: dfz = dgz W_g^T + upstream; through tanh.
-        back(dgz_t, &wgt, n, f, 3 * h, false, &mut dfz);
+        gemm(
+            one,
+            &columns(dat, n, w, m, w),
+            &view(&wgt, 3 * h, f),
+            T::zero(),
+            &mut ArrayViewMut2::from_shape((n, f), &mut dfz[..]).expect("size"),
+        );
         let dfzp_t = &mut dfzp[t * n * f..(t + 1) * n * f];
         for row in 0..n {
             for i in 0..f {
@@ -374,22 +376,18 @@ pub(crate) fn backward_band<T: Real>(
         let len = sh[i].0 * sh[i].1;
         offs[i] + j * len..offs[i] + (j + 1) * len
     };
-    let mut hs = vec![T::zero(); rn * h];
-    let mut zs = vec![T::zero(); rn * z];
-    let mut fzs = vec![T::zero(); rn * f];
-    for r in 0..rn {
-        hs[r * h..(r + 1) * h].copy_from_slice(&out[r * o..r * o + h]);
-        fzs[r * f..(r + 1) * f].copy_from_slice(&out[r * o + h..r * o + h + f]);
-        zs[r * z..(r + 1) * z].copy_from_slice(&out[r * o + h + f + 2 * z..r * o + h + f + 3 * z]);
-    }
-    weight_grad(&hs, &dhh, rn, h, w, &mut gp[slot(0)]);
-    col_sums(&dhh, w, &mut gp[slot(1)]);
-    weight_grad(&c.e, &dq, rn, m, 2 * z, &mut gp[slot(2)]);
-    col_sums(&dq, 2 * z, &mut gp[slot(3)]);
-    weight_grad(&zs, &dfzp, rn, z, f, &mut gp[slot(4)]);
-    col_sums(&dfzp, f, &mut gp[slot(5)]);
-    weight_grad(&fzs, &dgz, rn, f, 3 * h, &mut gp[slot(6)]);
-    col_sums(&dgz, 3 * h, &mut gp[slot(7)]);
+    // h_{t-1}, φ^z and z of every frame: columns of the output rows.
+    let (hs, fzs, zs) =
+        (columns(out, rn, o, 0, h), columns(out, rn, o, h, h + f), columns(out, rn, o, o - z, o));
+    let dgz = columns(da, rn, w, m, w);
+    weight_grad(hs, view(&dhh, rn, w), &mut gp[slot(0)]);
+    col_sums(view(&dhh, rn, w), &mut gp[slot(1)]);
+    weight_grad(view(&c.e, rn, m), view(&dq, rn, 2 * z), &mut gp[slot(2)]);
+    col_sums(view(&dq, rn, 2 * z), &mut gp[slot(3)]);
+    weight_grad(zs, view(&dfzp, rn, f), &mut gp[slot(4)]);
+    col_sums(view(&dfzp, rn, f), &mut gp[slot(5)]);
+    weight_grad(fzs, dgz, &mut gp[slot(6)]);
+    col_sums(dgz, &mut gp[slot(7)]);
 }
 
 impl FilterOp {
