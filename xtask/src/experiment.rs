@@ -28,6 +28,9 @@ pub struct Preset {
     /// Unconditional samples and their length in frames.
     gen_n: usize,
     gen_frames: usize,
+    /// The same samples at the training windows' length (the dataset's default, 32 frames): how much of the
+    /// long samples' difference from the data comes with the horizon.
+    gen_short_frames: usize,
     seeds: &'static [u64],
 }
 
@@ -44,6 +47,7 @@ pub const PRESETS: [Preset; 3] = [
         samples: 8,
         gen_n: 8,
         gen_frames: 64,
+        gen_short_frames: 32,
         seeds: &[1],
     },
     Preset {
@@ -56,6 +60,7 @@ pub const PRESETS: [Preset; 3] = [
         samples: 50,
         gen_n: 32,
         gen_frames: 128,
+        gen_short_frames: 32,
         seeds: &[1, 2, 3],
     },
     Preset {
@@ -68,6 +73,7 @@ pub const PRESETS: [Preset; 3] = [
         samples: 50,
         gen_n: 64,
         gen_frames: 300,
+        gen_short_frames: 32,
         seeds: &[1, 2, 3],
     },
 ];
@@ -152,8 +158,18 @@ fn commands(
     bench.extend(data.clone());
     let mut sample = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &p.gen_frames.to_string()]);
     sample.extend(s(&["--out", &format!("{d}/samples")]));
-    sample.extend(data);
-    let mut out = vec![("train", train), ("eval", eval), ("benchmark", bench), ("sample", sample)];
+    sample.extend(data.clone());
+    let short = p.gen_short_frames.to_string();
+    let mut sample_short = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &short]);
+    sample_short.extend(s(&["--out", &format!("{d}/samples_short")]));
+    sample_short.extend(data);
+    let mut out = vec![
+        ("train", train),
+        ("eval", eval),
+        ("benchmark", bench),
+        ("sample", sample),
+        ("sample-short", sample_short),
+    ];
     if let Some(take) = walking_take(o.data.as_deref()).filter(|_| first_seed) {
         let mut predict = s(&["predict", &d, "--input", &take.display().to_string()]);
         predict.extend(s(&[
@@ -229,13 +245,14 @@ fn write_record(
     let _ = writeln!(s, "  \"wall_seconds\": {wall:.1},");
     let _ = writeln!(
         s,
-        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_frames\": {}}},",
+        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}}},",
         o.steps.unwrap_or(p.steps),
         p.iwae,
         p.windows,
         p.samples,
         p.gen_n,
-        p.gen_frames
+        p.gen_frames,
+        p.gen_short_frames
     );
     let runs_json: Vec<String> = runs
         .iter()

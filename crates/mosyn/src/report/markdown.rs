@@ -135,7 +135,11 @@ fn observations(res: &Value) -> Vec<String> {
         });
     }
     // Generation, of the means and of the ancestral draws.
-    for (key, what) in [("generation", "means"), ("generation_draws", "ancestral draws")] {
+    for (key, what) in [
+        ("generation", "means"),
+        ("generation_draws", "ancestral draws"),
+        ("generation_short_draws", "ancestral draws at the training windows' length"),
+    ] {
         let (mut like, mut unlike) = (Vec::new(), Vec::new());
         for r in &rows {
             let g = &r[key];
@@ -348,27 +352,38 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          what `mosyn sample` writes by default) and the **ancestral draws** (`--noise`: the frames the VRNN and \
          STORN fed back while generating; for the latent ODE, each frame drawn from its Gaussian).\n"
     );
-    let _ = writeln!(
-        out,
-        "| model | speed (means) | variance (means) | band energy (means) | speed (draws) | variance (draws) | \
-         band energy (draws) |"
-    );
-    let _ = writeln!(out, "|---|---:|---:|---|---:|---:|---|");
-    for r in &rows {
-        let cells = |g: &Value| {
-            let e: Vec<String> =
-                g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
-            format!("{} | {} | {}", show(&g["speed_ratio"], 2), show(&g["variance_ratio"], 2), e.join(" / "))
-        };
+    let table = |out: &mut String, means: &str, draws: &str| {
         let _ = writeln!(
             out,
-            "| {} | {} | {} |",
-            name(r),
-            cells(&r["generation"]),
-            cells(&r["generation_draws"])
+            "| model | speed (means) | variance (means) | band energy (means) | speed (draws) | variance (draws) | \
+             band energy (draws) |"
         );
+        let _ = writeln!(out, "|---|---:|---:|---|---:|---:|---|");
+        for r in &rows {
+            let cells = |g: &Value| {
+                let e: Vec<String> =
+                    g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
+                format!(
+                    "{} | {} | {}",
+                    show(&g["speed_ratio"], 2),
+                    show(&g["variance_ratio"], 2),
+                    e.join(" / ")
+                )
+            };
+            let _ = writeln!(out, "| {} | {} | {} |", name(r), cells(&r[means]), cells(&r[draws]));
+        }
+        out.push('\n');
+    };
+    table(&mut out, "generation", "generation_draws");
+    if rows.iter().any(|r| !r["generation_short"]["speed_ratio"].is_null()) {
+        let _ = writeln!(
+            out,
+            "The same models' samples at {} frames, the training windows' length (a model that drifts away from \
+             the data only beyond the horizon it was trained on reads closer to 1 here):\n",
+            s["gen_short_frames"]
+        );
+        table(&mut out, "generation_short", "generation_short_draws");
     }
-    out.push('\n');
 
     let _ = writeln!(
         out,

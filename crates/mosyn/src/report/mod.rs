@@ -76,6 +76,8 @@ pub struct RunFiles {
     pub benchmark: Option<Value>,
     /// `samples/motion_stats.json`.
     pub motion: Option<Value>,
+    /// `samples_short/motion_stats.json` (the same at the training windows' length).
+    pub motion_short: Option<Value>,
 }
 
 fn read_json(path: &Path) -> Result<Option<Value>> {
@@ -108,6 +110,7 @@ pub fn load(dir: &Path) -> Result<(Value, Vec<RunFiles>)> {
             eval: read_json(&run_dir.join("eval.json"))?,
             benchmark: read_json(&run_dir.join("benchmark.json"))?,
             motion: read_json(&run_dir.join("samples/motion_stats.json"))?,
+            motion_short: read_json(&run_dir.join("samples_short/motion_stats.json"))?,
             id,
             model,
             bands,
@@ -210,10 +213,11 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             })
             .collect()
     };
-    let motions: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
+    let long: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
+    let short: Vec<&Value> = runs.iter().filter_map(|r| r.motion_short.as_ref()).collect();
     // The generated frames' movement against the test windows': of the means (`means`, or `samples` in files
     // from before both were recorded) and of the ancestral draws.
-    let movement = |kind: &str| -> Value {
+    let movement = |motions: &[&Value], kind: &str| -> Value {
         let of = |m: &Value| {
             if kind == "means" && m.get("means").is_none() { m["samples"].clone() } else { m[kind].clone() }
         };
@@ -278,8 +282,10 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             "mmfde": opt_stat(over_actions("multimodal", "mmfde")),
             "pseudo_per_window": opt_stat(over_actions("multimodal", "pseudo_per_window")),
         },
-        "generation": movement("means"),
-        "generation_draws": movement("draws"),
+        "generation": movement(&long, "means"),
+        "generation_draws": movement(&long, "draws"),
+        "generation_short": movement(&short, "means"),
+        "generation_short_draws": movement(&short, "draws"),
         "train_seconds": opt_stat(seconds),
     })
 }
@@ -409,6 +415,7 @@ mod tests {
             eval: None,
             benchmark: None,
             motion: None,
+            motion_short: None,
         }];
         let e = results(&json!({}), &runs).unwrap_err().to_string();
         assert!(e.contains("storn-k1-s1/eval.json"), "{e}");
