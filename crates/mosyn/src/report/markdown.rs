@@ -387,8 +387,8 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
 
     let _ = writeln!(
         out,
-        "Every run's samples are in `runs/<run>/samples/` as BVH (they open in Blender: `scripts/blender_check.py`) \
-         and CSV, with `samples.png`; predictions of the walking test take are in `runs/<run>/predict/` (first \
+        "Every run's samples are in `runs/<run>/samples/` (the short ones in `samples_short/`) as BVH (they open in \
+         Blender: `scripts/blender_check.py`) and CSV, with `samples.png`; predictions of the walking test take are in `runs/<run>/predict/` (first \
          seed).\n"
     );
 
