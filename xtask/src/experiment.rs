@@ -156,18 +156,19 @@ fn commands(
     let mut bench = s(&["benchmark", &d, "--windows", &p.windows.to_string()]);
     bench.extend(s(&["--samples", &p.samples.to_string(), "--out", &format!("{d}/benchmark.json")]));
     bench.extend(data.clone());
-    let mut sample = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &p.gen_frames.to_string()]);
-    sample.extend(s(&["--out", &format!("{d}/samples")]));
-    sample.extend(data.clone());
-    let short = p.gen_short_frames.to_string();
-    let mut sample_short = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &short]);
-    sample_short.extend(s(&["--out", &format!("{d}/samples_short")]));
-    sample_short.extend(data);
+    let sample = |frames: usize, dir: &str| {
+        let mut v = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &frames.to_string()]);
+        v.extend(s(&["--out", &format!("{d}/{dir}")]));
+        v.extend(data.clone());
+        v
+    };
+    let (sample_long, sample_short) =
+        (sample(p.gen_frames, "samples"), sample(p.gen_short_frames, "samples_short"));
     let mut out = vec![
         ("train", train),
         ("eval", eval),
         ("benchmark", bench),
-        ("sample", sample),
+        ("sample", sample_long),
         ("sample-short", sample_short),
     ];
     if let Some(take) = walking_take(o.data.as_deref()).filter(|_| first_seed) {

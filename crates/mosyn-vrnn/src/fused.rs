@@ -253,12 +253,13 @@ fn columns<T: Real>(s: &[T], rows: usize, width: usize, from: usize, to: usize) 
 }
 
 /// `out (rows x inner) = g (rows x cols) W^T`, from `wt` = `W^T` by rows (`cols x inner`), accumulated when
-/// `add`.
-fn back<T: Real>(g: &[T], wt: &[T], rows: usize, inner: usize, cols: usize, add: bool, out: &mut [T]) {
+/// `add`; `g` may be strided (columns of wider rows).
+fn back<T: Real>(g: ArrayView2<'_, T>, wt: &[T], inner: usize, add: bool, out: &mut [T]) {
+    let (rows, cols) = g.dim();
     let beta = if add { T::one() } else { T::zero() };
     gemm(
         T::one(),
-        &view(g, rows, cols),
+        &g,
         &view(wt, cols, inner),
         beta,
         &mut ArrayViewMut2::from_shape((rows, inner), out).expect("size"),
@@ -327,13 +328,7 @@ pub(crate) fn backward_band<T: Real>(
             }
         }
         // φ^z and from_z: dfz = dgz W_g^T + upstream; through tanh.
-        gemm(
-            one,
-            &columns(dat, n, w, m, w),
-            &view(&wgt, 3 * h, f),
-            T::zero(),
-            &mut ArrayViewMut2::from_shape((n, f), &mut dfz[..]).expect("size"),
-        );
+        back(columns(dat, n, w, m, w), &wgt, f, false, &mut dfz);
         let dfzp_t = &mut dfzp[t * n * f..(t + 1) * n * f];
         for row in 0..n {
             for i in 0..f {
@@ -341,7 +336,7 @@ pub(crate) fn backward_band<T: Real>(
                 dfzp_t[row * f + i] = (dfz[row * f + i] + grow[row * o + h + i]) * (one - fz * fz);
             }
         }
-        back(dfzp_t, &wzt, n, z, f, false, &mut dz);
+        back(view(dfzp_t, n, f), &wzt, z, false, &mut dz);
         // The sample and the head.
         let dq_t = &mut dq[t * n * 2 * z..(t + 1) * n * 2 * z];
         for row in 0..n {
@@ -355,7 +350,7 @@ pub(crate) fn backward_band<T: Real>(
                 dq_t[row * 2 * z + z + i] = dvar * c.raw[k].sigmoid();
             }
         }
-        back(dq_t, &wqt, n, m, 2 * z, false, &mut de);
+        back(view(dq_t, n, 2 * z), &wqt, m, false, &mut de);
         let e = &c.e[t * n * m..(t + 1) * n * m];
         for row in 0..n {
             for i in 0..m {
@@ -366,7 +361,7 @@ pub(crate) fn backward_band<T: Real>(
             }
         }
         // dh for the frame before: through from_h, plus the GRU's direct path and the output's h_{t-1}.
-        back(dhh_t, &wht, n, h, w, true, &mut dh_prev);
+        back(view(dhh_t, n, w), &wht, h, true, &mut dh_prev);
         std::mem::swap(&mut dh, &mut dh_prev);
     }
     // Weight gradients, one product over all frames each.

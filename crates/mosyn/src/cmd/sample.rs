@@ -103,13 +103,14 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
                 .map(move |s| t.x.slice(ndarray::s![s..s + a.frames, ..]).to_owned())
         })
         .collect();
-    let gen_stats = motion_stats(xs, &c.bands)?;
+    let (mean_stats, draw_stats) = (motion_stats(&means, &c.bands)?, motion_stats(&draws, &c.bands)?);
+    let gen_stats = if a.draw.noise { &draw_stats } else { &mean_stats };
     let ref_stats = if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) };
     // `samples` are the frames written; `means` and `draws` both kinds, for the report.
     let stats = serde_json::json!({
         "samples": gen_stats,
-        "means": motion_stats(&means, &c.bands)?,
-        "draws": motion_stats(&draws, &c.bands)?,
+        "means": mean_stats,
+        "draws": draw_stats,
         "reference": ref_stats,
         "noise": a.draw.noise,
     });

@@ -121,6 +121,12 @@ pub fn load(dir: &Path) -> Result<(Value, Vec<RunFiles>)> {
     Ok((exp, out))
 }
 
+/// One kind of a `motion_stats.json` (`means` or `draws`); files from before both were recorded have only
+/// `samples` (the means).
+fn motion_kind<'a>(m: &'a Value, kind: &str) -> &'a Value {
+    if kind == "means" && m.get("means").is_none() { &m["samples"] } else { &m[kind] }
+}
+
 fn num(v: &Value) -> Option<f64> {
     v.as_f64()
 }
@@ -215,19 +221,18 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
     };
     let long: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
     let short: Vec<&Value> = runs.iter().filter_map(|r| r.motion_short.as_ref()).collect();
-    // The generated frames' movement against the test windows': of the means (`means`, or `samples` in files
-    // from before both were recorded) and of the ancestral draws.
+    // The generated frames' movement against the test windows': of the means and of the ancestral draws.
     let movement = |motions: &[&Value], kind: &str| -> Value {
-        let of = |m: &Value| {
-            if kind == "means" && m.get("means").is_none() { m["samples"].clone() } else { m[kind].clone() }
-        };
         let ratio = |k: &str| -> Vec<f64> {
-            motions.iter().filter_map(|m| Some(num(&of(m)[k])? / num(&m["reference"][k])?)).collect()
+            motions
+                .iter()
+                .filter_map(|m| Some(num(&motion_kind(m, kind)[k])? / num(&m["reference"][k])?))
+                .collect()
         };
         let energy: Vec<Vec<f64>> = motions
             .iter()
             .map(|m| {
-                nums(&of(m)["band_energy"])
+                nums(&motion_kind(m, kind)["band_energy"])
                     .iter()
                     .zip(nums(&m["reference"]["band_energy"]))
                     .map(|(s, r)| s / r)
