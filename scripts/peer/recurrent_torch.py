@@ -8,7 +8,9 @@ Written the way a strong PyTorch user would:
   nn.GRUCell (nn.GRUCell cannot batch over bands), the encoder, sample, phi_z and GRU inside the time loop, the
   prior and decoder over all frames after it.
 - STORN: one nn.GRU per band (PyTorch's native CPU kernel) for the inference network and one for the generative
-  network over [z_t, x_{t-1}], per-band linear layers for the posterior and the decoder.
+  network over [z_t, x_{t-1}], per-band linear layers for the posterior and the decoder; the generative path fed
+  the previous frames plus noise (mosyn's `input_noise`, 0.5 of each band's RMS frame-to-frame change).
+- Both: the residual decoder with mosyn's learned carry (the mean starts from c * x_{t-1}, c = [base band] + w).
 Same batches as the Rust side: it reads `target/bench/recurrent_batch_k{1,3}.npy` (+ .json), which the Rust bench
 writes, so run that first.
 
@@ -30,6 +32,7 @@ from torch_layers import BandLinear, BandMlp  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FLOOR = 1e-4
+INPUT_NOISE = 0.5
 
 
 def head(raw):
@@ -41,6 +44,24 @@ def per_frame(f, x):  # (K, T, N, in) -> (K, T, N, out)
     k, t, n, w = x.shape
     y = f(x.reshape(k, t * n, w))
     return y.reshape(k, t, n, -1)
+
+
+class Carry(torch.nn.Module):
+    """The residual decoder's offset c * x_{t-1}: c = 1 for the base band (band 0), 0 for textures, plus w."""
+
+    def __init__(self, k, d):
+        super().__init__()
+        self.w = torch.nn.Parameter(torch.zeros(k, 1, 1, d))
+        base = torch.zeros(k, 1, 1, d)
+        base[0] = 1.0
+        self.register_buffer("base", base)
+
+    def forward(self, prev):  # (K, T, N, D) previous frames
+        return (self.base + self.w) * prev
+
+
+def previous(xs):  # (K, T, N, D) -> the frames before each, zeros first
+    return torch.cat([xs.new_zeros(xs.shape[0], 1, *xs.shape[2:]), xs[:, :-1]], 1)
 
 
 def log_density(x, m, v):
@@ -65,6 +86,7 @@ class Vrnn(torch.nn.Module):
         self.enc_out = BandLinear(k, m, 2 * z)
         self.prior = BandMlp(k, [h, m, 2 * z])
         self.dec = BandMlp(k, [f + h, m, 2 * d])
+        self.carry = Carry(k, d)
 
     def loss(self, xs):  # (K, T, N, D)
         k, t, n, d = xs.shape
@@ -91,6 +113,7 @@ class Vrnn(torch.nn.Module):
             h = nn_ + u * (h - nn_)
         hp, fz, mu, v = (torch.stack(c, 1) for c in (hs, fzs, mus, vs))
         mean, var = head(per_frame(self.dec, torch.cat([fz, hp], -1)))
+        mean = mean + self.carry(previous(xs))
         pm, pv = head(per_frame(self.prior, hp))
         kl = 0.5 * (pv.log() - v.log() + (v + (mu - pm) ** 2) / pv - 1)
         return loss_from(xs, mean, var, kl)
@@ -104,6 +127,7 @@ class Storn(torch.nn.Module):
         self.post = BandLinear(k, hq, 2 * z)
         self.gen = torch.nn.ModuleList(torch.nn.GRU(z + d, h, batch_first=True) for _ in range(k))
         self.dec = BandMlp(k, [h, m, 2 * d])
+        self.carry = Carry(k, d)
 
     def loss(self, xs):  # (K, T, N, D)
         k, t, n, d = xs.shape
@@ -111,10 +135,12 @@ class Storn(torch.nn.Module):
         s = torch.stack([self.inf[j](xb[j])[0] for j in range(k)]).permute(0, 2, 1, 3)  # (K, T, N, Hq)
         mu, v = head(per_frame(self.post, s))
         zt = mu + v.sqrt() * torch.randn_like(mu)
-        prev = torch.cat([xs.new_zeros(k, 1, n, d), xs[:, :-1]], 1)
+        scale = (xs[:, 1:] - xs[:, :-1]).pow(2).mean((1, 2), keepdim=True).sqrt() * INPUT_NOISE
+        prev = previous(xs + torch.randn_like(xs) * scale)
         inp = torch.cat([zt, prev], -1).permute(0, 2, 1, 3)
         hs = torch.stack([self.gen[j](inp[j])[0] for j in range(k)]).permute(0, 2, 1, 3)  # (K, T, N, H)
         mean, var = head(per_frame(self.dec, hs))
+        mean = mean + self.carry(prev)
         kl = 0.5 * (v + mu**2 - 1 - v.log())
         return loss_from(xs, mean, var, kl)
 

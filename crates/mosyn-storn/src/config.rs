@@ -29,6 +29,14 @@ pub struct StornConfig {
     /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
     #[serde(default)]
     pub carry: bool,
+    /// Training only: the generative path (its GRU's input `x_{t-1}` and the residual's carry) is fed the data
+    /// plus Gaussian noise of this many times each band's frame-to-frame RMS change (per band and dimension, over
+    /// the batch); the inference network and the scored frames stay the data. Generation feeds back the model's
+    /// own draws, which teacher forcing never shows it; with this the recurrence learns to pull a perturbed
+    /// state back instead of integrating it. 0.5 in every preset (docs/training.md, "Fed-back noise"); 0
+    /// (configs without the field): teacher forcing on the data.
+    #[serde(default)]
+    pub input_noise: f64,
 }
 
 impl Default for StornConfig {
@@ -43,6 +51,7 @@ impl Default for StornConfig {
             var_floor: 1e-4,
             residual: true,
             carry: true,
+            input_noise: 0.5,
         }
     }
 }
@@ -80,6 +89,10 @@ impl ModelConfig for StornConfig {
                 ("mlp_hidden", self.mlp_hidden),
             ],
             &[("var_floor", self.var_floor)],
-        )
+        )?;
+        if !(self.input_noise.is_finite() && self.input_noise >= 0.0) {
+            return Err(format!("storn: input_noise must be 0 or more, got {}", self.input_noise));
+        }
+        Ok(())
     }
 }

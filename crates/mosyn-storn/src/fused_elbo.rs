@@ -27,13 +27,16 @@ pub(crate) struct Sizes {
     pub h: usize,
 }
 
-/// The op: sizes, the decoder's widths and activation, the variance floor, and whether the decoder is residual
-/// (then the packed parameters end with the carry `c`, `K x D`).
+/// The op: sizes, the decoder's widths and activation, the variance floor, whether the decoder is residual
+/// (then the packed parameters end with the carry `c`, `K x D`), and whether the generative path is fed other
+/// previous frames than the data (`fed`: each band's data is then followed by the frames fed back, of its size;
+/// see `StornConfig::input_noise`).
 pub(crate) struct ElboKernel {
     pub s: Sizes,
     pub dec: MlpKernel,
     pub floor: f64,
     pub residual: bool,
+    pub fed: bool,
 }
 
 /// What one band's forward pass keeps for its backward pass.
@@ -67,9 +70,22 @@ struct Band<'a, T> {
 }
 
 impl ElboKernel {
-    pub fn new(s: Sizes, dec_widths: Vec<usize>, act: Activation, floor: f64, residual: bool) -> Self {
+    pub fn new(
+        s: Sizes,
+        dec_widths: Vec<usize>,
+        act: Activation,
+        floor: f64,
+        residual: bool,
+        fed: bool,
+    ) -> Self {
         let dec = MlpKernel { widths: dec_widths, act };
-        ElboKernel { s, dec, floor, residual }
+        ElboKernel { s, dec, floor, residual, fed }
+    }
+
+    /// A band's slice of the data as the data and the frames its generative path is fed (`x_{t-1}` of row `r`
+    /// is row `r - n` of the second).
+    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T]) {
+        if self.fed { x.split_at(x.len() / 2) } else { (x, x) }
     }
 
     /// `(rows, cols)` of every packed parameter per band, in order: the inference GRU's input and hidden maps,
@@ -150,7 +166,8 @@ impl BandElboKernel for ElboKernel {
     }
 
     fn lens(&self) -> (usize, usize, usize) {
-        (self.ranges(0).1, self.s.t * self.s.n * self.s.d, self.s.t * self.s.n * self.s.z)
+        let x = self.s.t * self.s.n * self.s.d * if self.fed { 2 } else { 1 };
+        (self.ranges(0).1, x, self.s.t * self.s.n * self.s.z)
     }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
@@ -158,6 +175,7 @@ impl BandElboKernel for ElboKernel {
         let Sizes { t, n, d, z, hq, h, .. } = self.s;
         let rows = t * n;
         let b = self.band(p, j);
+        let (x, fed) = self.split(x);
         let (scan_q, scan_g) = self.scans();
         let (floor, half, one) = (T::from_f64(self.floor), T::from_f64(0.5), T::one());
         // Inference: s_t = GRU_q(x_t, s_{t-1}); q(z_t) from s_t; the draw.
@@ -186,7 +204,7 @@ impl BandElboKernel for ElboKernel {
             let prev = rows - n;
             gemm(
                 T::one(),
-                &view(&x[..prev * d], prev, d),
+                &view(&fed[..prev * d], prev, d),
                 &view(&b.wig[z * 3 * h..], d, 3 * h),
                 T::one(),
                 &mut ArrayViewMut2::from_shape((prev, 3 * h), &mut gg[n * 3 * h..]).expect("size"),
@@ -196,7 +214,7 @@ impl BandElboKernel for ElboKernel {
         let cache_g = scan_g.forward(b.whg, b.bhg, &gg, &mut states);
         let dec = self.dec.forward(&b.dec, &states, rows, self.dec.layers());
         let head = Head { k: 1, m: rows, d, n, floor: self.floor };
-        let recon = head.fwd(dec.last().expect("layers"), x, b.carry)[0];
+        let recon = head.fwd(dec.last().expect("layers"), x, b.carry.map(|c| (c, fed)))[0];
         let cache =
             BandCache { states_q, scan_q: cache_q, raw_var, var, sd, mu, z: zs, states, scan: cache_g, dec };
         (recon, T::from_f64(kl), cache)
@@ -221,11 +239,12 @@ impl BandElboKernel for ElboKernel {
         let b = self.band(p, j);
         let (scan_q, scan_g) = self.scans();
         let (half, one) = (T::from_f64(0.5), T::one());
+        let (x, fed) = self.split(x);
         let (r, _) = self.ranges(j);
         let mut put = |i: usize, g: &[T]| gp[r[i].clone()].copy_from_slice(g);
         // The decoder, then the generative GRU.
         let head = Head { k: 1, m: rows, d, n, floor: self.floor };
-        let (graw, gc) = head.bwd(c.dec.last().expect("layers"), x, b.carry, &[g_rec]);
+        let (graw, gc) = head.bwd(c.dec.last().expect("layers"), x, b.carry.map(|c| (c, fed)), &[g_rec]);
         let layers = self.dec.layers();
         let mut dstates = vec![T::zero(); rows * h];
         let dec_grads =
@@ -241,7 +260,7 @@ impl BandElboKernel for ElboKernel {
             let prev = rows - n;
             gemm(
                 one,
-                &view(&x[..prev * d], prev, d).t(),
+                &view(&fed[..prev * d], prev, d).t(),
                 &view(&dgg[n * 3 * h..], prev, 3 * h),
                 T::zero(),
                 &mut ArrayViewMut2::from_shape((d, 3 * h), &mut gwig[z * 3 * h..]).expect("size"),

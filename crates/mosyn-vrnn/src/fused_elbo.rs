@@ -151,7 +151,7 @@ impl BandElboKernel for ElboKernel {
         let mut dec_outs = dec.forward(&b.dec, &dec_in, rows, dec.layers());
         let mut prior_outs = prior.forward(&b.prior, &hp, rows, prior.layers());
         let raw = dec_outs.pop().expect("layers");
-        let recon = self.head().fwd(&raw, x, b.carry)[0];
+        let recon = self.head().fwd(&raw, x, b.carry.map(|c| (c, x)))[0];
         let praw = prior_outs.pop().expect("layers");
         let (half, one) = (T::from_f64(0.5), T::one());
         let mut kl = 0.0f64;
@@ -193,7 +193,7 @@ impl BandElboKernel for ElboKernel {
         let (offs, carry_at, _) = self.offsets();
         // The decoder: the head, then its MLP into the gradient of [φ^z, h_{t-1}].
         let raw = c.dec.last().expect("raw");
-        let (graw, gc) = self.head().bwd(raw, x, b.carry, &[g_rec]);
+        let (graw, gc) = self.head().bwd(raw, x, b.carry.map(|c| (c, x)), &[g_rec]);
         let mut gdec_in = vec![T::zero(); rows * (f + h)];
         let dec_grads =
             dec.backward(&b.dec, &c.dec_in, &c.dec[..dec.layers() - 1], graw, rows, Some(&mut gdec_in));

@@ -57,16 +57,22 @@ impl CustomOp3 for CarryOp {
         let h = self.0;
         let (n, nd) = (h.k * h.m * h.d, h.k * h.d);
         let out = match s1 {
-            CpuStorage::F32(_) => f32::storage(h.fwd(
-                storage_slice::<f32>(s1, l1, Some(2 * n), OP, "raw output")?,
-                storage_slice::<f32>(s2, l2, Some(n), OP, "data")?,
-                Some(storage_slice::<f32>(s3, l3, Some(nd), OP, "carry")?),
-            )),
-            CpuStorage::F64(_) => f64::storage(h.fwd(
-                storage_slice::<f64>(s1, l1, Some(2 * n), OP, "raw output")?,
-                storage_slice::<f64>(s2, l2, Some(n), OP, "data")?,
-                Some(storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?),
-            )),
+            CpuStorage::F32(_) => {
+                let x = storage_slice::<f32>(s2, l2, Some(n), OP, "data")?;
+                f32::storage(h.fwd(
+                    storage_slice::<f32>(s1, l1, Some(2 * n), OP, "raw output")?,
+                    x,
+                    Some((storage_slice::<f32>(s3, l3, Some(nd), OP, "carry")?, x)),
+                ))
+            }
+            CpuStorage::F64(_) => {
+                let x = storage_slice::<f64>(s2, l2, Some(n), OP, "data")?;
+                f64::storage(h.fwd(
+                    storage_slice::<f64>(s1, l1, Some(2 * n), OP, "raw output")?,
+                    x,
+                    Some((storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?, x)),
+                ))
+            }
             _ => candle_core::bail!("{OP}: f32 or f64 only"),
         };
         Ok((out, Shape::from(h.k)))
@@ -86,7 +92,8 @@ impl CustomOp3 for CarryOp {
         ) -> Result<(Tensor, Tensor)> {
             let g = grad.to_dtype(raw.dtype())?;
             let cv = values::<T>(c)?;
-            let (gr, gc) = h.bwd(&values::<T>(raw)?, &values::<T>(x)?, Some(&cv), &values::<T>(&g)?);
+            let xv = values::<T>(x)?;
+            let (gr, gc) = h.bwd(&values::<T>(raw)?, &xv, Some((&cv, &xv)), &values::<T>(&g)?);
             Ok((
                 Tensor::from_vec(gr, raw.shape(), raw.device())?,
                 Tensor::from_vec(gc, c.shape(), c.device())?,

@@ -36,7 +36,8 @@ fn lane_sum<T: Real>(v: &[T]) -> T {
 }
 
 /// The kernel of the Gaussian head ops: `k` bands of `m` rows of `d` dimensions, frame-major with `n` rows a
-/// frame. With a carry `c` (`k x d`), row `r`'s mean starts from `c ⊙ x[r - n]` (zeros for the first frame).
+/// frame. With a carry `(c, from)` (`c` is `k x d`), row `r`'s mean starts from `c ⊙ from[r - n]` (zeros for the
+/// first frame); `from` is the data itself, or what a model was fed as its previous frames.
 #[derive(Debug, Clone, Copy)]
 pub struct Head {
     /// Bands.
@@ -55,23 +56,22 @@ impl Head {
     /// Band `j`'s carry and row `row`'s previous frame, or zeros without a carry (or in the first frame).
     fn carried<'a, T: Real>(
         &self,
-        x: &'a [T],
-        c: Option<&'a [T]>,
+        c: Option<(&'a [T], &'a [T])>,
         j: usize,
         row: usize,
         zeros: &'a [T],
     ) -> (&'a [T], &'a [T]) {
         let d = self.d;
         match c {
-            Some(c) if row >= j * self.m + self.n => {
-                (&c[j * d..(j + 1) * d], &x[(row - self.n) * d..(row - self.n + 1) * d])
+            Some((c, from)) if row >= j * self.m + self.n => {
+                (&c[j * d..(j + 1) * d], &from[(row - self.n) * d..(row - self.n + 1) * d])
             }
             _ => (zeros, zeros),
         }
     }
 
     /// Per band, the summed log-density.
-    pub fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<&[T]>) -> Vec<T> {
+    pub fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<(&[T], &[T])>) -> Vec<T> {
         let (d, floor) = (self.d, T::from_f64(self.floor));
         let (half, lc) = (T::from_f64(-0.5), T::from_f64(LN_2PI));
         let zeros = vec![T::zero(); d];
@@ -82,7 +82,7 @@ impl Head {
                 let mut ll = vec![T::zero(); d];
                 for row in j * self.m..(j + 1) * self.m {
                     let (r, xr) = (&raw[row * 2 * d..(row + 1) * 2 * d], &x[row * d..(row + 1) * d]);
-                    let (cj, p) = self.carried(x, c, j, row, &zeros);
+                    let (cj, p) = self.carried(c, j, row, &zeros);
                     let (mu, rv) = r.split_at(d);
                     for i in 0..d {
                         let v = softplus(rv[i]) + floor;
@@ -97,7 +97,7 @@ impl Head {
     }
 
     /// Gradients of the raw output (`K M 2D`) and, with a carry, of the carry (`K D`; empty without).
-    pub fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<&[T]>, g: &[T]) -> (Vec<T>, Vec<T>) {
+    pub fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<(&[T], &[T])>, g: &[T]) -> (Vec<T>, Vec<T>) {
         let (d, floor) = (self.d, T::from_f64(self.floor));
         let (one, half) = (T::one(), T::from_f64(0.5));
         let zeros = vec![T::zero(); d];
@@ -107,7 +107,7 @@ impl Head {
             for row in j * self.m..(j + 1) * self.m {
                 let (mu, rv) = raw[row * 2 * d..(row + 1) * 2 * d].split_at(d);
                 let xr = &x[row * d..(row + 1) * d];
-                let (cj, p) = self.carried(x, c, j, row, &zeros);
+                let (cj, p) = self.carried(c, j, row, &zeros);
                 let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
                 for i in 0..d {
                     let (sp, sig) = softplus_sigmoid(rv[i]);
