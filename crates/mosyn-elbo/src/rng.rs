@@ -2,6 +2,7 @@
 //! CPU RNG cannot be seeded), with a state that checkpoints can save and restore.
 
 use candle_core::{DType, Device, Result, Shape, Tensor};
+use rand_distr::{Distribution, StandardNormal};
 
 /// xoshiro256** seeded through SplitMix64.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -58,11 +59,9 @@ impl SeededRng {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    /// A standard normal draw (Box–Muller).
+    /// A standard normal draw (the ziggurat method, `rand_distr::StandardNormal`).
     pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        StandardNormal.sample(self)
     }
 
     /// Uniform in `[0, n)`.
@@ -88,7 +87,12 @@ impl SeededRng {
         device: &Device,
     ) -> Result<Tensor> {
         let shape = shape.into();
-        let v: Vec<f64> = (0..shape.elem_count()).map(|_| self.normal()).collect();
+        let n = shape.elem_count();
+        if dtype == DType::F32 {
+            let v: Vec<f32> = (0..n).map(|_| StandardNormal.sample(self)).collect();
+            return Tensor::from_vec(v, shape, device);
+        }
+        let v: Vec<f64> = (0..n).map(|_| self.normal()).collect();
         Tensor::from_vec(v, shape, device)?.to_dtype(dtype)
     }
 
@@ -107,6 +111,24 @@ impl SeededRng {
     }
 }
 
+/// The stream as a `rand` generator (for `rand_distr`'s samplers).
+impl rand_core::RngCore for SeededRng {
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        SeededRng::next_u64(self)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = SeededRng::next_u64(self).to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,6 +144,20 @@ mod tests {
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
+        // The tails too: P(|x| > 2) = 0.0455, P(|x| > 3) = 0.0027 (the ziggurat's tail sampler).
+        let beyond = |c: f64| xs.iter().filter(|x| x.abs() > c).count() as f64 / n as f64;
+        assert!(
+            (beyond(2.0) - 0.0455).abs() < 0.006 && (beyond(3.0) - 0.0027).abs() < 0.0015,
+            "{} {}",
+            beyond(2.0),
+            beyond(3.0)
+        );
+        // f32 tensors are drawn in f32, as the same kind of values.
+        let t = SeededRng::new(3).normal_tensor(n, DType::F32, &Device::Cpu).and_then(|t| t.to_vec1::<f32>());
+        let t = t.expect("tensor");
+        let m32 = t.iter().map(|x| f64::from(*x)).sum::<f64>() / n as f64;
+        let v32 = t.iter().map(|x| (f64::from(*x) - m32).powi(2)).sum::<f64>() / n as f64;
+        assert!(m32.abs() < 0.03 && (v32 - 1.0).abs() < 0.05, "{m32} {v32}");
         let mut v: Vec<usize> = (0..10).collect();
         a.shuffle(&mut v);
         let mut s = v.clone();
