@@ -10,7 +10,8 @@ Written the way a strong PyTorch user would:
 - STORN: one nn.GRU per band (PyTorch's native CPU kernel) for the inference network and one for the generative
   network over [z_t, x_{t-1}], per-band linear layers for the posterior and the decoder; the generative path fed
   the previous frames plus noise (mosyn's `input_noise`, 0.5 of each band's RMS frame-to-frame change).
-- Both: the residual decoder with mosyn's learned carry (the mean starts from c * x_{t-1}, c = [base band] + w).
+- Both: the residual decoder with mosyn's learned carry (the mean starts from c * x_{t-1}, c = [base band] + w);
+  the VRNN's carry starts from the noisy previous frames (its `input_noise`), its recurrence reads the data.
 Same batches as the Rust side: it reads `target/bench/recurrent_batch_k{1,3}.npy` (+ .json), which the Rust bench
 writes, so run that first.
 
@@ -64,6 +65,11 @@ def previous(xs):  # (K, T, N, D) -> the frames before each, zeros first
     return torch.cat([xs.new_zeros(xs.shape[0], 1, *xs.shape[2:]), xs[:, :-1]], 1)
 
 
+def noisy(xs):  # (K, T, N, D) plus noise of INPUT_NOISE x each band's and dim's RMS frame-to-frame change
+    scale = (xs[:, 1:] - xs[:, :-1]).pow(2).mean((1, 2), keepdim=True).sqrt() * INPUT_NOISE
+    return xs + torch.randn_like(xs) * scale
+
+
 def log_density(x, m, v):
     return -0.5 * (math.log(2 * math.pi) + v.log() + (x - m) ** 2 / v)
 
@@ -113,7 +119,7 @@ class Vrnn(torch.nn.Module):
             h = nn_ + u * (h - nn_)
         hp, fz, mu, v = (torch.stack(c, 1) for c in (hs, fzs, mus, vs))
         mean, var = head(per_frame(self.dec, torch.cat([fz, hp], -1)))
-        mean = mean + self.carry(previous(xs))
+        mean = mean + self.carry(previous(noisy(xs)))
         pm, pv = head(per_frame(self.prior, hp))
         kl = 0.5 * (pv.log() - v.log() + (v + (mu - pm) ** 2) / pv - 1)
         return loss_from(xs, mean, var, kl)
@@ -135,8 +141,7 @@ class Storn(torch.nn.Module):
         s = torch.stack([self.inf[j](xb[j])[0] for j in range(k)]).permute(0, 2, 1, 3)  # (K, T, N, Hq)
         mu, v = head(per_frame(self.post, s))
         zt = mu + v.sqrt() * torch.randn_like(mu)
-        scale = (xs[:, 1:] - xs[:, :-1]).pow(2).mean((1, 2), keepdim=True).sqrt() * INPUT_NOISE
-        prev = previous(xs + torch.randn_like(xs) * scale)
+        prev = previous(noisy(xs))
         inp = torch.cat([zt, prev], -1).permute(0, 2, 1, 3)
         hs = torch.stack([self.gen[j](inp[j])[0] for j in range(k)]).permute(0, 2, 1, 3)  # (K, T, N, H)
         mean, var = head(per_frame(self.dec, hs))

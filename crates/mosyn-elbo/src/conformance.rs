@@ -47,9 +47,12 @@ pub fn check_same_terms(
 /// A fused training ELBO against the graph it replaces, in f64 on a small synthetic batch (2 bands, 3 windows of
 /// 5 frames x 4 dims; math only) with 2 samples, for each decoder variant `(residual, carry)`: residual with a
 /// learned carry (moved off its start, so its gradient is not the one at 0 alone), with a fixed carry, and
-/// plain. `make` builds the model for a variant on `store`; `fused` and `graph` compute the band ELBO's terms.
-pub fn check_fused_against_graph<M>(
-    make: impl Fn(bool, bool, &ParamStore, &BandSpec, usize) -> Result<M>,
+/// plain; each without and with input noise (`noise` 0.5, the training-only noisy previous frames). With the
+/// noise, the evaluation ELBO must equal the noiseless model's (same weights) and the training ELBO must not.
+/// `make` builds the model for `(residual, carry, noise)` on `store`; `fused` and `graph` compute the band
+/// ELBO's terms.
+pub fn check_fused_against_graph<M: BandElbo>(
+    make: impl Fn(bool, bool, f64, &ParamStore, &BandSpec, usize) -> Result<M>,
     fused: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
     graph: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
 ) -> Result<()> {
@@ -60,19 +63,36 @@ pub fn check_fused_against_graph<M>(
     let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
     let spec = BandSpec::with_bands(k);
     let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
+    let ctx = |train| ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train };
     for (residual, carry) in [(true, true), (true, false), (false, false)] {
-        let store = ParamStore::new(5);
-        let model = make(residual, carry, &store, &spec, d)?;
-        if carry {
-            let Some((_, w)) = store.vars().into_iter().find(|(name, _)| name.ends_with("carry")) else {
-                bail!("a learned carry, but no carry variable");
-            };
-            w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+        let mut elbos = Vec::new();
+        for noise in [0.0, 0.5] {
+            let store = ParamStore::new(5);
+            let model = make(residual, carry, noise, &store, &spec, d)?;
+            if carry {
+                let Some((_, w)) = store.vars().into_iter().find(|(name, _)| name.ends_with("carry")) else {
+                    bail!("a learned carry, but no carry variable");
+                };
+                w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+            }
+            let (a, b) = (fused(&model, &batch, &mut ctx(true))?, graph(&model, &batch, &mut ctx(true))?);
+            let at = format!("residual {residual} carry {carry} input noise {noise}");
+            check_same_terms(&store, &a, &b, 0.7, 1e-10)
+                .map_err(|e| candle_core::Error::Msg(format!("{at}: {e}")))?;
+            let train = a.values()?.elbo;
+            elbos.push((train, model.elbo(&batch, &mut ctx(false))?.values()?.elbo));
         }
-        let ctx = || ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train: true };
-        let (a, b) = (fused(&model, &batch, &mut ctx())?, graph(&model, &batch, &mut ctx())?);
-        check_same_terms(&store, &a, &b, 0.7, 1e-10)
-            .map_err(|e| candle_core::Error::Msg(format!("residual {residual} carry {carry}: {e}")))?;
+        let ((train0, eval0), (train1, eval1)) = (elbos[0], elbos[1]);
+        if eval0 != eval1 {
+            bail!(
+                "residual {residual} carry {carry}: the input noise changed the evaluation ELBO ({eval0} -> {eval1})"
+            );
+        }
+        if residual && (train0 - train1).abs() < 1e-9 {
+            bail!(
+                "residual {residual} carry {carry}: the input noise did not change the training ELBO ({train0})"
+            );
+        }
     }
     Ok(())
 }

@@ -23,7 +23,9 @@ mod rng;
 mod terms;
 
 pub use batch::BandBatch;
-pub use model::{BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, iwae_bound};
+pub use model::{
+    BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
+};
 pub use params::ParamStore;
 pub use rng::SeededRng;
 pub use terms::{ElboTerms, ElboValues};

@@ -85,6 +85,14 @@ pub fn check_config(
     Ok(())
 }
 
+/// Checks that each named hyperparameter is finite and not negative: `Err("model: name must be 0 or more, got v")`.
+pub fn check_non_negative(model: &str, values: &[(&str, f64)]) -> std::result::Result<(), String> {
+    match values.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+        Some((name, v)) => Err(format!("{model}: {name} must be 0 or more, got {v}")),
+        None => Ok(()),
+    }
+}
+
 /// A latent-variable model of banded motion (the paper's objective, per band).
 pub trait BandElbo: Sized {
     /// Its hyperparameters.

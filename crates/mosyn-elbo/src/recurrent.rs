@@ -2,7 +2,7 @@
 //! per-band map is one batched matmul, then time, then sequences), Gaussian heads, and the band and sequence
 //! ELBO terms from per-frame Gaussians.
 
-use candle_core::{Result, Tensor};
+use candle_core::{DType, Result, Tensor};
 
 use crate::batch::BandBatch;
 use crate::gaussian::{floored_variance, log_density};
@@ -97,6 +97,71 @@ pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
     let (mean, var) = gaussian_head(raw, floor)?;
     let eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
     mean + (var.sqrt()? * eps)?
+}
+
+/// Training frames fed to a model in place of its previous frames: `xs` (`(K, T, N, D)`) plus Gaussian noise of
+/// `scale` times each band's and dimension's RMS frame-to-frame change over the batch; `(K, T, N, D)`, detached.
+/// Ancestral sampling feeds back the model's own draws, which teacher forcing never shows it; trained on these, a
+/// recurrence and a residual carry learn to pull a perturbed frame back instead of integrating it.
+pub fn noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Result<Tensor> {
+    let t = xs.dim(1)?;
+    data_and_noisy_frames(xs, scale, rng)?.narrow(1, t, t)
+}
+
+/// `(K, 2T, N, D)`: per band the data `xs` (`(K, T, N, D)`), then its [`noisy_frames`] (the same draws): the
+/// data of a fused training op whose model is fed other previous frames than the data. Built in one pass (the
+/// candle ops it replaces cost a VRNN training step 10%).
+pub fn data_and_noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Result<Tensor> {
+    fn build<T: candle_core::WithDType>(
+        x: &[T],
+        (k, t, n, d): (usize, usize, usize, usize),
+        scale: f64,
+        rng: &mut SeededRng,
+    ) -> Vec<T> {
+        let band = t * n * d;
+        let mut out = Vec::with_capacity(2 * x.len());
+        let mut sd = vec![0.0f64; d];
+        for xb in x.chunks_exact(band).take(k) {
+            sd.iter_mut().for_each(|v| *v = 0.0);
+            for (prev, cur) in xb.chunks_exact(d).zip(xb[n * d..].chunks_exact(d)) {
+                for ((v, a), b) in sd.iter_mut().zip(prev).zip(cur) {
+                    let e = b.to_f64() - a.to_f64();
+                    *v += e * e;
+                }
+            }
+            let rows = ((t.max(2) - 1) * n) as f64;
+            sd.iter_mut().for_each(|v| *v = scale * (*v / rows).sqrt());
+            out.extend_from_slice(xb);
+            for row in xb.chunks_exact(d) {
+                out.extend(row.iter().zip(&sd).map(|(v, s)| T::from_f64(v.to_f64() + s * rng.normal())));
+            }
+        }
+        out
+    }
+    let (k, t, n, d) = xs.dims4()?;
+    let xs = xs.detach().contiguous()?;
+    let flat = xs.flatten_all()?;
+    let out = match xs.dtype() {
+        DType::F32 => Tensor::from_vec(
+            build(&flat.to_vec1::<f32>()?, (k, t, n, d), scale, rng),
+            (k, 2 * t, n, d),
+            xs.device(),
+        )?,
+        DType::F64 => Tensor::from_vec(
+            build(&flat.to_vec1::<f64>()?, (k, t, n, d), scale, rng),
+            (k, 2 * t, n, d),
+            xs.device(),
+        )?,
+        other => candle_core::bail!("noisy frames: f32 or f64 data, got {other:?}"),
+    };
+    Ok(out)
+}
+
+/// A head's raw output `(K, T, N, 2D)` with `offset` (`(K, T, N, D)`) added to its means: the graph form of a
+/// residual decoder whose previous frames are not the scored data (see [`noisy_frames`]).
+pub fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
+    let d = offset.dim(3)?;
+    Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
 /// What a residual decoder's means start from.

@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded STORN, with presets from minutes-on-two-cores to larger than DVAE's.
 
 use mosyn_elbo::layers::Activation;
-use mosyn_elbo::{ModelConfig, check_config};
+use mosyn_elbo::{ModelConfig, check_config, check_non_negative};
 
 /// The banded STORN's hyperparameters (sizes are per band).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -90,9 +90,6 @@ impl ModelConfig for StornConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        if !(self.input_noise.is_finite() && self.input_noise >= 0.0) {
-            return Err(format!("storn: input_noise must be 0 or more, got {}", self.input_noise));
-        }
-        Ok(())
+        check_non_negative("storn", &[("input_noise", self.input_noise)])
     }
 }

@@ -20,7 +20,8 @@ use mosyn_elbo::gaussian::kl_std_normal;
 use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights, previous_frames,
+    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
+    log_weights, noisy_frames, offset_means, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -81,19 +82,19 @@ impl Storn {
         band_gru_scan_gates(&self.generative.hidden, &gi, false)
     }
 
-    /// In training with `input_noise`, the frames the generative path is fed in place of `xs` (`(K, T, N, D)`):
-    /// `xs` plus noise of `input_noise` times each band's and dimension's RMS frame-to-frame change. `None`
-    /// otherwise (the data itself).
+    /// Whether this step feeds the generative path noisy previous frames ([`noisy_frames`]): in training, with
+    /// `input_noise`.
+    fn noisy(&self, ctx: &ElboCtx) -> bool {
+        ctx.train && self.cfg.input_noise > 0.0
+    }
+
+    /// With [`Self::noisy`], the frames the generative path is fed in place of `xs` (`(K, T, N, D)`); `None` otherwise (the
+    /// data itself).
     fn fed_frames(&self, xs: &Tensor, ctx: &mut ElboCtx) -> Result<Option<Tensor>> {
-        let t = xs.dim(1)?;
-        if !ctx.train || self.cfg.input_noise == 0.0 || t < 2 {
+        if !self.noisy(ctx) {
             return Ok(None);
         }
-        let step = (xs.narrow(1, 1, t - 1)? - xs.narrow(1, 0, t - 1)?)?;
-        let scale =
-            step.sqr()?.mean_keepdim(1)?.mean_keepdim(2)?.sqrt()?.affine(self.cfg.input_noise, 0.0)?;
-        let eps = ctx.rng.normal_tensor(xs.shape(), xs.dtype(), xs.device())?;
-        Ok(Some((xs + eps.broadcast_mul(&scale)?)?.detach()))
+        noisy_frames(xs, self.cfg.input_noise, &mut ctx.rng).map(Some)
     }
 
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
@@ -104,11 +105,7 @@ impl Storn {
         let (raw, offset) = match (&self.carry, fed) {
             (Some(c), None) => (raw, Some(c.for_bands(&xs)?)),
             // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
-            (Some(c), Some(f)) => {
-                let d = self.dims;
-                let mean = (raw.narrow(3, 0, d)? + c.offset(&previous_frames(&f)?)?)?;
-                (Tensor::cat(&[&mean, &raw.narrow(3, d, d)?], 3)?, None)
-            }
+            (Some(c), Some(f)) => (offset_means(&raw, &c.offset(&previous_frames(&f)?)?)?, None),
             (None, _) => (raw, None),
         };
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
@@ -125,7 +122,7 @@ impl Storn {
         let (k, t, n, d) = xs.dims4()?;
         let c = &self.cfg;
         let eps = ctx.rng.normal_tensor((k, t, n, c.latent), xs.dtype(), xs.device())?;
-        let fed = self.fed_frames(&xs, ctx)?;
+        let fed = self.noisy(ctx);
         let sizes = Sizes { k, t, n, d, z: c.latent, hq: c.inference_hidden, h: c.hidden };
         let maps = [
             &self.inference.input,
@@ -147,19 +144,9 @@ impl Storn {
         for l in &self.decoder.layers {
             widths.push(l.weight.dim(2)?);
         }
-        let op = ElboKernel::new(
-            sizes,
-            widths,
-            self.decoder.act,
-            c.var_floor,
-            self.carry.is_some(),
-            fed.is_some(),
-        );
-        // Per band, the data and then (with `fed`) the frames fed to the generative path.
-        let data = match &fed {
-            Some(f) => Tensor::cat(&[&xs, f], 1)?,
-            None => xs,
-        };
+        let op = ElboKernel::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some(), fed);
+        // Per band, the data and then (noisy) the frames fed to the generative path.
+        let data = if fed { data_and_noisy_frames(&xs, c.input_noise, &mut ctx.rng)? } else { xs };
         let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
@@ -271,71 +258,27 @@ mod tests {
     use super::*;
     use mosyn_elbo::ParamStore;
 
-    fn tiny(residual: bool, carry: bool, input_noise: f64) -> StornConfig {
-        StornConfig {
-            hidden: 4,
-            inference_hidden: 5,
-            latent: 3,
-            mlp_hidden: 6,
-            residual,
-            carry,
-            input_noise,
-            ..StornConfig::default()
-        }
-    }
-
     /// The one-op training ELBO against the graph (f64): every band's terms and every parameter's gradient, for
     /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples;
     /// teacher-forced on the data, and fed noisy previous frames.
     #[test]
     fn the_fused_elbo_matches_the_graph() -> Result<()> {
-        for noise in [0.0, 0.5] {
-            mosyn_elbo::conformance::check_fused_against_graph(
-                |residual, carry, store: &ParamStore, spec, d| {
-                    Storn::new(
-                        &tiny(residual, carry, noise),
-                        spec,
-                        d,
-                        store.var_builder(DType::F64, &Device::Cpu),
-                    )
-                },
-                |m, b, ctx| m.fused_terms(b, ctx),
-                |m, b, ctx| m.graph_terms(b, ctx, false),
-            )
-            .map_err(|e| candle_core::Error::Msg(format!("input_noise {noise}: {e}")))?;
-        }
-        Ok(())
-    }
-
-    /// The input noise is training's only: with the same weights, evaluation's ELBO is the same with and without
-    /// it, and training's differs (the fed frames are not the data).
-    #[test]
-    fn input_noise_is_for_training_only() -> Result<()> {
-        let (t, d) = (6, 4);
-        let windows: Vec<ndarray::Array2<f64>> = (0..3)
-            .map(|w| {
-                ndarray::Array2::from_shape_fn((t, d), |(i, c)| (0.3 * (w * 13 + i * 5 + c) as f64).cos())
-            })
-            .collect();
-        let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
-        let spec = BandSpec::with_bands(2);
-        let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
-        let store = ParamStore::new(4);
-        let vb = || store.var_builder(DType::F64, &Device::Cpu);
-        let (plain, noisy) = (
-            Storn::new(&tiny(true, true, 0.0), &spec, d, vb())?,
-            Storn::new(&tiny(true, true, 0.5), &spec, d, vb())?,
-        );
-        let value = |m: &Storn, train: bool| -> Result<f64> {
-            let mut ctx = ElboCtx { train, ..ElboCtx::eval(9) };
-            m.elbo(&batch, &mut ctx)?.values().map(|v| v.elbo)
-        };
-        assert_eq!(value(&plain, false)?, value(&noisy, false)?);
-        let (a, b) = (value(&plain, true)?, value(&noisy, true)?);
-        assert!(
-            a.is_finite() && b.is_finite() && (a - b).abs() > 1e-6,
-            "training ELBO {a} (plain) vs {b} (noisy)"
-        );
-        Ok(())
+        mosyn_elbo::conformance::check_fused_against_graph(
+            |residual, carry, input_noise, store: &ParamStore, spec, d| {
+                let cfg = StornConfig {
+                    hidden: 4,
+                    inference_hidden: 5,
+                    latent: 3,
+                    mlp_hidden: 6,
+                    residual,
+                    carry,
+                    input_noise,
+                    ..StornConfig::default()
+                };
+                Storn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))
+            },
+            |m, b, ctx| m.fused_terms(b, ctx),
+            |m, b, ctx| m.graph_terms(b, ctx, false),
+        )
     }
 }

@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded VRNN, with presets from minutes-on-two-cores to larger than DVAE's.
 
 use mosyn_elbo::layers::Activation;
-use mosyn_elbo::{ModelConfig, check_config};
+use mosyn_elbo::{ModelConfig, check_config, check_non_negative};
 
 /// The banded VRNN's hyperparameters (sizes are per band).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -29,6 +29,13 @@ pub struct VrnnConfig {
     /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
     #[serde(default)]
     pub carry: bool,
+    /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
+    /// each band's frame-to-frame RMS change (`mosyn_elbo::recurrent::noisy_frames`); the recurrence, the
+    /// encoder and the scored frames stay the data (`φ^x(x_t)` feeds both the encoder and the GRU). Generation
+    /// carries the model's own draws over, which teacher forcing never shows it. 0.5 in every preset
+    /// (docs/training.md, "Fed-back noise"); 0 (configs without the field): the data.
+    #[serde(default)]
+    pub input_noise: f64,
 }
 
 impl Default for VrnnConfig {
@@ -43,6 +50,7 @@ impl Default for VrnnConfig {
             var_floor: 1e-4,
             residual: true,
             carry: true,
+            input_noise: 0.5,
         }
     }
 }
@@ -80,6 +88,7 @@ impl ModelConfig for VrnnConfig {
                 ("mlp_hidden", self.mlp_hidden),
             ],
             &[("var_floor", self.var_floor)],
-        )
+        )?;
+        check_non_negative("vrnn", &[("input_noise", self.input_noise)])
     }
 }

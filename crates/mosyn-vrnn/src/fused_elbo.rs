@@ -25,6 +25,9 @@ pub(crate) struct ElboKernel {
     pub prior: Vec<usize>,
     pub floor: f64,
     pub residual: bool,
+    /// The carry's previous frames are not the data: each band's data is followed by them, of its size (see
+    /// `VrnnConfig::input_noise`). Off from [`ElboKernel::new`].
+    pub fed: bool,
 }
 
 /// What one band's forward pass keeps for its backward pass.
@@ -57,7 +60,12 @@ impl ElboKernel {
         floor: f64,
         residual: bool,
     ) -> Self {
-        ElboKernel { s, d, proj, dec, prior, floor, residual }
+        ElboKernel { s, d, proj, dec, prior, floor, residual, fed: false }
+    }
+
+    /// A band's slice of the data as the data and the frames its carry starts from.
+    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T]) {
+        if self.fed { x.split_at(x.len() / 2) } else { (x, x) }
     }
 
     fn kernels(&self) -> [MlpKernel; 3] {
@@ -126,11 +134,13 @@ impl BandElboKernel for ElboKernel {
     }
 
     fn lens(&self) -> (usize, usize, usize) {
-        (self.offsets().2, self.s.t * self.s.n * self.d, self.s.t * self.s.n * self.s.z)
+        let x = self.s.t * self.s.n * self.d * if self.fed { 2 } else { 1 };
+        (self.offsets().2, x, self.s.t * self.s.n * self.s.z)
     }
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
     fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
+        let (x, fed) = self.split(x);
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();
@@ -151,7 +161,7 @@ impl BandElboKernel for ElboKernel {
         let mut dec_outs = dec.forward(&b.dec, &dec_in, rows, dec.layers());
         let mut prior_outs = prior.forward(&b.prior, &hp, rows, prior.layers());
         let raw = dec_outs.pop().expect("layers");
-        let recon = self.head().fwd(&raw, x, b.carry.map(|c| (c, x)))[0];
+        let recon = self.head().fwd(&raw, x, b.carry.map(|c| (c, fed)))[0];
         let praw = prior_outs.pop().expect("layers");
         let (half, one) = (T::from_f64(0.5), T::one());
         let mut kl = 0.0f64;
@@ -184,6 +194,7 @@ impl BandElboKernel for ElboKernel {
         j: usize,
         gp: &mut [T],
     ) {
+        let (x, fed) = self.split(x);
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();
@@ -193,7 +204,7 @@ impl BandElboKernel for ElboKernel {
         let (offs, carry_at, _) = self.offsets();
         // The decoder: the head, then its MLP into the gradient of [φ^z, h_{t-1}].
         let raw = c.dec.last().expect("raw");
-        let (graw, gc) = self.head().bwd(raw, x, b.carry.map(|c| (c, x)), &[g_rec]);
+        let (graw, gc) = self.head().bwd(raw, x, b.carry.map(|c| (c, fed)), &[g_rec]);
         let mut gdec_in = vec![T::zero(); rows * (f + h)];
         let dec_grads =
             dec.backward(&b.dec, &c.dec_in, &c.dec[..dec.layers() - 1], graw, rows, Some(&mut gdec_in));

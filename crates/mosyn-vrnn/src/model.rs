@@ -16,7 +16,8 @@ use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
 use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, elbo_terms, gaussian_head, log_weights,
+    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
+    log_weights, noisy_frames, offset_means, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -176,8 +177,29 @@ impl Vrnn {
         };
         let raw = self.decoder.forward_fused(&dec_in)?;
         let prior = gaussian_head(&self.prior.forward_fused(&f.h_prev)?, self.cfg.var_floor)?;
-        let offset = self.carry.as_ref().map(|c| c.for_bands(&band_major(batch, s)?)).transpose()?;
+        let xs = band_major(batch, s)?;
+        let (raw, offset) = match (&self.carry, self.fed_frames(&xs, ctx)?) {
+            (Some(c), None) => (raw, Some(c.for_bands(&xs)?)),
+            // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
+            (Some(c), Some(fed)) => (offset_means(&raw, &c.offset(&previous_frames(&fed)?)?)?, None),
+            (None, _) => (raw, None),
+        };
         Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
+    }
+
+    /// Whether this step feeds the carry noisy previous frames ([`noisy_frames`]): in training, with
+    /// `input_noise`.
+    fn noisy(&self, ctx: &ElboCtx) -> bool {
+        ctx.train && self.cfg.input_noise > 0.0 && self.carry.is_some()
+    }
+
+    /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None` otherwise (the
+    /// data itself).
+    fn fed_frames(&self, xs: &Tensor, ctx: &mut ElboCtx) -> Result<Option<Tensor>> {
+        if !self.noisy(ctx) {
+            return Ok(None);
+        }
+        noisy_frames(xs, self.cfg.input_noise, &mut ctx.rng).map(Some)
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -223,7 +245,7 @@ impl Vrnn {
             }
             Ok(w)
         };
-        let op = ElboKernel::new(
+        let mut op = ElboKernel::new(
             sizes,
             self.dims,
             widths(&proj)?,
@@ -232,7 +254,10 @@ impl Vrnn {
             c.var_floor,
             self.carry.is_some(),
         );
-        let out = band_elbo_op(op, &packed, &xs, &eps)?.affine(1.0 / n as f64, 0.0)?;
+        // Per band, the data and then (with fed frames) what the carry starts from.
+        op.fed = self.noisy(ctx);
+        let data = if op.fed { data_and_noisy_frames(&xs, c.input_noise, &mut ctx.rng)? } else { xs };
+        let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
             kl: (0..k).map(|j| out.get(k + j)).collect::<Result<_>>()?,
@@ -345,11 +370,12 @@ mod tests {
     use mosyn_elbo::ParamStore;
 
     /// The one-op training ELBO against the graph (f64): every band's terms and every parameter's gradient, for
-    /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples.
+    /// the residual decoder with a learned carry, with a fixed one, and for the plain decoder; with 2 samples;
+    /// without and with input noise.
     #[test]
     fn the_fused_elbo_matches_the_graph() -> Result<()> {
         mosyn_elbo::conformance::check_fused_against_graph(
-            |residual, carry, store: &ParamStore, spec, d| {
+            |residual, carry, input_noise, store: &ParamStore, spec, d| {
                 let cfg = VrnnConfig {
                     hidden: 4,
                     latent: 3,
@@ -357,6 +383,7 @@ mod tests {
                     mlp_hidden: 6,
                     residual,
                     carry,
+                    input_noise,
                     ..VrnnConfig::default()
                 };
                 Vrnn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))
