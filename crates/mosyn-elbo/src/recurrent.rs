@@ -157,13 +157,6 @@ pub fn data_and_noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Re
     Ok(out)
 }
 
-/// A head's raw output `(K, T, N, 2D)` with `offset` (`(K, T, N, D)`) added to its means: the graph form of a
-/// residual decoder whose previous frames are not the scored data (see [`noisy_frames`]).
-pub fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
-    let d = offset.dim(3)?;
-    Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
-}
-
 /// What a residual decoder's means start from.
 #[derive(Debug, Clone)]
 pub enum Offset {
@@ -192,6 +185,25 @@ pub struct FrameGaussians {
 }
 
 impl FrameGaussians {
+    /// The Gaussians of a decoder's raw output `raw` (`(K, T, N, 2D)`) for the data `xs` (`(K, T, N, D)`): with a
+    /// carry, residual on the previous frames of `fed` (the frames the model was fed, see [`noisy_frames`]) or,
+    /// without `fed`, of the data.
+    pub fn residual(
+        raw: Tensor,
+        floor: f64,
+        carry: Option<&Carry>,
+        xs: &Tensor,
+        fed: Option<&Tensor>,
+    ) -> Result<Self> {
+        let (raw, offset) = match (carry, fed) {
+            (Some(c), None) => (raw, Some(c.for_bands(xs)?)),
+            // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
+            (Some(c), Some(f)) => (offset_means(&raw, &c.offset(&previous_frames(f)?)?)?, None),
+            (None, _) => (raw, None),
+        };
+        Ok(FrameGaussians { raw, floor, offset })
+    }
+
     /// Means and variances, each `(K, T, N, D)`.
     pub fn mean_var(&self) -> Result<(Tensor, Tensor)> {
         let (mean, var) = gaussian_head(&self.raw, self.floor)?;
@@ -313,6 +325,13 @@ pub fn log_weights(batch: &BandBatch, s: usize, g: &FrameGaussians, log_pq: &Ten
     let x = repeat_windows(&batch.x, s)?.permute((1, 0, 2))?;
     let w = (g.sequence_log_density(&x)? + log_pq.sum((0, 1, 3))?)?;
     w.reshape((batch.size(), s))?.t()?.contiguous()
+}
+
+/// A head's raw output `(K, T, N, 2D)` with `offset` (`(K, T, N, D)`) added to its means: the graph form of a
+/// residual decoder whose previous frames are not the scored data (see [`noisy_frames`]).
+fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
+    let d = offset.dim(3)?;
+    Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
 #[cfg(test)]

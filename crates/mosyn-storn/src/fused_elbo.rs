@@ -11,7 +11,8 @@
 
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    BandElboKernel, GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, softplus, view,
+    BandElboKernel, GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, softplus,
+    split_fed, view,
 };
 use ndarray::ArrayViewMut2;
 
@@ -80,12 +81,6 @@ impl ElboKernel {
     ) -> Self {
         let dec = MlpKernel { widths: dec_widths, act };
         ElboKernel { s, dec, floor, residual, fed }
-    }
-
-    /// A band's slice of the data as the data and the frames its generative path is fed (`x_{t-1}` of row `r`
-    /// is row `r - n` of the second).
-    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T]) {
-        if self.fed { x.split_at(x.len() / 2) } else { (x, x) }
     }
 
     /// `(rows, cols)` of every packed parameter per band, in order: the inference GRU's input and hidden maps,
@@ -175,7 +170,7 @@ impl BandElboKernel for ElboKernel {
         let Sizes { t, n, d, z, hq, h, .. } = self.s;
         let rows = t * n;
         let b = self.band(p, j);
-        let (x, fed) = self.split(x);
+        let (x, fed) = split_fed(x, self.fed);
         let (scan_q, scan_g) = self.scans();
         let (floor, half, one) = (T::from_f64(self.floor), T::from_f64(0.5), T::one());
         // Inference: s_t = GRU_q(x_t, s_{t-1}); q(z_t) from s_t; the draw.
@@ -239,7 +234,7 @@ impl BandElboKernel for ElboKernel {
         let b = self.band(p, j);
         let (scan_q, scan_g) = self.scans();
         let (half, one) = (T::from_f64(0.5), T::one());
-        let (x, fed) = self.split(x);
+        let (x, fed) = split_fed(x, self.fed);
         let (r, _) = self.ranges(j);
         let mut put = |i: usize, g: &[T]| gp[r[i].clone()].copy_from_slice(g);
         // The decoder, then the generative GRU.

@@ -21,7 +21,7 @@ use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 use mosyn_elbo::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
-    log_weights, noisy_frames, offset_means, previous_frames,
+    log_weights, noisy_frames, previous_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -88,8 +88,8 @@ impl Storn {
         ctx.train && self.cfg.input_noise > 0.0
     }
 
-    /// With [`Self::noisy`], the frames the generative path is fed in place of `xs` (`(K, T, N, D)`); `None` otherwise (the
-    /// data itself).
+    /// With [`Self::noisy`], the frames the generative path is fed in place of `xs` (`(K, T, N, D)`); `None`
+    /// otherwise (the data itself).
     fn fed_frames(&self, xs: &Tensor, ctx: &mut ElboCtx) -> Result<Option<Tensor>> {
         if !self.noisy(ctx) {
             return Ok(None);
@@ -102,13 +102,8 @@ impl Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let fed = self.fed_frames(&xs, ctx)?;
         let raw = self.decoder.forward_fused(&self.states(&q.z, fed.as_ref().unwrap_or(&xs))?)?;
-        let (raw, offset) = match (&self.carry, fed) {
-            (Some(c), None) => (raw, Some(c.for_bands(&xs)?)),
-            // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
-            (Some(c), Some(f)) => (offset_means(&raw, &c.offset(&previous_frames(&f)?)?)?, None),
-            (None, _) => (raw, None),
-        };
-        Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, q))
+        let g = FrameGaussians::residual(raw, self.cfg.var_floor, self.carry.as_ref(), &xs, fed.as_ref())?;
+        Ok((g, q))
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {

@@ -10,7 +10,7 @@
 
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    BandElboKernel, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid,
+    BandElboKernel, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, split_fed,
 };
 
 use crate::fused::{Cache, Sizes, backward_band, forward_band};
@@ -61,11 +61,6 @@ impl ElboKernel {
         residual: bool,
     ) -> Self {
         ElboKernel { s, d, proj, dec, prior, floor, residual, fed: false }
-    }
-
-    /// A band's slice of the data as the data and the frames its carry starts from.
-    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T]) {
-        if self.fed { x.split_at(x.len() / 2) } else { (x, x) }
     }
 
     fn kernels(&self) -> [MlpKernel; 3] {
@@ -140,7 +135,7 @@ impl BandElboKernel for ElboKernel {
 
     /// Band `j`: its summed log-density and summed KL, and what its backward pass needs.
     fn forward_band<T: Real + 'static>(&self, p: &[T], x: &[T], eps: &[T], j: usize) -> (T, T, BandCache<T>) {
-        let (x, fed) = self.split(x);
+        let (x, fed) = split_fed(x, self.fed);
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();
@@ -194,7 +189,7 @@ impl BandElboKernel for ElboKernel {
         j: usize,
         gp: &mut [T],
     ) {
-        let (x, fed) = self.split(x);
+        let (x, fed) = split_fed(x, self.fed);
         let s = self.s;
         let (rows, (h, f, z)) = (s.t * s.n, (s.h, s.f, s.z));
         let o = s.out();

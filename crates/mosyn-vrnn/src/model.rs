@@ -17,7 +17,7 @@ use mosyn_elbo::layers::kernels::band_elbo_op;
 use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
 use mosyn_elbo::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
-    log_weights, noisy_frames, offset_means, previous_frames,
+    log_weights, noisy_frames,
 };
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
 
@@ -178,13 +178,9 @@ impl Vrnn {
         let raw = self.decoder.forward_fused(&dec_in)?;
         let prior = gaussian_head(&self.prior.forward_fused(&f.h_prev)?, self.cfg.var_floor)?;
         let xs = band_major(batch, s)?;
-        let (raw, offset) = match (&self.carry, self.fed_frames(&xs, ctx)?) {
-            (Some(c), None) => (raw, Some(c.for_bands(&xs)?)),
-            // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
-            (Some(c), Some(fed)) => (offset_means(&raw, &c.offset(&previous_frames(&fed)?)?)?, None),
-            (None, _) => (raw, None),
-        };
-        Ok((FrameGaussians { raw, floor: self.cfg.var_floor, offset }, f, prior, eps))
+        let fed = self.fed_frames(&xs, ctx)?;
+        let g = FrameGaussians::residual(raw, self.cfg.var_floor, self.carry.as_ref(), &xs, fed.as_ref())?;
+        Ok((g, f, prior, eps))
     }
 
     /// Whether this step feeds the carry noisy previous frames ([`noisy_frames`]): in training, with
@@ -193,8 +189,8 @@ impl Vrnn {
         ctx.train && self.cfg.input_noise > 0.0 && self.carry.is_some()
     }
 
-    /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None` otherwise (the
-    /// data itself).
+    /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None`
+    /// otherwise (the data itself).
     fn fed_frames(&self, xs: &Tensor, ctx: &mut ElboCtx) -> Result<Option<Tensor>> {
         if !self.noisy(ctx) {
             return Ok(None);

@@ -45,6 +45,13 @@ pub trait BandElboKernel: Send + Sync + 'static {
     );
 }
 
+/// A band's slice of an op's data as the scored frames and the previous frames its model was fed: with `fed`
+/// the slice is the data followed by those frames, of its size (`recurrent::data_and_noisy_frames`); without,
+/// both are the data.
+pub fn split_fed<T>(x: &[T], fed: bool) -> (&[T], &[T]) {
+    if fed { x.split_at(x.len() / 2) } else { (x, x) }
+}
+
 /// `(2K)`: per band `sum log p(x | ·)`, then per band the summed KL, for packed parameters `packed`, band-major
 /// data `x` (`K` bands of the kernel's data length) and noise `eps`, differentiable in `packed`.
 pub fn band_elbo_op<K: BandElboKernel>(

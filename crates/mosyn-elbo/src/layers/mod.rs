@@ -28,7 +28,7 @@ pub use prior::BandPrior;
 /// The pieces of the fused CPU kernels, for model crates that write their own (the VRNN's fused cell): the float
 /// types, views of storage, the product, one band's MLP and the Gaussian head's log-density.
 pub mod kernels {
-    pub use super::band_elbo_op::{BandElboKernel, band_elbo_op};
+    pub use super::band_elbo_op::{BandElboKernel, band_elbo_op, split_fed};
     pub use super::gaussian_nll::Head;
     pub use super::gemm::gemm;
     pub use super::gru_scan::{GruScan, ScanCache};
