@@ -4,7 +4,7 @@
 reflect, 'constant' = zero), every take, all bands written into one (K, T, D) array per take.
 
 Usage: .venv/bin/python scripts/peer/bands_scipy.py [--data ../shared/data/cmu-mocap-subset] [--bands 4]
-       [--filter box3|binomial5|gaussian:2] [--boundary reflect|zero] [--repeat 20]
+       [--filter box3|binomial5|gaussian:2] [--boundary reflect|zero] [--repeat 20] [--keep]
 Prints the median time and throughput (frames/s, GB/s of float64 input).
 """
 import argparse
@@ -62,6 +62,9 @@ def main():
     ap.add_argument("--filter", default="box3")
     ap.add_argument("--boundary", default="reflect", choices=["reflect", "zero", "replicate"])
     ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--keep", action="store_true",
+                    help="hold every take's bands until the round ends, as mosyn's decompose_batch returns them "
+                         "all (without it each take's array is freed before the next, and its memory reused)")
     a = ap.parse_args()
     takes = load(a.data)
     f = taps(a.filter)
@@ -70,12 +73,17 @@ def main():
     nbytes = sum(t.size * 8 for t in takes)
     times = []
     for _ in range(a.repeat):
+        kept = []
         t0 = time.perf_counter()
         for t in takes:
-            decompose(t, f, a.bands, mode)
+            out = decompose(t, f, a.bands, mode)
+            if a.keep:
+                kept.append(out)
         times.append(time.perf_counter() - t0)
+        del kept, out
     med = float(np.median(times))
-    print(f"scipy {a.filter} {a.boundary} bands={a.bands}: {len(takes)} takes, {frames} frames; "
+    held = " (all outputs held)" if a.keep else ""
+    print(f"scipy {a.filter} {a.boundary} bands={a.bands}{held}: {len(takes)} takes, {frames} frames; "
           f"median {med * 1e3:.2f} ms, {frames / med / 1e6:.2f} Mframes/s, {nbytes / med / 1e9:.3f} GB/s")
 
 

@@ -89,11 +89,18 @@ const BENCHES: [(&str, &str); 6] = [
 
 /// Peers: (script and arguments, the bench it shadows, pairs of (mosyn row, peer label)).
 type Peer = (&'static [&'static str], &'static str, &'static [(&'static str, &'static str)]);
-const PEERS: [Peer; 4] = [
+const PEERS: [Peer; 5] = [
+    // Like for like twice: take by take with each take's bands freed before the next (the allocator reuses the
+    // memory), and every take's bands held until the end (fresh pages for all of them, as `decompose_batch`).
     (
         &["scripts/peer/bands_scipy.py", "--bands", "4"],
         "decompose",
-        &[("box3_reflect/4", "scipy box3 reflect bands=4")],
+        &[("box3_reflect_each/4", "scipy box3 reflect bands=4")],
+    ),
+    (
+        &["scripts/peer/bands_scipy.py", "--bands", "4", "--keep"],
+        "decompose",
+        &[("box3_reflect/4", "scipy box3 reflect bands=4 (all outputs held)")],
     ),
     (
         &["scripts/peer/ode_torchdiffeq.py", "--threads", "1"],

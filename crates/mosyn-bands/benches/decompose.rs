@@ -70,6 +70,21 @@ fn box3_reflect_into(bencher: divan::Bencher<'_, '_>, bands: usize) {
     });
 }
 
+/// Take by take, each take's bands freed before the next is decomposed: what `scripts/peer/bands_scipy.py`
+/// does without `--keep`, so the allocator hands the same memory back every take.
+#[divan::bench(args = [4], sample_count = 20)]
+fn box3_reflect_each(bencher: divan::Bencher<'_, '_>, bands: usize) {
+    let (_, takes) = training_set();
+    let spec = BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Reflect };
+    let frames: usize = takes.iter().map(Array2::nrows).sum();
+    let bytes = takes.iter().map(|t| t.len() * 8).sum::<usize>();
+    bencher.counter(ItemsCount::new(frames)).counter(BytesCount::new(bytes)).bench_local(|| {
+        for t in takes {
+            divan::black_box(spec.decompose(t.view()).unwrap());
+        }
+    });
+}
+
 #[divan::bench(args = [4], sample_count = 20)]
 fn box3_zero(bencher: divan::Bencher<'_, '_>, bands: usize) {
     run(bencher, BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Zero });
