@@ -25,7 +25,9 @@ pub struct DatasetConfig {
     pub stride: usize,
     /// Normalise every modelled dimension to zero mean and unit variance (training statistics).
     pub normalize: bool,
-    /// A column whose range on the training takes is at most this is dropped (and put back on output).
+    /// A column whose range on the training takes is at most this is dropped (and put back on output). 1e-5 by
+    /// default: the CMU expmap rows of 1-DOF joints carry conversion noise of ~1e-7 rad (ranges 2-4e-6) in the
+    /// axes they do not turn about, which normalising would make a white-noise dimension to be modelled.
     pub constant_tolerance: f64,
     /// Fraction of training takes held out for validation (by whole take).
     pub valid_fraction: f64,
@@ -49,7 +51,7 @@ impl Default for DatasetConfig {
             window: 64,
             stride: 16,
             normalize: true,
-            constant_tolerance: 1e-8,
+            constant_tolerance: 1e-5,
             valid_fraction: 0.1,
             test_fraction: 0.2,
             split_seed: 0,

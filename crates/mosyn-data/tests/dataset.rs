@@ -80,13 +80,15 @@ fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
             d.train.iter().flat_map(|t| t.x.column(k).to_vec()).map(|v| (v - mean).powi(2)).sum::<f64>()
                 / frames as f64;
         assert!(mean.abs() < 1e-9, "dim {k}: mean {mean}");
-        if space.std[k] > 1e-6 {
-            assert!((var - 1.0).abs() < 1e-9, "dim {k}: var {var}");
-        } else {
-            // Recording noise (~1e-7 rad) on a 1-DOF joint: the std floor keeps it from being blown up.
-            assert!(var < 1.0, "dim {k}: var {var}");
-        }
+        assert!((var - 1.0).abs() < 1e-9, "dim {k}: var {var}");
     }
+    // The 1-DOF joints' conversion noise (~1e-7 rad, ranges 2-4e-6) in the axes they do not turn about is
+    // dropped as constant, not normalised into a white-noise dimension.
+    for name in ["ltibia.expmap_z", "rtibia.expmap_z", "ltoes.expmap_z", "rtoes.expmap_z", "lradius.expmap_x"] {
+        let c = space.names.iter().position(|n| n == name).expect(name);
+        assert!(!space.kept.contains(&c), "{name} is recording noise and should be dropped");
+    }
+    assert_eq!(space.dims(), 70);
     // Validation and test takes are not part of the fit: their statistics differ.
     let test_frames: usize = d.test.iter().map(|t| t.x.nrows()).sum();
     let test_mean: f64 = d.test.iter().flat_map(|t| t.x.column(0).to_vec()).sum::<f64>() / test_frames as f64;
