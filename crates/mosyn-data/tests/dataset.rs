@@ -84,7 +84,8 @@ fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
     }
     // The 1-DOF joints' conversion noise (~1e-7 rad, ranges 2-4e-6) in the axes they do not turn about is
     // dropped as constant, not normalised into a white-noise dimension.
-    for name in ["ltibia.expmap_z", "rtibia.expmap_z", "ltoes.expmap_z", "rtoes.expmap_z", "lradius.expmap_x"] {
+    for name in ["ltibia.expmap_z", "rtibia.expmap_z", "ltoes.expmap_z", "rtoes.expmap_z", "lradius.expmap_x"]
+    {
         let c = space.names.iter().position(|n| n == name).expect(name);
         assert!(!space.kept.contains(&c), "{name} is recording noise and should be dropped");
     }
