@@ -9,6 +9,7 @@ use ndarray::{Array2, ArrayView2, s};
 use crate::collection::{Collection, split_by_take};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
+use crate::hinge::Hinges;
 use crate::repr::{Representation, decode, encode, feature_names};
 use crate::take::{Layout, Take};
 
@@ -122,6 +123,9 @@ pub struct Dataset {
     pub layout: Layout,
     /// The fitted feature space.
     pub space: FeatureSpace,
+    /// The hinge joints of an expmap layout, found on the training takes (none for other layouts):
+    /// [`Self::to_skeleton_take`] keeps their rotations to their axis.
+    pub hinges: Hinges,
     /// Training takes.
     pub train: Vec<ModelTake>,
     /// Validation takes.
@@ -167,6 +171,10 @@ impl Dataset {
         let names = feature_names(&layout, repr)?;
         let views: Vec<ArrayView2<'_, f64>> = train.iter().map(|(_, f)| f.view()).collect();
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
+        let hinges = match layout {
+            Layout::Expmap(_) => Hinges::fit(&train.iter().map(|(t, _)| t.values.view()).collect::<Vec<_>>()),
+            _ => Hinges::default(),
+        };
         let to_model = |v: Vec<(Take, Array2<f64>)>| -> Result<Vec<ModelTake>> {
             v.into_iter()
                 .map(|(t, f)| {
@@ -175,7 +183,7 @@ impl Dataset {
                 .collect()
         };
         let (train, valid, test) = (to_model(train)?, to_model(valid)?, to_model(test)?);
-        Ok(Dataset { config, layout, space, train, valid, test })
+        Ok(Dataset { config, layout, space, hinges, train, valid, test })
     }
 
     /// The takes of one split.
@@ -212,11 +220,20 @@ impl Dataset {
         self.space.to_model(encode(&t.layout, t.values.view(), self.space.representation)?.view())
     }
 
-    /// Model-space frames back to a take in the stored layout (dropped columns restored, de-normalised).
+    /// Model-space frames back to a take in the stored layout (dropped columns restored, de-normalised): the
+    /// model's output as it is, which the benchmark scores. [`Self::to_skeleton_take`] is what files get.
     pub fn to_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
         let features = self.space.from_model(x)?;
         let values = decode(&self.layout, features.view(), self.space.representation)?;
         Ok(Take { name: name.to_string(), labels: BTreeMap::new(), fps, layout: self.layout.clone(), values })
+    }
+
+    /// [`Self::to_take`] with every hinge joint's rotation kept to its axis ([`Hinges::project`]): a pose the
+    /// skeleton can take, for files an animator opens.
+    pub fn to_skeleton_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
+        let mut take = self.to_take(name, fps, x)?;
+        self.hinges.project(&mut take.values);
+        Ok(take)
     }
 }
 

@@ -22,6 +22,7 @@ mod expmap_skeleton;
 pub mod expmap_text;
 mod features;
 pub mod fk;
+pub mod hinge;
 mod manifest;
 mod npy;
 pub mod paths;

@@ -112,11 +112,55 @@ fn windows_and_the_way_back() {
     let original =
         mosyn_data::Take { values: original.values.slice(ndarray::s![skip.., ..]).to_owned(), ..original };
     let i = d.test.iter().position(|t| t.name == "walking/walking_1").unwrap();
-    let back = d.to_take("w", 60.0, d.test[i].x.view()).unwrap();
-    assert!(matches!(back.layout, Layout::Expmap(_)));
-    let (pa, pb) = (original.positions().unwrap(), back.positions().unwrap());
-    let err = (&pa - &pb).iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    assert!(err < 1e-6, "positions moved by {err}");
+    let pa = original.positions().unwrap();
+    let moved = |decode: &dyn Fn(ndarray::ArrayView2<'_, f64>) -> mosyn_data::Result<mosyn_data::Take>| {
+        let back = decode(d.test[i].x.view()).unwrap();
+        assert!(matches!(back.layout, Layout::Expmap(_)));
+        (&pa - &back.positions().unwrap()).iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    };
+    let exact = moved(&|x| d.to_take("w", 60.0, x));
+    assert!(exact < 1e-6, "positions moved by {exact}");
+    // The rows' 6 significant digits leave each hinge's axis ~1e-6 rad off the fitted one; keeping the
+    // rotations to the axis moves positions by no more than that.
+    let projected = moved(&|x| d.to_skeleton_take("w", 60.0, x));
+    assert!(projected < 2e-3, "positions moved by {projected} with the hinges kept to their axes");
+}
+
+#[test]
+fn hinge_joints_are_found_and_decoded_poses_keep_to_their_axes() {
+    let d = cmu_dataset(Representation::Euler);
+    let names: Vec<String> = d.hinges.joints.iter().map(|(c, _)| d.space.names[*c].clone()).collect();
+    let want = [
+        "ltibia", "ltoes", "rtibia", "rtoes", "lwrist", "lradius", "lfingers", "rwrist", "rradius",
+        "rfingers",
+    ];
+    let mut got: Vec<&str> = names.iter().map(|n| n.split('.').next().unwrap()).collect();
+    let mut want = want.to_vec();
+    got.sort();
+    want.sort();
+    assert_eq!(got, want, "hinge joints of the CMU skeleton");
+    // A real test take in model space, moved off the data by a perturbation of every Euler angle (what a
+    // model's errors do): decoded, every hinge joint's expmap is parallel to its axis.
+    let i = d.test.iter().position(|t| t.name == "walking/walking_1").unwrap();
+    let x = &d.test[i].x
+        + &ndarray::Array2::from_shape_fn(d.test[i].x.dim(), |(f, k)| 0.3 * ((f * 7 + k * 13) as f64).sin());
+    let off_axis = |values: &ndarray::Array2<f64>| -> f64 {
+        let mut worst = 0.0f64;
+        for &(c, a) in &d.hinges.joints {
+            for r in values.rows() {
+                let v = [r[c], r[c + 1], r[c + 2]];
+                let along = v[0] * a[0] + v[1] * a[1] + v[2] * a[2];
+                let off = (0..3).map(|j| (v[j] - along * a[j]).powi(2)).sum::<f64>().sqrt();
+                worst = worst.max(off);
+            }
+        }
+        worst
+    };
+    let back = d.to_skeleton_take("w", 60.0, x.view()).unwrap();
+    assert!(off_axis(&back.values) < 1e-12, "off-axis {}", off_axis(&back.values));
+    // The model's output as it is (`to_take`, what the benchmark scores) turns them off their axes.
+    let raw = d.to_take("w", 60.0, x.view()).unwrap();
+    assert!(off_axis(&raw.values) > 0.05, "off-axis {}", off_axis(&raw.values));
 }
 
 #[test]

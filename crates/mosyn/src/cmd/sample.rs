@@ -40,8 +40,8 @@ pub fn frames_of(g: &BandGaussians, noise: bool, rng: &mut SeededRng) -> Result<
         .collect())
 }
 
-/// Writes model-space frames as `<stem>.bvh` (when the layout has a skeleton) and `<stem>.csv`; returns the
-/// representation columns (for plotting).
+/// Writes model-space frames as `<stem>.bvh` (when the layout has a skeleton) and `<stem>.csv`, hinge joints
+/// kept to their axis (`Dataset::to_skeleton_take`); returns the representation columns (for plotting).
 pub fn write_motion(
     dir: &Path,
     stem: &str,
@@ -49,7 +49,7 @@ pub fn write_motion(
     fps: f64,
     x: &Array2<f64>,
 ) -> Result<Array2<f64>> {
-    let take = data.to_take(stem, fps, x.view())?;
+    let take = data.to_skeleton_take(stem, fps, x.view())?;
     write_csv(&dir.join(format!("{stem}.csv")), &take.layout.column_names(), take.values.view())?;
     if let Ok(bvh) = take.to_bvh() {
         write_bytes_atomic(
