@@ -36,15 +36,18 @@ fn main() {
     divan::main();
 }
 
-fn run(bencher: divan::Bencher<'_, '_>, spec: BandSpec) {
+/// The training set's takes, and `bencher` counting their frames and input bytes.
+fn counted<'a, 'b>(bencher: divan::Bencher<'a, 'b>) -> (&'static [Array2<f64>], divan::Bencher<'a, 'b>) {
     let (_, takes) = training_set();
     let frames: usize = takes.iter().map(Array2::nrows).sum();
     let bytes = takes.iter().map(|t| t.len() * 8).sum::<usize>();
+    (takes, bencher.counter(ItemsCount::new(frames)).counter(BytesCount::new(bytes)))
+}
+
+fn run(bencher: divan::Bencher<'_, '_>, spec: BandSpec) {
+    let (takes, bencher) = counted(bencher);
     let views: Vec<_> = takes.iter().map(|t| t.view()).collect();
-    bencher
-        .counter(ItemsCount::new(frames))
-        .counter(BytesCount::new(bytes))
-        .bench(|| spec.decompose_batch(divan::black_box(&views)).unwrap());
+    bencher.bench(|| spec.decompose_batch(divan::black_box(&views)).unwrap());
 }
 
 #[divan::bench(args = [2, 4, 6], sample_count = 20)]
@@ -56,13 +59,11 @@ fn box3_reflect(bencher: divan::Bencher<'_, '_>, bands: usize) {
 /// `box3_reflect` is the cost of fresh output memory (page faults and zeroing).
 #[divan::bench(args = [4], sample_count = 20)]
 fn box3_reflect_into(bencher: divan::Bencher<'_, '_>, bands: usize) {
-    let (_, takes) = training_set();
+    let (takes, bencher) = counted(bencher);
     let spec = BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Reflect };
-    let frames: usize = takes.iter().map(Array2::nrows).sum();
-    let bytes = takes.iter().map(|t| t.len() * 8).sum::<usize>();
     let mut outs: Vec<ndarray::Array3<f64>> =
         takes.iter().map(|t| ndarray::Array3::zeros((bands, t.nrows(), t.ncols()))).collect();
-    bencher.counter(ItemsCount::new(frames)).counter(BytesCount::new(bytes)).bench_local(|| {
+    bencher.bench_local(|| {
         use rayon::prelude::*;
         outs.par_iter_mut()
             .zip(takes.par_iter())
@@ -74,11 +75,9 @@ fn box3_reflect_into(bencher: divan::Bencher<'_, '_>, bands: usize) {
 /// does without `--keep`, so the allocator hands the same memory back every take.
 #[divan::bench(args = [4], sample_count = 20)]
 fn box3_reflect_each(bencher: divan::Bencher<'_, '_>, bands: usize) {
-    let (_, takes) = training_set();
+    let (takes, bencher) = counted(bencher);
     let spec = BandSpec { bands, filter: Filter::Box(3), boundary: Boundary::Reflect };
-    let frames: usize = takes.iter().map(Array2::nrows).sum();
-    let bytes = takes.iter().map(|t| t.len() * 8).sum::<usize>();
-    bencher.counter(ItemsCount::new(frames)).counter(BytesCount::new(bytes)).bench_local(|| {
+    bencher.bench_local(|| {
         for t in takes {
             divan::black_box(spec.decompose(t.view()).unwrap());
         }
