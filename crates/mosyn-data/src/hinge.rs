@@ -1,5 +1,6 @@
 //! Hinge joints of an expmap skeleton: joints that turn about one fixed axis in every training frame (the
-//! CMU knees, elbows, wrists and toes), found from the data, and the projection of a decoded pose onto them.
+//! CMU knees, elbows, wrists, fingers and toes), found from the data, and the projection of a decoded pose onto
+//! them.
 //!
 //! A model of Euler angles gives such a joint three angles that only this constraint ties together, and does
 //! not learn it exactly: decoded, its rotation also turns about axes the joint cannot (docs/data.md). Written

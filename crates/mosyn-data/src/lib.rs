@@ -4,6 +4,7 @@
 //! - [`rotation`]: Euler (six orders), matrices, quaternions, exponential maps, the benchmark's conventions.
 //! - [`continuity`]: unwrapping angle, quaternion and expmap sequences over time.
 //! - [`fk`]: world joint positions.
+//! - [`hinge`]: the one-axis joints of an expmap skeleton, and written poses kept to their axes.
 //! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
 //!   [`embedded`]: windows of the embedded CMU set.
 //!
