@@ -25,8 +25,11 @@ pub struct Preset {
     /// Protocol windows per action, and continuations per window.
     windows: usize,
     samples: usize,
-    /// Unconditional samples and their length in frames.
+    /// Unconditional samples (all measured) and their length in frames; files are written for the first
+    /// `gen_write` of them. The draws' energies are heavy-tailed: with 32 draws, STORN's base-band ratio at 128
+    /// frames read 1.30-2.15 for one run as only the draws' seed changed.
     gen_n: usize,
+    gen_write: usize,
     gen_frames: usize,
     /// The same samples at the training windows' length (the dataset's default, 32 frames): how much of the
     /// long samples' difference from the data comes with the horizon.
@@ -46,6 +49,7 @@ pub const PRESETS: [Preset; 3] = [
         windows: 8,
         samples: 8,
         gen_n: 8,
+        gen_write: 8,
         gen_frames: 64,
         gen_short_frames: 32,
         seeds: &[1],
@@ -58,7 +62,8 @@ pub const PRESETS: [Preset; 3] = [
         iwae: 16,
         windows: 8,
         samples: 50,
-        gen_n: 32,
+        gen_n: 128,
+        gen_write: 8,
         gen_frames: 128,
         gen_short_frames: 32,
         seeds: &[1, 2, 3],
@@ -71,7 +76,8 @@ pub const PRESETS: [Preset; 3] = [
         iwae: 64,
         windows: 256,
         samples: 50,
-        gen_n: 64,
+        gen_n: 128,
+        gen_write: 8,
         gen_frames: 300,
         gen_short_frames: 32,
         seeds: &[1, 2, 3],
@@ -158,6 +164,7 @@ fn commands(
     bench.extend(data.clone());
     let sample = |frames: usize, dir: &str| {
         let mut v = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &frames.to_string()]);
+        v.extend(s(&["--write", &p.gen_write.to_string()]));
         v.extend(s(&["--out", &format!("{d}/{dir}")]));
         v.extend(data.clone());
         v
@@ -246,12 +253,13 @@ fn write_record(
     let _ = writeln!(s, "  \"wall_seconds\": {wall:.1},");
     let _ = writeln!(
         s,
-        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}}},",
+        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_write\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}}},",
         o.steps.unwrap_or(p.steps),
         p.iwae,
         p.windows,
         p.samples,
         p.gen_n,
+        p.gen_write,
         p.gen_frames,
         p.gen_short_frames
     );

@@ -129,6 +129,17 @@ fn train_resume_eval_sample_predict() {
     assert!(samples.join("samples.png").exists());
     let stats = json(&samples.join("motion_stats.json"));
     assert!(stats["samples"]["speed"].as_f64().unwrap() > 0.0, "{stats}");
+    // Measured over all --n, written for the first --write; the energies also by blocks of the run's window.
+    let few = dir("samples_few");
+    ok(&mosyn(&["sample", s(&straight), "--n", "3", "--frames", "40", "--write", "1", "--out", s(&few)]));
+    assert!(few.join("sample_000.csv").exists() && !few.join("sample_001.csv").exists());
+    let stats = json(&few.join("motion_stats.json"));
+    let window = json(&straight.join("config.json"))["dataset"]["window"].as_u64().unwrap();
+    assert_eq!(stats["draws"]["sequences"], 3, "{stats}");
+    assert_eq!(stats["draws"]["block"].as_u64(), Some(window));
+    let blocks = stats["draws"]["band_energy_by_block"].as_array().unwrap();
+    assert_eq!(blocks.len() as u64, 40u64.div_ceil(window), "{stats}");
+    assert!(blocks.iter().flat_map(|b| b.as_array().unwrap()).all(|e| e.as_f64().unwrap() >= 0.0));
 
     let pred = dir("predict");
     let input = mosyn_data::paths::fixtures_dir().unwrap().join("cmu/test/walking/walking_1.txt.gz");

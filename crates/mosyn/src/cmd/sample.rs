@@ -24,6 +24,10 @@ pub struct Args {
     /// Frames per sample.
     #[arg(long, default_value_t = 150)]
     pub frames: usize,
+    /// Write files (BVH, CSV, the plot) for the first this many samples only (default: all); the movement
+    /// statistics in `motion_stats.json` are over all `--n`.
+    #[arg(long)]
+    pub write: Option<usize>,
     /// Output, seed, noise, weights.
     #[command(flatten)]
     pub draw: DrawArgs,
@@ -86,7 +90,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let draws = frames_of(&g, true, &mut ctx.rng)?;
     let xs = if a.draw.noise { &draws } else { &means };
     let mut reps = Vec::new();
-    for (i, x) in xs.iter().enumerate() {
+    for (i, x) in xs.iter().enumerate().take(a.write.unwrap_or(a.n)) {
         reps.push(write_motion(&a.draw.out, &format!("sample_{i:03}"), &data, fps, x)?);
     }
     // Does it move like the data? Compare with all test windows of the same length (half-overlapping), or the
@@ -103,9 +107,13 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
                 .map(move |s| t.x.slice(ndarray::s![s..s + a.frames, ..]).to_owned())
         })
         .collect();
-    let (mean_stats, draw_stats) = (motion_stats(&means, &c.bands)?, motion_stats(&draws, &c.bands)?);
+    // Energies also by blocks of the training windows' length: a drift grows over them, a start-up shows in the
+    // first.
+    let block = c.dataset.window;
+    let stats = |seqs: &[Array2<f64>]| motion_stats(seqs, &c.bands, block);
+    let (mean_stats, draw_stats) = (stats(&means)?, stats(&draws)?);
     let gen_stats = if a.draw.noise { &draw_stats } else { &mean_stats };
-    let ref_stats = if reference.is_empty() { None } else { Some(motion_stats(&reference, &c.bands)?) };
+    let ref_stats = if reference.is_empty() { None } else { Some(stats(&reference)?) };
     // `samples` are the frames written; `means` and `draws` both kinds, for the report.
     let stats = serde_json::json!({
         "samples": gen_stats,
@@ -144,9 +152,10 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         None => String::new(),
     };
     crate::emit(&format!(
-        "{} samples of {} frames written to {}; speed {:.4}{}, variance {:.4}{}{energy} (normalised units)\n",
+        "{} samples of {} frames ({} written to {}); speed {:.4}{}, variance {:.4}{}{energy} (normalised units)\n",
         a.n,
         a.frames,
+        reps.len(),
         a.draw.out.display(),
         gen_stats.speed,
         ratio("speed"),

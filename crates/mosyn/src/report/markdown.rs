@@ -375,6 +375,47 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         out.push('\n');
     };
     table(&mut out, "generation", "generation_draws");
+    let block = rows.iter().find_map(|r| r["generation_draws"]["block"].as_u64());
+    let n_blocks = rows
+        .iter()
+        .map(|r| r["generation_draws"]["band_energy_by_block_ratio"].as_array().map_or(0, Vec::len))
+        .max()
+        .unwrap_or(0);
+    if let (Some(block), true) = (block, n_blocks > 1) {
+        let _ = writeln!(
+            out,
+            "The draws' band energy by time since the sample began, in blocks of {block} frames (the training \
+             windows' length), against the same frames of the test windows (mean over seeds; base / textures). A \
+             drift grows from block to block; a start that is too still shows in the first:\n"
+        );
+        let heads: Vec<String> = (0..n_blocks)
+            .map(|b| format!("frames {}-{}", b as u64 * block, (b as u64 + 1) * block - 1))
+            .collect();
+        let _ = writeln!(out, "| model | {} |", heads.join(" | "));
+        let _ = writeln!(out, "|---|{}", "---|".repeat(n_blocks));
+        for r in &rows {
+            let blocks =
+                r["generation_draws"]["band_energy_by_block_ratio"].as_array().cloned().unwrap_or_default();
+            let cells: Vec<String> = (0..n_blocks)
+                .map(|b| {
+                    blocks.get(b).and_then(Value::as_array).map_or_else(
+                        || "—".to_string(),
+                        |bands| {
+                            bands
+                                .iter()
+                                .map(|v| {
+                                    stat(v).map_or_else(|| "—".to_string(), |s| format!("{:.2}", s.mean))
+                                })
+                                .collect::<Vec<_>>()
+                                .join(" / ")
+                        },
+                    )
+                })
+                .collect();
+            let _ = writeln!(out, "| {} | {} |", name(r), cells.join(" | "));
+        }
+        out.push('\n');
+    }
     if rows.iter().any(|r| !r["generation_short"]["speed_ratio"].is_null()) {
         let _ = writeln!(
             out,
@@ -387,9 +428,10 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
 
     let _ = writeln!(
         out,
-        "Every run's samples are in `runs/<run>/samples/` (the short ones in `samples_short/`) as BVH (they open in \
-         Blender: `scripts/blender_check.py`) and CSV, with `samples.png`; predictions of the walking test take are in `runs/<run>/predict/` (first \
-         seed).\n"
+        "Every run's samples are in `runs/<run>/samples/` (the short ones in `samples_short/`; the first {} of \
+         each as files) as BVH (they open in Blender: `scripts/blender_check.py`) and CSV, with `samples.png`; \
+         predictions of the walking test take are in `runs/<run>/predict/` (first seed).\n",
+        s["gen_write"].as_u64().map_or("—".to_string(), |w| w.to_string())
     );
 
     if !figures.is_empty() {

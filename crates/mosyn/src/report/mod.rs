@@ -240,10 +240,31 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             })
             .filter(|e: &Vec<f64>| !e.is_empty())
             .collect();
+        // `[block][band]` ratios over seeds (runs whose stats have no blocks, made before them, left out).
+        let blocks: Vec<Vec<Vec<f64>>> = motions
+            .iter()
+            .map(|m| {
+                let (g, r) =
+                    (&motion_kind(m, kind)["band_energy_by_block"], &m["reference"]["band_energy_by_block"]);
+                let (g, r) =
+                    (g.as_array().cloned().unwrap_or_default(), r.as_array().cloned().unwrap_or_default());
+                g.iter()
+                    .zip(&r)
+                    .map(|(g, r)| nums(g).iter().zip(nums(r)).map(|(g, r)| g / r).collect())
+                    .collect()
+            })
+            .filter(|b: &Vec<Vec<f64>>| !b.is_empty())
+            .collect();
+        let n_blocks = blocks.iter().map(Vec::len).min().unwrap_or(0);
+        let by_block: Vec<Value> = (0..n_blocks)
+            .map(|b| stats_json(&stats_of(&blocks.iter().map(|s| s[b].clone()).collect::<Vec<_>>())))
+            .collect();
         json!({
             "speed_ratio": opt_stat(ratio("speed")),
             "variance_ratio": opt_stat(ratio("variance")),
             "band_energy_ratio": stats_json(&stats_of(&energy)),
+            "block": motions.iter().find_map(|m| m["reference"]["block"].as_u64()),
+            "band_energy_by_block_ratio": by_block,
         })
     };
     let samples = benches.first().and_then(|b| {
