@@ -12,7 +12,8 @@ Written the way a strong PyTorch user would:
   network over [z_t, x_{t-1}], per-band linear layers for the posterior and the decoder; the generative path fed
   the previous frames plus noise (mosyn's `input_noise`, 0.5 of each band's RMS frame-to-frame change).
 - Both: the residual decoder with mosyn's learned carry (the mean starts from c * x_{t-1}, c = [base band] + w);
-  the VRNN's carry starts from the noisy previous frames (its `input_noise`), its recurrence reads the data.
+  the VRNN's carry starts from the noisy previous frames (its `input_noise` on the base band, none on the textures:
+  `texture_input_noise` 0), its recurrence reads the data.
 Same batches as the Rust side: it reads `target/bench/recurrent_batch_k{1,3}.npy` (+ .json), which the Rust bench
 writes, so run that first.
 
@@ -66,8 +67,11 @@ def previous(xs):  # (K, T, N, D) -> the frames before each, zeros first
     return torch.cat([xs.new_zeros(xs.shape[0], 1, *xs.shape[2:]), xs[:, :-1]], 1)
 
 
-def noisy(xs):  # (K, T, N, D) plus noise of INPUT_NOISE x each band's and dim's RMS frame-to-frame change
-    scale = (xs[:, 1:] - xs[:, :-1]).pow(2).mean((1, 2), keepdim=True).sqrt() * INPUT_NOISE
+def noisy(xs, texture_noise=INPUT_NOISE):
+    """(K, T, N, D) plus noise of INPUT_NOISE (the base band) or `texture_noise` (the others) x each band's and
+    dim's RMS frame-to-frame change."""
+    per_band = xs.new_tensor([INPUT_NOISE] + [texture_noise] * (xs.shape[0] - 1)).view(-1, 1, 1, 1)
+    scale = (xs[:, 1:] - xs[:, :-1]).pow(2).mean((1, 2), keepdim=True).sqrt() * per_band
     return xs + torch.randn_like(xs) * scale
 
 
@@ -120,7 +124,7 @@ class Vrnn(torch.nn.Module):
             h = nn_ + u * (h - nn_)
         hp, fz, mu, v = (torch.stack(c, 1) for c in (hs, fzs, mus, vs))
         mean, var = head(per_frame(self.dec, torch.cat([fz, hp], -1)))
-        mean = mean + self.carry(previous(noisy(xs)))
+        mean = mean + self.carry(previous(noisy(xs, texture_noise=0.0)))
         pm, pv = head(per_frame(self.prior, hp))
         kl = 0.5 * (pv.log() - v.log() + (v + (mu - pm) ** 2) / pv - 1)
         return loss_from(xs, mean, var, kl)

@@ -99,29 +99,36 @@ pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
     mean + (var.sqrt()? * eps)?
 }
 
+/// The per-band scales of [`noisy_frames`] for `k` bands: `base` for the base band (band 0, the motion itself
+/// with one band), `texture` for the texture bands (`None`: `base` too).
+pub fn noise_scales(k: usize, base: f64, texture: Option<f64>) -> Vec<f64> {
+    (0..k).map(|j| if j == 0 { base } else { texture.unwrap_or(base) }).collect()
+}
+
 /// Training frames fed to a model in place of its previous frames: `xs` (`(K, T, N, D)`) plus Gaussian noise of
-/// `scale` times each band's and dimension's RMS frame-to-frame change over the batch; `(K, T, N, D)`, detached.
-/// Ancestral sampling feeds back the model's own draws, which teacher forcing never shows it; trained on these, a
-/// recurrence and a residual carry learn to pull a perturbed frame back instead of integrating it.
-pub fn noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Result<Tensor> {
+/// `scales[j]` times band `j`'s RMS frame-to-frame change over the batch, per dimension (`scales`: `K` values, see
+/// [`noise_scales`]); `(K, T, N, D)`, detached. Ancestral sampling feeds back the model's own draws, which teacher
+/// forcing never shows it; trained on these, a recurrence and a residual carry learn to pull a perturbed frame
+/// back instead of integrating it.
+pub fn noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -> Result<Tensor> {
     let t = xs.dim(1)?;
-    data_and_noisy_frames(xs, scale, rng)?.narrow(1, t, t)
+    data_and_noisy_frames(xs, scales, rng)?.narrow(1, t, t)
 }
 
 /// `(K, 2T, N, D)`: per band the data `xs` (`(K, T, N, D)`), then its [`noisy_frames`] (the same draws): the
 /// data of a fused training op whose model is fed other previous frames than the data. Built in one pass (the
-/// candle ops it replaces cost a VRNN training step 10%).
-pub fn data_and_noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Result<Tensor> {
+/// candle ops it replaces cost a VRNN training step 10%). `scales` holds `K` values.
+pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -> Result<Tensor> {
     fn build<T: candle_core::WithDType>(
         x: &[T],
         (k, t, n, d): (usize, usize, usize, usize),
-        scale: f64,
+        scales: &[f64],
         rng: &mut SeededRng,
     ) -> Vec<T> {
         let band = t * n * d;
         let mut out = Vec::with_capacity(2 * x.len());
         let mut sd = vec![0.0f64; d];
-        for xb in x.chunks_exact(band).take(k) {
+        for (xb, &scale) in x.chunks_exact(band).take(k).zip(scales) {
             sd.iter_mut().for_each(|v| *v = 0.0);
             for (prev, cur) in xb.chunks_exact(d).zip(xb[n * d..].chunks_exact(d)) {
                 for ((v, a), b) in sd.iter_mut().zip(prev).zip(cur) {
@@ -139,16 +146,19 @@ pub fn data_and_noisy_frames(xs: &Tensor, scale: f64, rng: &mut SeededRng) -> Re
         out
     }
     let (k, t, n, d) = xs.dims4()?;
+    if scales.len() != k {
+        candle_core::bail!("noisy frames: {} noise scales for {k} bands", scales.len());
+    }
     let xs = xs.detach().contiguous()?;
     let flat = xs.flatten_all()?;
     let out = match xs.dtype() {
         DType::F32 => Tensor::from_vec(
-            build(&flat.to_vec1::<f32>()?, (k, t, n, d), scale, rng),
+            build(&flat.to_vec1::<f32>()?, (k, t, n, d), scales, rng),
             (k, 2 * t, n, d),
             xs.device(),
         )?,
         DType::F64 => Tensor::from_vec(
-            build(&flat.to_vec1::<f64>()?, (k, t, n, d), scale, rng),
+            build(&flat.to_vec1::<f64>()?, (k, t, n, d), scales, rng),
             (k, 2 * t, n, d),
             xs.device(),
         )?,
@@ -367,6 +377,29 @@ mod tests {
         assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
         assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
+        Ok(())
+    }
+
+    /// Each band is perturbed by its own scale: a band at 0 is fed the data, the others are not, and the noise
+    /// grows with the scale; the wrong number of scales is an error.
+    #[test]
+    fn noisy_frames_scale_per_band() -> Result<()> {
+        let dev = Device::Cpu;
+        // (K = 3, T = 8, N = 2, D = 2): a ramp, so every band and dimension changes from frame to frame.
+        let x = Tensor::arange(0f64, 3.0 * 8.0 * 2.0 * 2.0, &dev)?.reshape((3, 8, 2, 2))?;
+        assert_eq!(noise_scales(3, 0.5, Some(0.0)), [0.5, 0.0, 0.0]);
+        assert_eq!(noise_scales(2, 0.5, None), [0.5, 0.5]);
+        let noisy = noisy_frames(&x, &[0.0, 1.0, 3.0], &mut SeededRng::new(3))?;
+        let rms = |j: usize| -> Result<f64> {
+            Ok((noisy.get(j)? - x.get(j)?)?.sqr()?.mean_all()?.to_scalar::<f64>()?.sqrt())
+        };
+        let (r0, r1, r2) = (rms(0)?, rms(1)?, rms(2)?);
+        assert_eq!(r0, 0.0);
+        assert!(r1 > 0.2 && r2 > 2.0 * r1, "{r1} {r2}");
+        let both = data_and_noisy_frames(&x, &[0.0, 1.0, 3.0], &mut SeededRng::new(3))?;
+        let diff = (both.narrow(1, 8, 8)? - &noisy)?.abs()?.sum_all()?.to_scalar::<f64>()?;
+        assert_eq!(diff, 0.0);
+        assert!(noisy_frames(&x, &[0.5, 0.5], &mut SeededRng::new(3)).is_err());
         Ok(())
     }
 }

@@ -37,6 +37,10 @@ pub struct StornConfig {
     /// (configs without the field): teacher forcing on the data.
     #[serde(default)]
     pub input_noise: f64,
+    /// Training only: the texture bands' scale of that noise (`None`, every preset: `input_noise`, as for the
+    /// base band; docs/training.md, "Fed-back noise by band").
+    #[serde(default)]
+    pub texture_input_noise: Option<f64>,
 }
 
 impl Default for StornConfig {
@@ -54,6 +58,7 @@ impl Default for StornConfig {
             residual: true,
             carry: true,
             input_noise: 0.5,
+            texture_input_noise: None,
         }
     }
 }
@@ -92,6 +97,41 @@ impl ModelConfig for StornConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        check_non_negative("storn", &[("input_noise", self.input_noise)])
+        check_non_negative(
+            "storn",
+            &[
+                ("input_noise", self.input_noise),
+                ("texture_input_noise", self.texture_input_noise.unwrap_or(0.0)),
+            ],
+        )
+    }
+}
+
+impl StornConfig {
+    /// Per band, the scale of the fed-back noise in training ([`mosyn_elbo::recurrent::noise_scales`]).
+    pub fn noise_scales(&self, bands: usize) -> Vec<f64> {
+        mosyn_elbo::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
+    }
+
+    /// Whether training feeds any band noisy previous frames.
+    pub fn feeds_noise(&self, bands: usize) -> bool {
+        self.noise_scales(bands).iter().any(|&s| s > 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every preset feeds every band's generative path the same noise; a negative texture scale is refused by name.
+    #[test]
+    fn noise_on_every_band() {
+        for name in ["small", "dvae", "large"] {
+            assert_eq!(StornConfig::preset(name).unwrap().noise_scales(3), [0.5; 3], "{name}");
+        }
+        let textures_off = StornConfig { texture_input_noise: Some(0.0), ..StornConfig::default() };
+        assert_eq!(textures_off.noise_scales(3), [0.5, 0.0, 0.0]);
+        let bad = StornConfig { texture_input_noise: Some(-1.0), ..StornConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
 }

@@ -85,7 +85,7 @@ impl Storn {
     /// Whether this step feeds the generative path noisy previous frames ([`noisy_frames`]): in training, with
     /// `input_noise`.
     fn noisy(&self, ctx: &ElboCtx) -> bool {
-        ctx.train && self.cfg.input_noise > 0.0
+        ctx.train && self.cfg.feeds_noise(self.k)
     }
 
     /// With [`Self::noisy`], the frames the generative path is fed in place of `xs` (`(K, T, N, D)`); `None`
@@ -94,7 +94,7 @@ impl Storn {
         if !self.noisy(ctx) {
             return Ok(None);
         }
-        noisy_frames(xs, self.cfg.input_noise, &mut ctx.rng).map(Some)
+        noisy_frames(xs, &self.cfg.noise_scales(self.k), &mut ctx.rng).map(Some)
     }
 
     fn forward(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(FrameGaussians, Posterior)> {
@@ -141,7 +141,7 @@ impl Storn {
         }
         let op = ElboKernel::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some(), fed);
         // Per band, the data and then (noisy) the frames fed to the generative path.
-        let data = if fed { data_and_noisy_frames(&xs, c.input_noise, &mut ctx.rng)? } else { xs };
+        let data = if fed { data_and_noisy_frames(&xs, &c.noise_scales(k), &mut ctx.rng)? } else { xs };
         let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,

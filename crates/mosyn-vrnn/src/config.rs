@@ -36,6 +36,12 @@ pub struct VrnnConfig {
     /// (docs/training.md, "Fed-back noise"); 0 (configs without the field): the data.
     #[serde(default)]
     pub input_noise: f64,
+    /// Training only: the texture bands' scale of that noise (`None`: `input_noise`, as for the base band). 0 in
+    /// every preset: noise on the textures' carry damped them, so that draws carried 0.4-0.6x of the data's
+    /// texture energy; without it 0.6-1.0x, at a validation sequence ELBO about 0.03 lower (docs/training.md,
+    /// "Fed-back noise by band"). Configs without the field read as `None`, as they were trained.
+    #[serde(default)]
+    pub texture_input_noise: Option<f64>,
 }
 
 impl Default for VrnnConfig {
@@ -51,6 +57,7 @@ impl Default for VrnnConfig {
             residual: true,
             carry: true,
             input_noise: 0.5,
+            texture_input_noise: Some(0.0),
         }
     }
 }
@@ -89,6 +96,46 @@ impl ModelConfig for VrnnConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        check_non_negative("vrnn", &[("input_noise", self.input_noise)])
+        check_non_negative(
+            "vrnn",
+            &[
+                ("input_noise", self.input_noise),
+                ("texture_input_noise", self.texture_input_noise.unwrap_or(0.0)),
+            ],
+        )
+    }
+}
+
+impl VrnnConfig {
+    /// Per band, the scale of the fed-back noise in training ([`mosyn_elbo::recurrent::noise_scales`]).
+    pub fn noise_scales(&self, bands: usize) -> Vec<f64> {
+        mosyn_elbo::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
+    }
+
+    /// Whether training feeds any band noisy previous frames.
+    pub fn feeds_noise(&self, bands: usize) -> bool {
+        self.noise_scales(bands).iter().any(|&s| s > 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The presets feed noise to the base band's carry only; a config written before the field (read as `None`)
+    /// feeds every band, as it was trained; a negative scale is refused by name.
+    #[test]
+    fn texture_noise_by_preset_and_by_old_configs() {
+        for name in ["small", "dvae", "large"] {
+            assert_eq!(VrnnConfig::preset(name).unwrap().noise_scales(3), [0.5, 0.0, 0.0], "{name}");
+        }
+        assert_eq!(VrnnConfig::default().noise_scales(1), [0.5]);
+        let old: VrnnConfig =
+            serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
+        assert_eq!((old.texture_input_noise, old.noise_scales(3)), (None, vec![0.5; 3]));
+        let off = VrnnConfig { input_noise: 0.0, ..VrnnConfig::default() };
+        assert!(!off.feeds_noise(3));
+        let bad = VrnnConfig { texture_input_noise: Some(-0.1), ..VrnnConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
 }

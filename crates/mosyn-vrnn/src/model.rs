@@ -186,7 +186,7 @@ impl Vrnn {
     /// Whether this step feeds the carry noisy previous frames ([`noisy_frames`]): in training, with
     /// `input_noise`.
     fn noisy(&self, ctx: &ElboCtx) -> bool {
-        ctx.train && self.cfg.input_noise > 0.0 && self.carry.is_some()
+        ctx.train && self.cfg.feeds_noise(self.k) && self.carry.is_some()
     }
 
     /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None`
@@ -195,7 +195,7 @@ impl Vrnn {
         if !self.noisy(ctx) {
             return Ok(None);
         }
-        noisy_frames(xs, self.cfg.input_noise, &mut ctx.rng).map(Some)
+        noisy_frames(xs, &self.cfg.noise_scales(self.k), &mut ctx.rng).map(Some)
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
@@ -252,7 +252,7 @@ impl Vrnn {
         );
         // Per band, the data and then (with fed frames) what the carry starts from.
         op.fed = self.noisy(ctx);
-        let data = if op.fed { data_and_noisy_frames(&xs, c.input_noise, &mut ctx.rng)? } else { xs };
+        let data = if op.fed { data_and_noisy_frames(&xs, &c.noise_scales(k), &mut ctx.rng)? } else { xs };
         let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
             recon: (0..k).map(|j| out.get(j)).collect::<Result<_>>()?,
@@ -380,6 +380,7 @@ mod tests {
                     residual,
                     carry,
                     input_noise,
+                    texture_input_noise: None,
                     ..VrnnConfig::default()
                 };
                 Vrnn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))
