@@ -97,13 +97,8 @@ impl ModelConfig for StornConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        check_non_negative(
-            "storn",
-            &[
-                ("input_noise", self.input_noise),
-                ("texture_input_noise", self.texture_input_noise.unwrap_or(0.0)),
-            ],
-        )
+        let texture = self.texture_input_noise.unwrap_or(0.0);
+        check_non_negative("storn", &[("input_noise", self.input_noise), ("texture_input_noise", texture)])
     }
 }
 
@@ -111,11 +106,6 @@ impl StornConfig {
     /// Per band, the scale of the fed-back noise in training ([`mosyn_elbo::recurrent::noise_scales`]).
     pub fn noise_scales(&self, bands: usize) -> Vec<f64> {
         mosyn_elbo::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
-    }
-
-    /// Whether training feeds any band noisy previous frames.
-    pub fn feeds_noise(&self, bands: usize) -> bool {
-        self.noise_scales(bands).iter().any(|&s| s > 0.0)
     }
 }
 

@@ -85,7 +85,7 @@ impl Storn {
     /// Whether this step feeds the generative path noisy previous frames ([`noisy_frames`]): in training, with
     /// `input_noise`.
     fn noisy(&self, ctx: &ElboCtx) -> bool {
-        ctx.train && self.cfg.feeds_noise(self.k)
+        ctx.train && self.cfg.noise_scales(self.k).iter().any(|&s| s > 0.0)
     }
 
     /// With [`Self::noisy`], the frames the generative path is fed in place of `xs` (`(K, T, N, D)`); `None`

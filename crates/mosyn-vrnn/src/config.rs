@@ -96,13 +96,8 @@ impl ModelConfig for VrnnConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        check_non_negative(
-            "vrnn",
-            &[
-                ("input_noise", self.input_noise),
-                ("texture_input_noise", self.texture_input_noise.unwrap_or(0.0)),
-            ],
-        )
+        let texture = self.texture_input_noise.unwrap_or(0.0);
+        check_non_negative("vrnn", &[("input_noise", self.input_noise), ("texture_input_noise", texture)])
     }
 }
 
@@ -110,11 +105,6 @@ impl VrnnConfig {
     /// Per band, the scale of the fed-back noise in training ([`mosyn_elbo::recurrent::noise_scales`]).
     pub fn noise_scales(&self, bands: usize) -> Vec<f64> {
         mosyn_elbo::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
-    }
-
-    /// Whether training feeds any band noisy previous frames.
-    pub fn feeds_noise(&self, bands: usize) -> bool {
-        self.noise_scales(bands).iter().any(|&s| s > 0.0)
     }
 }
 
@@ -134,7 +124,7 @@ mod tests {
             serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
         assert_eq!((old.texture_input_noise, old.noise_scales(3)), (None, vec![0.5; 3]));
         let off = VrnnConfig { input_noise: 0.0, ..VrnnConfig::default() };
-        assert!(!off.feeds_noise(3));
+        assert_eq!(off.noise_scales(3), [0.0; 3]);
         let bad = VrnnConfig { texture_input_noise: Some(-0.1), ..VrnnConfig::default() };
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }

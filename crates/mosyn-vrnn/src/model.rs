@@ -186,7 +186,7 @@ impl Vrnn {
     /// Whether this step feeds the carry noisy previous frames ([`noisy_frames`]): in training, with
     /// `input_noise`.
     fn noisy(&self, ctx: &ElboCtx) -> bool {
-        ctx.train && self.cfg.feeds_noise(self.k) && self.carry.is_some()
+        ctx.train && self.cfg.noise_scales(self.k).iter().any(|&s| s > 0.0) && self.carry.is_some()
     }
 
     /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None`
