@@ -1,8 +1,7 @@
 #!/usr/bin/env python3
 """PyTorch peer of `cargo bench -p mosyn-train --bench recurrent_step`: one training step (band ELBO forward +
-backward) of the banded VRNN and STORN at the `small` sizes (GRU 64, latent 8 for the VRNN and 16 for STORN,
-features and MLPs 32) and the DVAE-style ones (GRU 64, latent 16, features and MLPs 64), 1 or 3 bands: cases
-`small/1 ... dvae/3`.
+backward) of the banded VRNN and STORN at the `small` sizes (GRU 64, latent 8, features and MLPs 32) and the
+DVAE-style ones (GRU 64, latent 16, features and MLPs 64), 1 or 3 bands: cases `small/1 ... dvae/3`.
 
 Written the way a strong PyTorch user would:
 - VRNN: the bands batched through per-band linear layers (baddbmm), a GRU cell in the same equations as
@@ -166,7 +165,7 @@ def main():
     torch.manual_seed(1)
     sizes = {
         "vrnn": {"small": dict(h=64, z=8, f=32, m=32), "dvae": dict(h=64, z=16, f=64, m=64)},
-        "storn": {"small": dict(h=64, hq=64, z=16, m=32), "dvae": dict(h=64, hq=64, z=16, m=64)},
+        "storn": {"small": dict(h=64, hq=64, z=8, m=32), "dvae": dict(h=64, hq=64, z=16, m=64)},
     }
     for name in a.models.split(","):
         for case in a.cases.split(","):

@@ -44,14 +44,14 @@ pub struct StornConfig {
 }
 
 impl Default for StornConfig {
-    /// Small sizes that train in minutes on two cores. The latent is 16, not 8: over 12 paired seeds (decoder
-    /// widths 32 and 16) it drifted less in 128-frame draws in 9, within 2x of the data's base-band energy in
-    /// 10 against 7 (docs/training.md, "Fed-back noise").
+    /// Small sizes that train in minutes on two cores. The latent is 8: measured with 128 draws, nine seeds'
+    /// 128-frame draws were all within 2x of the data's base-band energy with 8, six of nine with 16 (a choice of
+    /// 16 made from 32 draws was undone; docs/training.md, "Fed-back noise by band").
     fn default() -> Self {
         StornConfig {
             hidden: 64,
             inference_hidden: 64,
-            latent: 16,
+            latent: 8,
             mlp_hidden: 32,
             activation: Activation::Tanh,
             var_floor: 1e-4,
