@@ -8,7 +8,7 @@
 
 use ndarray::{Array2, ArrayView2};
 
-use crate::rotation::{Quat, expmap_to_quat};
+use crate::rotation::{Quat, dot3, expmap_to_quat, norm3};
 
 /// Frames whose rotation angle is below this (radians) say nothing of the axis.
 const MIN_ANGLE: f64 = 0.05;
@@ -36,13 +36,13 @@ impl Hinges {
             let (mut first, mut sum, mut n) = (None::<[f64; 3]>, [0.0; 3], 0usize);
             for row in takes.iter().flat_map(|t| t.rows()) {
                 let v = [row[c], row[c + 1], row[c + 2]];
-                let angle = norm(v);
+                let angle = norm3(&v);
                 if angle < MIN_ANGLE {
                     continue;
                 }
                 let mut a = v.map(|x| x / angle);
                 let r = *first.get_or_insert(a);
-                if dot(a, r) < 0.0 {
+                if dot3(&a, &r) < 0.0 {
                     a = a.map(|x| -x);
                 }
                 (0..3).for_each(|i| sum[i] += a[i]);
@@ -52,7 +52,7 @@ impl Hinges {
                 continue;
             }
             let mean = sum.map(|x| x / n as f64);
-            let len = norm(mean);
+            let len = norm3(&mean);
             if 1.0 - len < SPREAD {
                 joints.push((c, mean.map(|x| x / len)));
             }
@@ -70,19 +70,11 @@ impl Hinges {
             }
             for mut row in values.rows_mut() {
                 let Quat { w, x, y, z } = expmap_to_quat([row[c], row[c + 1], row[c + 2]]);
-                let angle = 2.0 * dot([x, y, z], a).atan2(w);
+                let angle = 2.0 * dot3(&[x, y, z], &a).atan2(w);
                 (0..3).for_each(|i| row[c + i] = angle * a[i]);
             }
         }
     }
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }
 
 #[cfg(test)]
@@ -90,15 +82,6 @@ mod tests {
     use super::*;
     use crate::rotation::quat_to_expmap;
     use ndarray::array;
-
-    fn mul(p: Quat<f64>, q: Quat<f64>) -> Quat<f64> {
-        Quat {
-            w: p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
-            x: p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
-            y: p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
-            z: p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w,
-        }
-    }
 
     fn close(y: &Array2<f64>, want: [f64; 9]) -> bool {
         y.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-12)
@@ -124,7 +107,7 @@ mod tests {
         // comes back (angle * axis is the same for either sign of the fitted axis).
         let swing = Quat { w: 0.2f64.cos(), x: 0.2f64.sin(), y: 0.0, z: 0.0 };
         let twist = Quat { w: 0.45f64.cos(), x: 0.0, y: 0.6 * 0.45f64.sin(), z: 0.8 * 0.45f64.sin() };
-        let v = quat_to_expmap(mul(swing, twist));
+        let v = quat_to_expmap(swing * twist);
         let mut y = array![[0.0, 0.0, 0.0, v[0], v[1], v[2], 1.0, 2.0, 3.0]];
         h.project(&mut y);
         assert!(close(&y, [0.0, 0.0, 0.0, 0.0, 0.54, 0.72, 1.0, 2.0, 3.0]), "{y}");

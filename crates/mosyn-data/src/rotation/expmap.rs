@@ -1,14 +1,10 @@
 //! Exponential maps (axis times angle) and their conversions.
 
-use super::{Mat3, Quat, Real, Vec3};
+use super::{Mat3, Quat, Real, Vec3, norm3};
 
 /// Below this angle the series expansions are used (their error is far below rounding there).
 fn small<F: Real>() -> F {
     F::c(1e-4)
-}
-
-fn norm3<F: Real>(r: &Vec3<F>) -> F {
-    (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()
 }
 
 /// The rotation matrix of exponential map `r` (Rodrigues' formula, with series terms near 0).

@@ -33,6 +33,16 @@ pub fn mat_vec<F: Real>(m: &Mat3<F>, v: &Vec3<F>) -> Vec3<F> {
     ]
 }
 
+/// `a . b`.
+pub fn dot3<F: Real>(a: &Vec3<F>, b: &Vec3<F>) -> F {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `|v|`.
+pub fn norm3<F: Real>(v: &Vec3<F>) -> F {
+    dot3(v, v).sqrt()
+}
+
 /// `m^T` (the inverse of a rotation).
 pub fn transpose<F: Real>(m: &Mat3<F>) -> Mat3<F> {
     [[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]]

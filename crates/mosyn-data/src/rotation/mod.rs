@@ -16,7 +16,7 @@ pub use benchmark::{benchmark_euler_to_matrix, benchmark_expmap_to_euler, expmap
 pub use convert::{euler_to_expmap, euler_to_quat, expmap_to_euler, quat_to_euler};
 pub use euler::{Axis, EulerOrder, euler_to_matrix, matrix_to_euler};
 pub use expmap::{expmap_to_matrix, expmap_to_quat, matrix_to_expmap, quat_to_expmap};
-pub use matrix::{Mat3, Vec3, axis_rotation, identity, mat_mul, mat_vec, transpose};
+pub use matrix::{Mat3, Vec3, axis_rotation, dot3, identity, mat_mul, mat_vec, norm3, transpose};
 pub use quat::Quat;
 
 /// The float types rotations work in (`f32` and `f64`).
