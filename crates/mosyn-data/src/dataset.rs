@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::hinge::Hinges;
 use crate::repr::{Representation, decode, encode, feature_names};
+use crate::root::{Anchor, Heading, RootFrame};
 use crate::take::{Layout, Take};
 
 /// How a collection becomes a dataset.
@@ -20,6 +21,11 @@ pub struct DatasetConfig {
     pub downsample: usize,
     /// Rotation representation.
     pub representation: Representation,
+    /// How the root is presented: [`RootFrame::Heading`] by default (height and tilt absolute, turning and
+    /// horizontal steps per frame); configurations written before it had the choice read as
+    /// [`RootFrame::World`], the stored root they were trained on.
+    #[serde(default = "world_root")]
+    pub root: RootFrame,
     /// Window length in frames.
     pub window: usize,
     /// Frames between window starts.
@@ -44,11 +50,16 @@ pub struct DatasetConfig {
     pub skip_frames: usize,
 }
 
+fn world_root() -> RootFrame {
+    RootFrame::World
+}
+
 impl Default for DatasetConfig {
     fn default() -> Self {
         DatasetConfig {
             downsample: 1,
             representation: Representation::Euler,
+            root: RootFrame::Heading,
             window: 64,
             stride: 16,
             normalize: true,
@@ -126,6 +137,9 @@ pub struct Dataset {
     /// The hinge joints of an expmap layout, found on the training takes (none for other layouts):
     /// [`Self::to_skeleton_take`] keeps their rotations to their axis.
     pub hinges: Hinges,
+    /// The root in its heading frame (with the vertical found on the training takes), or `None` for the
+    /// stored root ([`RootFrame::World`]).
+    pub heading: Option<Heading>,
     /// Training takes.
     pub train: Vec<ModelTake>,
     /// Validation takes.
@@ -155,20 +169,35 @@ impl Dataset {
             return Err(Error::invalid(&root, "no training takes"));
         }
         let repr = config.representation;
-        let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
+        let cut = |takes: Vec<Take>| -> Result<Vec<Take>> {
             takes
                 .into_iter()
                 .map(|t| {
                     let skip = config.skip_frames.min(t.values.nrows());
-                    let t = Take { values: t.values.slice(s![skip.., ..]).to_owned(), ..t };
-                    let t = t.downsample(config.downsample)?;
-                    let f = encode(&t.layout, t.values.view(), repr)?;
+                    Take { values: t.values.slice(s![skip.., ..]).to_owned(), ..t }
+                        .downsample(config.downsample)
+                })
+                .collect()
+        };
+        let (train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
+        let heading = match config.root {
+            RootFrame::World => None,
+            RootFrame::Heading => Some(Heading::fit(&layout, &train.iter().collect::<Vec<_>>())?),
+        };
+        let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
+            takes
+                .into_iter()
+                .map(|t| {
+                    let f = features(heading.as_ref(), &t.layout, t.values.view(), repr)?;
                     Ok((t, f))
                 })
                 .collect()
         };
         let (train, valid, test) = (prepare(train)?, prepare(valid)?, prepare(test)?);
-        let names = feature_names(&layout, repr)?;
+        let names = match &heading {
+            Some(h) => h.feature_names(&layout, repr)?,
+            None => feature_names(&layout, repr)?,
+        };
         let views: Vec<ArrayView2<'_, f64>> = train.iter().map(|(_, f)| f.view()).collect();
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
         let hinges = match layout {
@@ -183,7 +212,7 @@ impl Dataset {
                 .collect()
         };
         let (train, valid, test) = (to_model(train)?, to_model(valid)?, to_model(test)?);
-        Ok(Dataset { config, layout, space, hinges, train, valid, test })
+        Ok(Dataset { config, layout, space, hinges, heading, train, valid, test })
     }
 
     /// The takes of one split.
@@ -217,14 +246,39 @@ impl Dataset {
             )));
         }
         let t = take.downsample(self.config.downsample)?;
-        self.space.to_model(encode(&t.layout, t.values.view(), self.space.representation)?.view())
+        let f = features(self.heading.as_ref(), &t.layout, t.values.view(), self.space.representation)?;
+        self.space.to_model(f.view())
+    }
+
+    /// The anchor that decodes [`Self::prepare`]'s frames of `take` back to it exactly (the heading frame
+    /// integrates the root's turns and steps from it); `None` for the stored root.
+    pub fn anchor(&self, take: &Take) -> Result<Option<Anchor>> {
+        let Some(h) = &self.heading else { return Ok(None) };
+        let t = take.downsample(self.config.downsample)?;
+        Ok(Some(h.encode(&t.layout, t.values.view(), self.space.representation)?.1))
     }
 
     /// Model-space frames back to a take in the stored layout (dropped columns restored, de-normalised): the
-    /// model's output as it is, which the benchmark scores. [`Self::to_skeleton_take`] is what files get.
+    /// model's output as it is, which the benchmark scores. [`Self::to_skeleton_take`] is what files get. A
+    /// heading-frame root starts at [`Anchor::origin`]: heading 0 at the horizontal origin.
     pub fn to_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
+        self.to_take_from(name, fps, x, &Anchor::origin())
+    }
+
+    /// [`Self::to_take`] with a heading-frame root integrated from `anchor` (ignored for the stored root).
+    pub fn to_take_from(
+        &self,
+        name: &str,
+        fps: f64,
+        x: ArrayView2<'_, f64>,
+        anchor: &Anchor,
+    ) -> Result<Take> {
         let features = self.space.from_model(x)?;
-        let values = decode(&self.layout, features.view(), self.space.representation)?;
+        let repr = self.space.representation;
+        let values = match &self.heading {
+            Some(h) => h.decode(&self.layout, features.view(), repr, anchor)?,
+            None => decode(&self.layout, features.view(), repr)?,
+        };
         Ok(Take { name: name.to_string(), labels: BTreeMap::new(), fps, layout: self.layout.clone(), values })
     }
 
@@ -234,6 +288,19 @@ impl Dataset {
         let mut take = self.to_take(name, fps, x)?;
         self.hinges.project(&mut take.values);
         Ok(take)
+    }
+}
+
+/// Stored values in representation `repr`, with the root in its heading frame when `heading` is given.
+fn features(
+    heading: Option<&Heading>,
+    layout: &Layout,
+    values: ArrayView2<'_, f64>,
+    repr: Representation,
+) -> Result<Array2<f64>> {
+    match heading {
+        Some(h) => Ok(h.encode(layout, values, repr)?.0),
+        None => encode(layout, values, repr),
     }
 }
 

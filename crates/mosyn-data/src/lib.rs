@@ -4,6 +4,7 @@
 //! - [`rotation`]: Euler (six orders), matrices, quaternions, exponential maps, the benchmark's conventions.
 //! - [`continuity`]: unwrapping angle, quaternion and expmap sequences over time.
 //! - [`fk`]: world joint positions.
+//! - [`root`]: the root in its heading frame (height and tilt absolute, turning and steps per frame).
 //! - [`hinge`]: the one-axis joints of an expmap skeleton, and written poses kept to their axes.
 //! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
 //!   [`embedded`]: windows of the embedded CMU set.
@@ -28,6 +29,7 @@ mod manifest;
 mod npy;
 pub mod paths;
 mod repr;
+pub mod root;
 pub mod rotation;
 mod skeleton;
 mod table;
@@ -47,6 +49,7 @@ pub use features::FeatureSpace;
 pub use manifest::Manifest;
 pub use npy::{read_array3, read_matrix, write_array3, write_matrix};
 pub use repr::{Representation, decode, encode, feature_names, feature_width};
+pub use root::{Anchor, Heading, RootFrame, Vertical};
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use table::write_csv;
 pub use take::{Layout, Take};

@@ -105,6 +105,35 @@ fn blocks(layout: &Layout) -> Vec<Block> {
     out
 }
 
+/// The representation columns of joint `joint` (for expmap layouts, joint 0 includes the root position):
+/// every representation keeps a joint's columns together, in joint order.
+pub(crate) fn joint_columns(layout: &Layout, repr: Representation, joint: usize) -> std::ops::Range<usize> {
+    let width = |j: usize| -> usize {
+        match layout {
+            Layout::Bvh(s) => {
+                let joint = &s.joints[j];
+                let rot = joint.rotation_axes().len();
+                let pos = joint.channels.len() - rot;
+                match (repr, joint.rotation_order()) {
+                    (Representation::Stored, _) | (_, None) => pos + rot,
+                    (Representation::Quaternion, Some(_)) => pos + 4,
+                    _ => pos + 3,
+                }
+            }
+            Layout::Expmap(_) => rotation_width(repr) + if j == 0 { 3 } else { 0 },
+            Layout::Plain { dims } => {
+                if j == 0 {
+                    *dims
+                } else {
+                    0
+                }
+            }
+        }
+    };
+    let start: usize = (0..joint).map(width).sum();
+    start..start + width(joint)
+}
+
 fn rotation_width(repr: Representation) -> usize {
     if repr == Representation::Quaternion { 4 } else { 3 }
 }

@@ -3,15 +3,21 @@
 
 mod common;
 
-use mosyn_data::{Dataset, DatasetConfig, Layout, Representation, Split, load_collection, split_by_take};
+use mosyn_data::{
+    Dataset, DatasetConfig, Layout, Representation, RootFrame, Split, load_collection, split_by_take,
+};
 
-fn cmu_dataset(repr: Representation) -> Dataset {
+fn cmu_dataset_with(repr: Representation, root: RootFrame) -> Dataset {
     let c = load_collection(&common::fixtures().join("cmu")).unwrap();
     Dataset::build(
         c,
-        DatasetConfig { representation: repr, window: 50, stride: 25, ..DatasetConfig::default() },
+        DatasetConfig { representation: repr, root, window: 50, stride: 25, ..DatasetConfig::default() },
     )
     .unwrap()
+}
+
+fn cmu_dataset(repr: Representation) -> Dataset {
+    cmu_dataset_with(repr, RootFrame::Heading)
 }
 
 #[test]
@@ -64,7 +70,8 @@ fn splits_are_by_whole_take_and_deterministic() {
 
 #[test]
 fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
-    let d = cmu_dataset(Representation::Expmap);
+    // The stored root: model columns are the stored ones.
+    let d = cmu_dataset_with(Representation::Expmap, RootFrame::World);
     let space = &d.space;
     assert_eq!(space.names.len(), 117);
     // The joints the skeleton file lists as constant in all training frames are dropped.
@@ -90,6 +97,13 @@ fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
         assert!(!space.kept.contains(&c), "{name} is recording noise and should be dropped");
     }
     assert_eq!(space.dims(), 70);
+    // The heading frame: 7 root features for the stored 6, of which the tilt's part along the vertical (y) is 0.
+    let h = cmu_dataset_with(Representation::Expmap, RootFrame::Heading);
+    assert_eq!(h.space.names.len(), 118);
+    assert_eq!(h.heading.map(|h| h.up), Some(mosyn_data::Vertical::Y_UP));
+    let tilt_y = h.space.names.iter().position(|n| n == "root.tilt_y").unwrap();
+    assert!(!h.space.kept.contains(&tilt_y), "the tilt has no part along the vertical");
+    assert_eq!(h.space.dims(), 70);
     // Validation and test takes are not part of the fit: their statistics differ.
     let test_frames: usize = d.test.iter().map(|t| t.x.nrows()).sum();
     let test_mean: f64 = d.test.iter().flat_map(|t| t.x.column(0).to_vec()).sum::<f64>() / test_frames as f64;
@@ -118,18 +132,25 @@ fn windows_and_the_way_back() {
         assert!(matches!(back.layout, Layout::Expmap(_)));
         (&pa - &back.positions().unwrap()).iter().fold(0.0f64, |m, v| m.max(v.abs()))
     };
-    let exact = moved(&|x| d.to_take("w", 60.0, x));
+    // The heading frame's root integrates its steps and turns from the take's anchor.
+    let anchor = d.anchor(&original).unwrap().expect("the heading frame");
+    let exact = moved(&|x| d.to_take_from("w", 60.0, x, &anchor));
     assert!(exact < 1e-6, "positions moved by {exact}");
     // The rows' 6 significant digits leave each hinge's axis ~1e-6 rad off the fitted one; keeping the
     // rotations to the axis moves positions by no more than that.
-    let projected = moved(&|x| d.to_skeleton_take("w", 60.0, x));
+    let projected = moved(&|x| {
+        let mut t = d.to_take_from("w", 60.0, x, &anchor)?;
+        d.hinges.project(&mut t.values);
+        Ok(t)
+    });
     assert!(projected < 2e-3, "positions moved by {projected} with the hinges kept to their axes");
 }
 
 #[test]
 fn hinge_joints_are_found_and_decoded_poses_keep_to_their_axes() {
     let d = cmu_dataset(Representation::Euler);
-    let names: Vec<String> = d.hinges.joints.iter().map(|(c, _)| d.space.names[*c].clone()).collect();
+    let stored = d.layout.column_names();
+    let names: Vec<String> = d.hinges.joints.iter().map(|(c, _)| stored[*c].clone()).collect();
     let want = [
         "ltibia", "ltoes", "rtibia", "rtoes", "lwrist", "lradius", "lfingers", "rwrist", "rradius",
         "rfingers",

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use mosyn_data::{Layout, Representation, Take, decode, encode, feature_names};
+use mosyn_data::{Heading, Layout, Representation, Take, decode, encode, feature_names};
 use ndarray::Array2;
 
 fn takes() -> Vec<Take> {
@@ -115,5 +115,62 @@ fn expmap_and_quaternion_are_continuous_and_invertible() {
         }
         let stored = encode(&take.layout, take.values.view(), Representation::Stored).unwrap();
         assert_eq!(stored, take.values);
+    }
+}
+
+/// The largest difference between two takes' root rotations (as matrices) and root positions.
+fn root_error(a: &Take, b: &Array2<f64>) -> (f64, f64) {
+    let pa = a.positions().unwrap();
+    let pb = Take { values: b.clone(), ..a.clone() }.positions().unwrap();
+    let rel = |p: &ndarray::Array3<f64>, f: usize, j: usize| [0, 1, 2].map(|c| p[[f, j, c]] - p[[f, 0, c]]);
+    let (mut pos, mut dir) = (0.0f64, 0.0f64);
+    for f in 0..pa.dim().0 {
+        for j in 0..pa.dim().1 {
+            for c in 0..3 {
+                pos = pos.max((pa[[f, j, c]] - pb[[f, j, c]]).abs());
+            }
+            let (ra, rb) = (rel(&pa, f, j), rel(&pb, f, j));
+            dir = dir.max(dist(&ra, &rb));
+        }
+    }
+    (pos, dir)
+}
+
+#[test]
+fn the_heading_frame_decodes_real_takes_exactly() {
+    for take in takes() {
+        let heading = Heading::fit(&take.layout, &[&take]).unwrap();
+        for repr in [
+            Representation::Euler,
+            Representation::Expmap,
+            Representation::Quaternion,
+            Representation::Stored,
+        ] {
+            assert_eq!(
+                heading.up,
+                mosyn_data::Vertical::Y_UP,
+                "{}: every take here is recorded Y-up",
+                take.name
+            );
+            let (x, anchor) = heading.encode(&take.layout, take.values.view(), repr).unwrap();
+            let names = heading.feature_names(&take.layout, repr).unwrap();
+            assert_eq!(names.len(), x.ncols());
+            let back = heading.decode(&take.layout, x.view(), repr, &anchor).unwrap();
+            // Every joint where it was: the root's integrated place and turn, and each joint's pose around it.
+            let (pos, rel) = root_error(&take, &back);
+            let scale = take.positions().unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(pos < 1e-9 * scale.max(1.0), "{} {repr}: positions moved by {pos}", take.name);
+            assert!(rel < 1e-9 * scale.max(1.0), "{} {repr}: the pose moved by {rel}", take.name);
+            // Height, tilt and turn are bounded; the tilt has no part along the vertical.
+            let u = heading.up.axis.index();
+            let r0 = names.iter().position(|n| n.starts_with("root.heading_velocity")).unwrap();
+            let tilt_u = x.column(r0 + 3 + u).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(tilt_u < 1e-9, "{}: tilt along up {tilt_u}", take.name);
+            let r0 = names
+                .iter()
+                .position(|n| n == "root.heading_velocity_x" || n.starts_with("root.heading_velocity"))
+                .unwrap();
+            assert!(x.column(r0 + 6).iter().all(|t| t.abs() <= std::f64::consts::PI));
+        }
     }
 }

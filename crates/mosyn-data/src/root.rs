@@ -1,0 +1,462 @@
+//! The root in its heading frame: how high the body is and how it leans stay absolute, where it faces and where
+//! it goes become per-frame changes in the frame of its heading, and the way back to stored values.
+//!
+//! A stored root holds an absolute position and orientation. A model that generates them frame after frame
+//! integrates them: an absolute yaw/pitch/roll or an absolute horizontal position is a random walk, and a small
+//! error in a carried rotation tilts the whole body. Character-animation models (Holden et al.'s phase-functioned
+//! networks, Pavllo et al.'s QuaterNet) keep instead the bounded parts absolute and the unbounded ones as
+//! changes. Here the root's world rotation is split about the data's vertical `u` into a twist (the heading
+//! `ψ`) and a swing (the tilt, whose axis is horizontal: `R = R_u(ψ) S`), and its seven features per frame are:
+//!
+//! | feature | meaning |
+//! |---|---|
+//! | `root.heading_velocity_a`, `_b` | the horizontal step `p_t - p_{t-1}` turned into frame `t`'s heading (`R_u(-ψ_t)`) |
+//! | `root.height_u` | the position along the vertical, absolute |
+//! | `root.tilt_x`, `_y`, `_z` | the swing `S = R_u(-ψ_t) R_t` as an exponential map (its `u` part is 0: dropped as constant) |
+//! | `root.turn` | `ψ_t - ψ_{t-1}`, wrapped to `(-π, π]` |
+//!
+//! Decoding integrates turn and steps from an [`Anchor`], the heading and position before the first frame; a
+//! take encoded whole decodes exactly with the anchor [`Heading::encode`] returns, and a generated sequence
+//! starts from [`Anchor::origin`].
+
+use std::f64::consts::{PI, TAU};
+use std::fmt;
+use std::str::FromStr;
+
+use ndarray::{Array2, ArrayView2, s};
+
+use crate::error::{Error, Result};
+use crate::repr::{Representation, encode, feature_names, joint_columns};
+use crate::rotation::{
+    Axis, EulerOrder, Mat3, Quat, Vec3, axis_rotation, euler_to_matrix, expmap_to_matrix, mat_mul, mat_vec,
+    matrix_to_euler, matrix_to_expmap, transpose,
+};
+use crate::take::{Layout, Take};
+
+/// Root features per frame in the heading frame.
+pub const HEADING_FEATURES: usize = 7;
+
+/// How the root (the body's place and orientation in the world) is presented to a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RootFrame {
+    /// As stored: absolute position and orientation, the orientation in the other joints' representation.
+    World,
+    /// Height and tilt absolute, turning and horizontal steps per frame in the heading frame (this module).
+    Heading,
+}
+
+impl fmt::Display for RootFrame {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            RootFrame::World => "world",
+            RootFrame::Heading => "heading",
+        })
+    }
+}
+
+impl FromStr for RootFrame {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "world" => Ok(RootFrame::World),
+            "heading" => Ok(RootFrame::Heading),
+            _ => Err(format!("unknown root frame '{s}': expected world or heading")),
+        }
+    }
+}
+
+/// The data's vertical: a coordinate axis and its sign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Vertical {
+    /// The axis.
+    pub axis: Axis,
+    /// True when up is the axis' positive direction.
+    pub positive: bool,
+}
+
+impl Vertical {
+    /// `+Y`, BVH's usual up.
+    pub const Y_UP: Vertical = Vertical { axis: Axis::Y, positive: true };
+
+    /// The unit vector.
+    pub fn unit(self) -> Vec3<f64> {
+        let mut u = [0.0; 3];
+        u[self.axis.index()] = if self.positive { 1.0 } else { -1.0 };
+        u
+    }
+
+    /// The rotation by `angle` about up (right-handed about `unit()`).
+    pub fn rotation(self, angle: f64) -> Mat3<f64> {
+        axis_rotation(self.axis, if self.positive { angle } else { -angle })
+    }
+
+    /// The two horizontal axes, in index order.
+    pub fn horizontal(self) -> [usize; 2] {
+        match self.axis {
+            Axis::X => [1, 2],
+            Axis::Y => [0, 2],
+            Axis::Z => [0, 1],
+        }
+    }
+
+    /// The signed coordinate axis nearest to direction `d` (`+Y` for a zero vector).
+    pub fn nearest(d: Vec3<f64>) -> Vertical {
+        let i = (0..3).max_by(|&a, &b| d[a].abs().total_cmp(&d[b].abs())).unwrap_or(1);
+        if d[i] == 0.0 {
+            return Vertical::Y_UP;
+        }
+        Vertical { axis: Axis::from_index(i).expect("0..3"), positive: d[i] > 0.0 }
+    }
+
+    /// The heading of world rotation `m`: the angle of its twist about up, in `(-π, π]`.
+    pub fn heading(self, m: &Mat3<f64>) -> f64 {
+        let q = Quat::from_matrix(m);
+        let v = [q.x, q.y, q.z][self.axis.index()];
+        wrap(2.0 * (if self.positive { v } else { -v }).atan2(q.w))
+    }
+
+    /// The angle in degrees between direction `d` and up (0 upright, 90 lying, 180 upside down).
+    pub fn lean_degrees(self, d: Vec3<f64>) -> f64 {
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n == 0.0 {
+            return 0.0;
+        }
+        let c = (self.unit().iter().zip(&d).map(|(a, b)| a * b).sum::<f64>() / n).clamp(-1.0, 1.0);
+        c.acos().to_degrees()
+    }
+}
+
+impl fmt::Display for Vertical {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}{}", if self.positive { '+' } else { '-' }, self.axis.letter())
+    }
+}
+
+/// `a` wrapped to `(-π, π]`.
+fn wrap(a: f64) -> f64 {
+    let w = a - TAU * ((a + PI) / TAU).floor();
+    if w <= -PI { w + TAU } else { w }
+}
+
+/// The heading and position before a sequence's first frame, from which decoding integrates.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Anchor {
+    /// Heading (radians about up).
+    pub heading: f64,
+    /// Position in stored units; only its horizontal part is used (height is a feature).
+    pub position: Vec3<f64>,
+}
+
+impl Anchor {
+    /// Heading 0 at the horizontal origin: where generated motion starts.
+    pub fn origin() -> Anchor {
+        Anchor { heading: 0.0, position: [0.0; 3] }
+    }
+}
+
+/// How a stored root rotation reads.
+#[derive(Debug, Clone, Copy)]
+enum RootRotation {
+    /// The benchmark's expmap (row-vector convention: the world rotation is the transposed Rodrigues matrix).
+    Expmap,
+    /// BVH degrees in channel order.
+    Euler(EulerOrder),
+}
+
+/// Where the root's position (x, y, z) and rotation are in the stored columns.
+#[derive(Debug, Clone, Copy)]
+struct RootColumns {
+    position: [usize; 3],
+    rotation: [usize; 3],
+    kind: RootRotation,
+}
+
+/// The root's stored columns: for expmap rows the first six, for BVH those of joint `joint`.
+fn root_columns(layout: &Layout, joint: usize) -> Result<RootColumns> {
+    match layout {
+        Layout::Expmap(_) => {
+            Ok(RootColumns { position: [0, 1, 2], rotation: [3, 4, 5], kind: RootRotation::Expmap })
+        }
+        Layout::Bvh(s) => {
+            let root = s.joints.get(joint).ok_or_else(|| Error::usage(format!("no joint {joint}")))?;
+            let bad = |m: &str| Error::usage(format!("joint {}: {m} (use the world root frame)", root.name));
+            let start = s.channel_starts()[joint];
+            let mut position = [usize::MAX; 3];
+            let mut rotation = Vec::new();
+            for (k, c) in root.channels.iter().enumerate() {
+                match c {
+                    crate::skeleton::Channel::Position(a) => position[a.index()] = start + k,
+                    crate::skeleton::Channel::Rotation(_) => rotation.push(start + k),
+                }
+            }
+            let order =
+                root.rotation_order().ok_or_else(|| bad("the heading frame needs 3 rotation channels"))?;
+            if position.contains(&usize::MAX) {
+                return Err(bad("the heading frame needs 3 position channels"));
+            }
+            Ok(RootColumns {
+                position,
+                rotation: [rotation[0], rotation[1], rotation[2]],
+                kind: RootRotation::Euler(order),
+            })
+        }
+        Layout::Plain { .. } => Err(Error::usage(
+            "a plain matrix has no root: the heading frame needs a skeleton (use --root world)",
+        )),
+    }
+}
+
+/// The joint that carries the body through space: for BVH the first joint with position and rotation channels
+/// whose position moves in `takes` (Bandai Namco's files put a still `joint_Root` above the hips), else joint 0.
+fn body_root(layout: &Layout, takes: &[&Take]) -> usize {
+    let Layout::Bvh(s) = layout else { return 0 };
+    (0..s.len())
+        .find(|&j| {
+            root_columns(layout, j).is_ok_and(|rc| {
+                rc.position.iter().any(|&c| {
+                    let col = takes.iter().flat_map(|t| t.values.column(c).to_vec());
+                    let (lo, hi) =
+                        col.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+                    hi - lo > 1e-9
+                })
+            })
+        })
+        .unwrap_or(0)
+}
+
+impl RootColumns {
+    fn world_rotation(&self, row: ndarray::ArrayView1<'_, f64>) -> Mat3<f64> {
+        let r = self.rotation.map(|c| row[c]);
+        match self.kind {
+            RootRotation::Expmap => transpose(&expmap_to_matrix(r)),
+            RootRotation::Euler(order) => euler_to_matrix(order, r.map(f64::to_radians)),
+        }
+    }
+
+    fn position(&self, row: ndarray::ArrayView1<'_, f64>) -> Vec3<f64> {
+        self.position.map(|c| row[c])
+    }
+}
+
+/// The heading-frame root of one layout: the data's vertical, the joint that carries the body, and the seven
+/// root features in place of that joint's columns.
+///
+/// The root's rotation and position are its channels as stored (local to its parent): for a body root under a
+/// still parent, as in Bandai Namco's files, that is the world up to a fixed transform.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Heading {
+    /// The data's vertical.
+    pub up: Vertical,
+    /// The joint whose channels become the root features (0 for expmap rows).
+    pub joint: usize,
+}
+
+impl Heading {
+    /// The heading frame of `takes` (all of `layout`): the body root ([`body_root`]) and the vertical, the
+    /// signed coordinate axis nearest to the mean direction from it to the head (a joint named `head`, any
+    /// case) over their frames; `+Y` when the layout has no head or no joint offsets.
+    pub fn fit(layout: &Layout, takes: &[&Take]) -> Result<Heading> {
+        let joint = body_root(layout, takes);
+        root_columns(layout, joint)?;
+        let mut sum = [0.0; 3];
+        if let Some(h) = head_joint(&joint_names(layout)) {
+            for t in takes {
+                let Ok(p) = t.positions() else { continue };
+                for f in 0..p.dim().0 {
+                    (0..3).for_each(|c| sum[c] += p[[f, h, c]] - p[[f, joint, c]]);
+                }
+            }
+        }
+        Ok(Heading { up: Vertical::nearest(sum), joint })
+    }
+
+    /// Feature names: the other joints' columns of `repr`, with the seven root features in place of the root's.
+    pub fn feature_names(&self, layout: &Layout, repr: Representation) -> Result<Vec<String>> {
+        root_columns(layout, self.joint)?;
+        let names = feature_names(layout, repr)?;
+        let at = joint_columns(layout, repr, self.joint);
+        let [a, b] =
+            self.up.horizontal().map(|i| Axis::from_index(i).expect("0..3").letter().to_ascii_lowercase());
+        let u = self.up.axis.letter().to_ascii_lowercase();
+        let mut out: Vec<String> = names[..at.start].to_vec();
+        out.extend([
+            format!("root.heading_velocity_{a}"),
+            format!("root.heading_velocity_{b}"),
+            format!("root.height_{u}"),
+            "root.tilt_x".into(),
+            "root.tilt_y".into(),
+            "root.tilt_z".into(),
+            "root.turn".into(),
+        ]);
+        out.extend(names[at.end..].iter().cloned());
+        Ok(out)
+    }
+
+    /// Stored `values` as features: the joints in representation `repr`, the seven root features in place of
+    /// the root's columns; and the anchor that decodes them back exactly (the state one frame before the first, extrapolated so
+    /// that the first frame's step and turn equal the second's).
+    pub fn encode(
+        &self,
+        layout: &Layout,
+        values: ArrayView2<'_, f64>,
+        repr: Representation,
+    ) -> Result<(Array2<f64>, Anchor)> {
+        let rc = root_columns(layout, self.joint)?;
+        let all = encode(layout, values, repr)?;
+        let at = joint_columns(layout, repr, self.joint);
+        let (frames, r0) = (values.nrows(), at.start);
+        let mut out = Array2::zeros((frames, all.ncols() - at.len() + HEADING_FEATURES));
+        out.slice_mut(s![.., ..r0]).assign(&all.slice(s![.., ..r0]));
+        out.slice_mut(s![.., r0 + HEADING_FEATURES..]).assign(&all.slice(s![.., at.end..]));
+        let rots: Vec<Mat3<f64>> = values.rows().into_iter().map(|r| rc.world_rotation(r)).collect();
+        let pos: Vec<Vec3<f64>> = values.rows().into_iter().map(|r| rc.position(r)).collect();
+        let psi: Vec<f64> = rots.iter().map(|m| self.up.heading(m)).collect();
+        let anchor = match frames {
+            0 => Anchor::origin(),
+            1 => Anchor { heading: psi[0], position: pos[0] },
+            _ => Anchor {
+                heading: psi[0] - wrap(psi[1] - psi[0]),
+                position: [0, 1, 2].map(|c| 2.0 * pos[0][c] - pos[1][c]),
+            },
+        };
+        let (u, [ha, hb]) = (self.up.axis.index(), self.up.horizontal());
+        let (mut prev_psi, mut prev_pos) = (anchor.heading, anchor.position);
+        for t in 0..frames {
+            let back = self.up.rotation(-psi[t]);
+            let step = mat_vec(&back, &[0, 1, 2].map(|c| pos[t][c] - prev_pos[c]));
+            let tilt = matrix_to_expmap(&mat_mul(&back, &rots[t]));
+            let row = [step[ha], step[hb], pos[t][u], tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
+            for (k, v) in row.into_iter().enumerate() {
+                out[[t, r0 + k]] = v;
+            }
+            (prev_psi, prev_pos) = (psi[t], pos[t]);
+        }
+        Ok((out, anchor))
+    }
+
+    /// Features (as [`Self::encode`] makes them) back to stored values, integrating turn and steps from
+    /// `anchor`. Rotations come back as [`crate::decode`] gives them (BVH degrees continuous over time, expmaps
+    /// with angle <= π).
+    pub fn decode(
+        &self,
+        layout: &Layout,
+        features: ArrayView2<'_, f64>,
+        repr: Representation,
+        anchor: &Anchor,
+    ) -> Result<Array2<f64>> {
+        let rc = root_columns(layout, self.joint)?;
+        let at = joint_columns(layout, repr, self.joint);
+        let r0 = at.start;
+        let width = feature_names(layout, repr)?.len() - at.len() + HEADING_FEATURES;
+        if features.ncols() != width {
+            return Err(Error::usage(format!(
+                "{} feature columns, the heading frame with representation {repr} of this layout has {width}",
+                features.ncols()
+            )));
+        }
+        let frames = features.nrows();
+        // The other joints through the representation, the root's columns held at identity for now.
+        let mut full = Array2::zeros((frames, width - HEADING_FEATURES + at.len()));
+        full.slice_mut(s![.., ..r0]).assign(&features.slice(s![.., ..r0]));
+        full.slice_mut(s![.., at.end..]).assign(&features.slice(s![.., r0 + HEADING_FEATURES..]));
+        if repr == Representation::Quaternion {
+            full.column_mut(at.end - 4).fill(1.0);
+        }
+        let mut out = crate::repr::decode(layout, full.view(), repr)?;
+        let (u, [ha, hb]) = (self.up.axis.index(), self.up.horizontal());
+        let (mut psi, mut pos) = (anchor.heading, anchor.position);
+        let mut eulers = Vec::with_capacity(frames);
+        for t in 0..frames {
+            let f = features.slice(s![t, r0..r0 + HEADING_FEATURES]);
+            psi += f[6];
+            let turn = self.up.rotation(psi);
+            let mut step = [0.0; 3];
+            (step[ha], step[hb]) = (f[0], f[1]);
+            let world = mat_vec(&turn, &step);
+            pos[ha] += world[ha];
+            pos[hb] += world[hb];
+            pos[u] = f[2];
+            let m = mat_mul(&turn, &expmap_to_matrix([f[3], f[4], f[5]]));
+            for k in 0..3 {
+                out[[t, rc.position[k]]] = pos[k];
+            }
+            match rc.kind {
+                RootRotation::Expmap => {
+                    let r = matrix_to_expmap(&transpose(&m));
+                    for k in 0..3 {
+                        out[[t, rc.rotation[k]]] = r[k];
+                    }
+                }
+                RootRotation::Euler(order) => eulers.push(matrix_to_euler(order, &m)),
+            }
+        }
+        if !eulers.is_empty() {
+            crate::continuity::unwrap_euler(&mut eulers);
+            for (t, e) in eulers.iter().enumerate() {
+                for k in 0..3 {
+                    out[[t, rc.rotation[k]]] = e[k].to_degrees();
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The joint names of a skeleton layout (none for a plain matrix).
+pub fn joint_names(layout: &Layout) -> Vec<String> {
+    match layout {
+        Layout::Bvh(s) => s.joints.iter().map(|j| j.name.clone()).collect(),
+        Layout::Expmap(s) => s.joint_names.clone(),
+        Layout::Plain { .. } => Vec::new(),
+    }
+}
+
+/// The first joint named `head` (any case), else the first whose name contains it (not an end point).
+pub fn head_joint(names: &[String]) -> Option<usize> {
+    let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
+    lower
+        .iter()
+        .position(|n| n == "head")
+        .or_else(|| lower.iter().position(|n| n.contains("head") && !n.contains("end")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_is_in_the_half_open_interval() {
+        for a in [-7.0, -PI, -1.0, 0.0, 1.0, PI, 7.0, 3.0 * PI] {
+            let w = wrap(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
+            assert!(((a - w) / TAU - ((a - w) / TAU).round()).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn heading_and_tilt_split_a_rotation_about_up() {
+        for up in [Vertical::Y_UP, Vertical { axis: Axis::Z, positive: false }] {
+            // A swing: its axis is horizontal.
+            let mut h = [0.0; 3];
+            let [a, b] = up.horizontal();
+            (h[a], h[b]) = (0.2, -0.3);
+            let tilt = expmap_to_matrix(h);
+            let m = mat_mul(&up.rotation(1.1), &tilt);
+            assert!((up.heading(&m) - 1.1).abs() < 1e-12, "{up}: {}", up.heading(&m));
+            // A tilt's expmap has no part along up.
+            let s = matrix_to_expmap(&mat_mul(&up.rotation(-up.heading(&m)), &m));
+            assert!(s[up.axis.index()].abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn lean_is_the_angle_from_up() {
+        let up = Vertical::Y_UP;
+        assert!(up.lean_degrees([0.0, 2.0, 0.0]).abs() < 1e-12);
+        assert!((up.lean_degrees([1.0, 0.0, 0.0]) - 90.0).abs() < 1e-12);
+        assert!((up.lean_degrees([1.0, 1.0, 0.0]) - 45.0).abs() < 1e-9);
+        assert_eq!(Vertical::nearest([0.1, -0.2, 3.0]), Vertical { axis: Axis::Z, positive: true });
+        assert_eq!(Vertical::nearest([0.1, -3.2, 3.0]), Vertical { axis: Axis::Y, positive: false });
+    }
+}
