@@ -3,6 +3,7 @@
 //! - [`RandomState`]: numpy's legacy generator (MT19937, `init_genrand` seeding) and its `randint`, so the
 //!   protocol's window starts are the ones the published numbers used.
 //! - [`protocol`]: the test actions, the window starts, the Euler-angle error at the published horizons.
+//! - [`body`]: what a viewer sees of generated bodies: lean, feet through the floor or sliding, stillness.
 //! - [`baseline`]: the zero-velocity baseline (repeat the last context frame).
 //! - [`npss`]: the power-spectrum similarity of predictions (Gopalakrishnan et al.'s reference formula).
 //! - [`mpjpe`]: mean per-joint position error of root-relative poses after forward kinematics.
@@ -12,6 +13,7 @@
 //! This crate knows motion rows and numbers; it knows nothing of tensors or models.
 
 pub mod baseline;
+pub mod body;
 mod error;
 pub mod mpjpe;
 mod mt19937;
