@@ -34,6 +34,10 @@ pub struct Preset {
     /// The same samples at the training windows' length (the dataset's default, 32 frames): how much of the
     /// long samples' difference from the data comes with the horizon.
     gen_short_frames: usize,
+    /// Long samples (the paper's chunk length), and the frames at their end measured on their own against
+    /// test windows of that length: does the motion drift with time?
+    gen_long_frames: usize,
+    gen_tail_frames: usize,
     seeds: &'static [u64],
 }
 
@@ -52,6 +56,8 @@ pub const PRESETS: [Preset; 3] = [
         gen_write: 8,
         gen_frames: 64,
         gen_short_frames: 32,
+        gen_long_frames: 128,
+        gen_tail_frames: 64,
         seeds: &[1],
     },
     Preset {
@@ -66,6 +72,8 @@ pub const PRESETS: [Preset; 3] = [
         gen_write: 8,
         gen_frames: 128,
         gen_short_frames: 32,
+        gen_long_frames: 512,
+        gen_tail_frames: 128,
         seeds: &[1, 2, 3],
     },
     Preset {
@@ -80,6 +88,8 @@ pub const PRESETS: [Preset; 3] = [
         gen_write: 8,
         gen_frames: 300,
         gen_short_frames: 32,
+        gen_long_frames: 512,
+        gen_tail_frames: 128,
         seeds: &[1, 2, 3],
     },
 ];
@@ -164,19 +174,21 @@ fn commands(
     bench.extend(data.clone());
     let sample = |frames: usize, dir: &str| {
         let mut v = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &frames.to_string()]);
+        if dir == "samples_long" {
+            v.extend(s(&["--tail", &p.gen_tail_frames.to_string()]));
+        }
         v.extend(s(&["--write", &p.gen_write.to_string()]));
         v.extend(s(&["--out", &format!("{d}/{dir}")]));
         v.extend(data.clone());
         v
     };
-    let (sample_long, sample_short) =
-        (sample(p.gen_frames, "samples"), sample(p.gen_short_frames, "samples_short"));
     let mut out = vec![
         ("train", train),
         ("eval", eval),
         ("benchmark", bench),
-        ("sample", sample_long),
-        ("sample-short", sample_short),
+        ("sample", sample(p.gen_frames, "samples")),
+        ("sample-short", sample(p.gen_short_frames, "samples_short")),
+        ("sample-long", sample(p.gen_long_frames, "samples_long")),
     ];
     if let Some(take) = walking_take(o.data.as_deref()).filter(|_| first_seed) {
         let mut predict = s(&["predict", &d, "--input", &take.display().to_string()]);
@@ -253,7 +265,7 @@ fn write_record(
     let _ = writeln!(s, "  \"wall_seconds\": {wall:.1},");
     let _ = writeln!(
         s,
-        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_write\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}}},",
+        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_write\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}, \"gen_long_frames\": {}, \"gen_tail_frames\": {}}},",
         o.steps.unwrap_or(p.steps),
         p.iwae,
         p.windows,
@@ -261,7 +273,9 @@ fn write_record(
         p.gen_n,
         p.gen_write,
         p.gen_frames,
-        p.gen_short_frames
+        p.gen_short_frames,
+        p.gen_long_frames,
+        p.gen_tail_frames
     );
     let runs_json: Vec<String> = runs
         .iter()

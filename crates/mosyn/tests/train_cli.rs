@@ -131,7 +131,20 @@ fn train_resume_eval_sample_predict() {
     assert!(stats["samples"]["speed"].as_f64().unwrap() > 0.0, "{stats}");
     // Measured over all --n, written for the first --write; the energies also by blocks of the run's window.
     let few = dir("samples_few");
-    ok(&mosyn(&["sample", s(&straight), "--n", "3", "--frames", "40", "--write", "1", "--out", s(&few)]));
+    ok(&mosyn(&[
+        "sample",
+        s(&straight),
+        "--n",
+        "3",
+        "--frames",
+        "40",
+        "--write",
+        "1",
+        "--tail",
+        "16",
+        "--out",
+        s(&few),
+    ]));
     assert!(few.join("sample_000.csv").exists() && !few.join("sample_001.csv").exists());
     let stats = json(&few.join("motion_stats.json"));
     let window = json(&straight.join("config.json"))["dataset"]["window"].as_u64().unwrap();
@@ -140,6 +153,20 @@ fn train_resume_eval_sample_predict() {
     let blocks = stats["draws"]["band_energy_by_block"].as_array().unwrap();
     assert_eq!(blocks.len() as u64, 40u64.div_ceil(window), "{stats}");
     assert!(blocks.iter().flat_map(|b| b.as_array().unwrap()).all(|e| e.as_f64().unwrap() >= 0.0));
+    // What a viewer sees, from the written poses' joint positions, for the samples and the test windows: the
+    // CMU test takes stand mostly upright on the floor they define.
+    let body = &stats["body"];
+    assert_eq!(body["up"], "+Y", "{body}");
+    assert_eq!(body["draws"]["frames"], 3 * 40, "{body}");
+    let r = &body["reference"];
+    assert!(r["lean_mean"].as_f64().unwrap() < 30.0 && r["fallen_share"].as_f64().unwrap() < 0.15, "{r}");
+    assert!(body["scale"]["height"].as_f64().unwrap() > 1000.0, "{body}"); // millimetres
+    for k in ["lean_mean", "fallen_share", "below_floor_share", "foot_slide", "still_share"] {
+        assert!(body["draws"][k].as_f64().unwrap().is_finite(), "{k}: {body}");
+    }
+    // The last 16 frames on their own, against test windows of 16 frames.
+    assert_eq!(stats["tail"]["frames"], 16);
+    assert_eq!(stats["tail"]["body"]["draws"]["frames"], 3 * 16, "{stats}");
 
     let pred = dir("predict");
     let input = mosyn_data::paths::fixtures_dir().unwrap().join("cmu/test/walking/walking_1.txt.gz");

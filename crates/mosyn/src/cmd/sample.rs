@@ -4,10 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use mosyn_data::{Dataset, Precision, Split, write_bvh, write_bytes_atomic, write_csv};
+use mosyn_data::{Dataset, Heading, Precision, Split, Take, write_bvh, write_bytes_atomic, write_csv};
 use mosyn_elbo::{BandElbo, BandGaussians, ElboCtx, SeededRng};
-use mosyn_train::{motion_stats, write_text_atomic};
-use ndarray::Array2;
+use mosyn_eval::body::{BodyJoints, BodyScale, BodyStats, FALLEN_DEGREES};
+use mosyn_train::{MotionStats, motion_stats, write_text_atomic};
+use ndarray::{Array2, Array3};
 
 use crate::plot::{Figure, Panel, plot};
 use crate::run::{DrawArgs, RunConfig};
@@ -28,6 +29,10 @@ pub struct Args {
     /// statistics in `motion_stats.json` are over all `--n`.
     #[arg(long)]
     pub write: Option<usize>,
+    /// Also measure the last this many frames of every sample against test windows of that length
+    /// (`motion_stats.json`'s `tail`): does the motion drift with time?
+    #[arg(long)]
+    pub tail: Option<usize>,
     /// Output, seed, noise, weights.
     #[command(flatten)]
     pub draw: DrawArgs,
@@ -96,33 +101,16 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     // Does it move like the data? Compare with all test windows of the same length (half-overlapping), or the
     // training windows without test takes.
     let split = if data.test.is_empty() { Split::Train } else { Split::Test };
-    let stride = (a.frames / 2).max(1);
-    let reference: Vec<Array2<f64>> = data
-        .split(split)
-        .iter()
-        .flat_map(|t| {
-            let n = t.x.nrows();
-            (0..n.saturating_sub(a.frames - 1))
-                .step_by(stride)
-                .map(move |s| t.x.slice(ndarray::s![s..s + a.frames, ..]).to_owned())
-        })
-        .collect();
-    // Energies also by blocks of the training windows' length: a drift grows over them, a start-up shows in the
-    // first.
-    let block = c.dataset.window;
-    let stats = |seqs: &[Array2<f64>]| motion_stats(seqs, &c.bands, block);
-    let (mean_stats, draw_stats) = (stats(&means)?, stats(&draws)?);
-    let gen_stats = if a.draw.noise { &draw_stats } else { &mean_stats };
-    let ref_stats = if reference.is_empty() { None } else { Some(stats(&reference)?) };
-    // `samples` are the frames written; `means` and `draws` both kinds, for the report.
-    let stats = serde_json::json!({
-        "samples": gen_stats,
-        "means": mean_stats,
-        "draws": draw_stats,
-        "reference": ref_stats,
-        "noise": a.draw.noise,
-    });
+    let mut stats = measure(&data, c, (&means, &draws), split, a.draw.noise, fps)?;
+    if let Some(tail) = a.tail.filter(|&t| t >= 2 && t < a.frames) {
+        let last = |xs: &[Array2<f64>]| -> Vec<Array2<f64>> {
+            xs.iter().map(|x| x.slice(ndarray::s![a.frames - tail.., ..]).to_owned()).collect()
+        };
+        stats["tail"] = measure(&data, c, (&last(&means), &last(&draws)), split, a.draw.noise, fps)?;
+        stats["tail"]["frames"] = tail.into();
+    }
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
+    let gen_stats: MotionStats = serde_json::from_value(stats["samples"].clone())?;
     let channels = plot_channels(&data);
     let panels = reps
         .iter()
@@ -139,6 +127,15 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         r[k].as_f64()
             .map_or(String::new(), |v| format!(" ({:.2}x the {split:?} takes)", gen_stats_get(&stats, k) / v))
     };
+    let b = &stats["body"];
+    let lean = match (b["samples"]["lean_mean"].as_f64(), b["reference"]["lean_mean"].as_f64()) {
+        (Some(g), Some(r)) => format!(
+            "; lean {g:.1} deg (the {split:?} takes' {r:.1}), {:.1}% of frames past {FALLEN_DEGREES} deg ({:.1}%)",
+            100.0 * b["samples"]["fallen_share"].as_f64().unwrap_or(f64::NAN),
+            100.0 * b["reference"]["fallen_share"].as_f64().unwrap_or(f64::NAN)
+        ),
+        _ => String::new(),
+    };
     let energy = match stats["reference"]["band_energy"].as_array() {
         Some(re) => {
             let parts: Vec<String> = gen_stats
@@ -152,7 +149,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         None => String::new(),
     };
     crate::emit(&format!(
-        "{} samples of {} frames ({} written to {}); speed {:.4}{}, variance {:.4}{}{energy} (normalised units)\n",
+        "{} samples of {} frames ({} written to {}); speed {:.4}{}, variance {:.4}{}{energy} (normalised units){lean}\n",
         a.n,
         a.frames,
         reps.len(),
@@ -162,6 +159,98 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         gen_stats.variance,
         ratio("variance")
     ))
+}
+
+/// Windows of `frames` frames (half-overlapping) of a split's takes, in model space.
+fn reference_windows(data: &Dataset, split: Split, frames: usize) -> Vec<Array2<f64>> {
+    let stride = (frames / 2).max(1);
+    data.split(split)
+        .iter()
+        .flat_map(|t| {
+            let n = t.x.nrows();
+            (0..n.saturating_sub(frames - 1))
+                .step_by(stride)
+                .map(move |s| t.x.slice(ndarray::s![s..s + frames, ..]).to_owned())
+        })
+        .collect()
+}
+
+/// Model-space sequences as the files get them (hinge joints kept to their axis).
+fn skeleton_takes(data: &Dataset, fps: f64, xs: &[Array2<f64>]) -> Result<Vec<Take>> {
+    Ok(xs
+        .iter()
+        .map(|x| data.to_skeleton_take("measure", fps, x.view()))
+        .collect::<mosyn_data::Result<_>>()?)
+}
+
+/// World positions of takes, or `None` for a layout without forward kinematics.
+fn positions(takes: &[Take]) -> Option<Vec<Array3<f64>>> {
+    takes.iter().map(|t| t.positions().ok()).collect()
+}
+
+fn views(p: &[Array3<f64>]) -> Vec<ndarray::ArrayView3<'_, f64>> {
+    p.iter().map(|p| p.view()).collect()
+}
+
+/// The movement statistics of the means and the draws (all of one length) against the split's windows of
+/// that length, and what a viewer sees of their bodies (`body`, when the layout has a head and feet).
+fn measure(
+    data: &Dataset,
+    c: &RunConfig,
+    (means, draws): (&[Array2<f64>], &[Array2<f64>]),
+    split: Split,
+    noise: bool,
+    fps: f64,
+) -> Result<serde_json::Value> {
+    let frames = means.first().map_or(0, |x| x.nrows());
+    let reference = reference_windows(data, split, frames);
+    // Energies also by blocks of the training windows' length: a drift grows over them, a start-up shows in the
+    // first.
+    let block = c.dataset.window;
+    let stats = |seqs: &[Array2<f64>]| motion_stats(seqs, &c.bands, block);
+    let (mean_stats, draw_stats) = (stats(means)?, stats(draws)?);
+    let ref_stats = if reference.is_empty() { None } else { Some(stats(&reference)?) };
+    let ref_takes = skeleton_takes(data, fps, &reference)?;
+    let body = match positions(&ref_takes) {
+        Some(ref_pos) if !ref_pos.is_empty() => {
+            let heading = match &data.heading {
+                Some(h) => *h,
+                None => Heading::fit(&data.layout, &ref_takes.iter().collect::<Vec<_>>())
+                    .unwrap_or(Heading { up: mosyn_data::Vertical::Y_UP, joint: 0 }),
+            };
+            let names = mosyn_data::root::joint_names(&data.layout);
+            match BodyJoints::from_names(&names, heading.joint, heading.up) {
+                Some(joints) => {
+                    let scale = BodyScale::of(&joints, &views(&ref_pos));
+                    let of = |xs: &[Array2<f64>]| -> Result<Option<BodyStats>> {
+                        Ok(positions(&skeleton_takes(data, fps, xs)?)
+                            .map(|p| BodyStats::of(&joints, &scale, &views(&p), fps)))
+                    };
+                    let (m, d) = (of(means)?, of(draws)?);
+                    serde_json::json!({
+                        "scale": scale,
+                        "up": heading.up.to_string(),
+                        "samples": if noise { &d } else { &m },
+                        "means": m,
+                        "draws": d,
+                        "reference": BodyStats::of(&joints, &scale, &views(&ref_pos), fps),
+                    })
+                }
+                None => serde_json::Value::Null,
+            }
+        }
+        _ => serde_json::Value::Null,
+    };
+    let gen_stats = if noise { &draw_stats } else { &mean_stats };
+    // `samples` are the frames written; `means` and `draws` both kinds, for the report.
+    Ok(serde_json::json!({
+        "samples": gen_stats,
+        "means": mean_stats,
+        "draws": draw_stats,
+        "reference": ref_stats,
+        "noise": noise,
+        "body": body,
+    }))
 }
 
 /// Runs sampling.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use mosyn_bands::{Boundary, Filter};
-use mosyn_data::Representation;
+use mosyn_data::{Representation, RootFrame};
 use mosyn_elbo::BandElbo;
 use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
 
@@ -34,6 +34,10 @@ pub struct Args {
     /// Rotation representation: euler (unwrapped), expmap, quat, stored.
     #[arg(long)]
     pub repr: Option<Representation>,
+    /// The root: heading (height and tilt absolute, turning and horizontal steps per frame in the body's
+    /// heading; the default) or world (the stored absolute root, as runs made before the choice).
+    #[arg(long)]
+    pub root: Option<RootFrame>,
     /// Keep every n-th frame.
     #[arg(long)]
     pub downsample: Option<usize>,
@@ -125,6 +129,9 @@ fn build_config(a: &Args) -> Result<RunConfig> {
     let d = &mut c.dataset;
     if let Some(v) = a.repr {
         d.representation = v;
+    }
+    if let Some(v) = a.root {
+        d.root = v;
     }
     if let Some(v) = a.downsample {
         d.downsample = v;
@@ -264,6 +271,7 @@ pub fn run(a: &Args) -> Result<()> {
             || a.filter.is_some()
             || a.boundary.is_some()
             || a.repr.is_some()
+            || a.root.is_some()
             || a.downsample.is_some()
             || a.window.is_some()
             || a.stride.is_some()

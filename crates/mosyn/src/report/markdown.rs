@@ -134,48 +134,129 @@ fn observations(res: &Value) -> Vec<String> {
             format!("At {t} ms zero velocity scores {z:.3}; better: {}.", beat.join(", "))
         });
     }
-    // Generation, of the means and of the ancestral draws.
-    for (key, what) in [
-        ("generation", "means"),
-        ("generation_draws", "ancestral draws"),
-        ("generation_short_draws", "ancestral draws at the training windows' length"),
+    // Generation: for the VRNN and STORN the frames they fed back (their draws), for the latent ODE its means
+    // (its draws add independent noise to every frame).
+    for (prefix, what) in [
+        ("generation", "samples"),
+        ("generation_long", "long samples"),
+        ("generation_long_tail", "the long samples' last frames"),
+        ("generation_short", "samples at the training windows' length"),
     ] {
         let (mut like, mut unlike) = (Vec::new(), Vec::new());
         for r in &rows {
-            let g = &r[key];
-            let (Some(sp), Some(va)) = (stat(&g["speed_ratio"]), stat(&g["variance_ratio"])) else {
-                continue;
-            };
-            let e: Vec<f64> = g["band_energy_ratio"]
-                .as_array()
-                .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
-                .unwrap_or_default();
-            let within = |x: f64| (0.5..=2.0).contains(&x);
-            let text = format!(
-                "{} (speed {:.2}x, variance {:.2}x, band energy {})",
-                name(r),
-                sp.mean,
-                va.mean,
-                e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
-            );
-            if within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x)) {
-                like.push(text);
-            } else {
-                unlike.push(text);
-            }
+            let g = &r[sample_key(r, prefix)];
+            let Some(v) = verdict(g) else { continue };
+            let text = format!("{} ({})", name(r), v.1);
+            if v.0 { like.push(text) } else { unlike.push(text) }
         }
         if !like.is_empty() {
             obs.push(format!(
-                "Unconditional samples ({what}) within 2x of the test data in speed, variance and every band's \
-                 energy: {}.",
+                "Like the data ({what}: upright, and speed, variance and every band's energy within 2x of the test \
+                 windows): {}.",
                 like.join("; ")
             ));
         }
         if !unlike.is_empty() {
-            obs.push(format!("Samples ({what}) outside 2x somewhere: {}.", unlike.join("; ")));
+            obs.push(format!("Unlike the data somewhere ({what}): {}.", unlike.join("; ")));
         }
     }
     obs
+}
+
+/// The key of a row's generation statistics that its samples are judged by: the draws for the VRNN and STORN
+/// (what they fed back), the means for the latent ODE.
+fn sample_key(row: &Value, prefix: &str) -> String {
+    if row["model"] == "latent-ode" { prefix.to_string() } else { format!("{prefix}_draws") }
+}
+
+/// Whether generation statistics `g` are like the data's, and the figures that say so: the lean within 2x of
+/// the test windows' mean lean, at most 2x their share of frames past 45 degrees (and under 5% where theirs
+/// is ~0), and speed, variance and every band's energy within 2x.
+fn verdict(g: &Value) -> Option<(bool, String)> {
+    let (sp, va) = (stat(&g["speed_ratio"])?, stat(&g["variance_ratio"])?);
+    let e: Vec<f64> = g["band_energy_ratio"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
+        .unwrap_or_default();
+    let within = |x: f64| (0.5..=2.0).contains(&x);
+    let b = &g["body"];
+    let mean = |k: &str| stat(&b[k]).map(|s| s.mean);
+    let lean =
+        match (mean("lean_mean"), mean("lean_mean_ref"), mean("fallen_share"), mean("fallen_share_ref")) {
+            (Some(l), Some(lr), Some(f), Some(fr)) => Some((
+                within(l / lr) && f <= (2.0 * fr).max(0.05),
+                format!(
+                    "lean {l:.0} deg against {lr:.0}, {:.0}% past 45 deg against {:.0}%, ",
+                    100.0 * f,
+                    100.0 * fr
+                ),
+            )),
+            _ => None,
+        };
+    let upright = lean.as_ref().is_none_or(|l| l.0);
+    let ok = upright && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
+    Some((
+        ok,
+        format!(
+            "{}speed {:.2}x, variance {:.2}x, band energy {}",
+            lean.map_or(String::new(), |l| l.1),
+            sp.mean,
+            va.mean,
+            e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
+        ),
+    ))
+}
+
+/// What a viewer sees of the samples, for every row and sample length: the lean, falls, feet through the floor
+/// or sliding, stillness; the samples' figure against the test windows'.
+fn body_table(out: &mut String, rows: &[Value], s: &Value) {
+    if !rows.iter().any(|r| !r["generation_draws"]["body"]["lean_mean"].is_null()) {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "What a viewer sees, from the joints' world positions (forward kinematics of the written poses): the mean \
+         angle of the root-to-head axis from the vertical, the share of frames leaning past 45 degrees, of frames \
+         whose lowest foot point is 5% of the body's height or more below the floor (the test windows' median \
+         lowest point), the planted feet's horizontal speed (body heights per second) and the share of still \
+         frames. Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
+         frames they fed back), the latent ODE by its means.\n"
+    );
+    let _ =
+        writeln!(out, "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still |");
+    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|");
+    let lengths = [
+        ("generation", format!("{}", s["gen_frames"])),
+        ("generation_long", format!("{}", s["gen_long_frames"])),
+        ("generation_long_tail", format!("last {} of {}", s["gen_tail_frames"], s["gen_long_frames"])),
+    ];
+    for r in rows {
+        for (prefix, frames) in &lengths {
+            let b = &r[sample_key(r, prefix)]["body"];
+            if b["lean_mean"].is_null() {
+                continue;
+            }
+            let pair = |k: &str, pct: bool| {
+                let f = |v: &Value| {
+                    stat(v).map_or("—".to_string(), |x| {
+                        if pct { format!("{:.1}%", 100.0 * x.mean) } else { format!("{:.2}", x.mean) }
+                    })
+                };
+                format!("{} / {}", f(&b[k]), f(&b[format!("{k}_ref")]))
+            };
+            let _ = writeln!(
+                out,
+                "| {} | {frames} | {} | {} | {} | {} | {} |",
+                name(r),
+                pair("lean_mean", false),
+                pair("fallen_share", true),
+                pair("below_floor_share", true),
+                pair("foot_slide", false),
+                pair("still_share", true)
+            );
+        }
+    }
+    out.push('\n');
 }
 
 /// The whole report.
@@ -375,6 +456,7 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         out.push('\n');
     };
     table(&mut out, "generation", "generation_draws");
+    body_table(&mut out, &rows, s);
     let block = rows.iter().find_map(|r| r["generation_draws"]["block"].as_u64());
     let n_blocks = rows
         .iter()
@@ -424,6 +506,17 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
             s["gen_short_frames"]
         );
         table(&mut out, "generation_short", "generation_short_draws");
+    }
+
+    if rows.iter().any(|r| !r["generation_long"]["speed_ratio"].is_null()) {
+        let _ = writeln!(
+            out,
+            "Long samples of {} frames, whole and their last {} frames (each against test windows of that \
+             length): a model whose motion drifts with time reads far from 1 in the last frames.\n",
+            s["gen_long_frames"], s["gen_tail_frames"]
+        );
+        table(&mut out, "generation_long", "generation_long_draws");
+        table(&mut out, "generation_long_tail", "generation_long_tail_draws");
     }
 
     let _ = writeln!(

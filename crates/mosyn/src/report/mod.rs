@@ -78,6 +78,8 @@ pub struct RunFiles {
     pub motion: Option<Value>,
     /// `samples_short/motion_stats.json` (the same at the training windows' length).
     pub motion_short: Option<Value>,
+    /// `samples_long/motion_stats.json` (long samples, with their last frames measured as `tail`).
+    pub motion_long: Option<Value>,
 }
 
 fn read_json(path: &Path) -> Result<Option<Value>> {
@@ -111,6 +113,7 @@ pub fn load(dir: &Path) -> Result<(Value, Vec<RunFiles>)> {
             benchmark: read_json(&run_dir.join("benchmark.json"))?,
             motion: read_json(&run_dir.join("samples/motion_stats.json"))?,
             motion_short: read_json(&run_dir.join("samples_short/motion_stats.json"))?,
+            motion_long: read_json(&run_dir.join("samples_long/motion_stats.json"))?,
             id,
             model,
             bands,
@@ -219,8 +222,10 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             })
             .collect()
     };
-    let long: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
     let short: Vec<&Value> = runs.iter().filter_map(|r| r.motion_short.as_ref()).collect();
+    let long: Vec<&Value> = runs.iter().filter_map(|r| r.motion_long.as_ref()).collect();
+    let long_tail: Vec<&Value> = long.iter().filter_map(|m| m.get("tail").filter(|t| !t.is_null())).collect();
+    let medium: Vec<&Value> = runs.iter().filter_map(|r| r.motion.as_ref()).collect();
     // The generated frames' movement against the test windows': of the means and of the ancestral draws.
     let movement = |motions: &[&Value], kind: &str| -> Value {
         let ratio = |k: &str| -> Vec<f64> {
@@ -259,7 +264,24 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
         let by_block: Vec<Value> = (0..n_blocks)
             .map(|b| stats_json(&stats_of(&blocks.iter().map(|s| s[b].clone()).collect::<Vec<_>>())))
             .collect();
+        // What a viewer sees (`body`): the samples' values and the test windows', per seed.
+        let body = |k: &str, of: &str| -> Value {
+            opt_stat(motions.iter().filter_map(|m| num(&m["body"][of][k])).collect())
+        };
+        let body_json = json!({
+            "lean_mean": body("lean_mean", kind),
+            "lean_mean_ref": body("lean_mean", "reference"),
+            "fallen_share": body("fallen_share", kind),
+            "fallen_share_ref": body("fallen_share", "reference"),
+            "below_floor_share": body("below_floor_share", kind),
+            "below_floor_share_ref": body("below_floor_share", "reference"),
+            "foot_slide": body("foot_slide", kind),
+            "foot_slide_ref": body("foot_slide", "reference"),
+            "still_share": body("still_share", kind),
+            "still_share_ref": body("still_share", "reference"),
+        });
         json!({
+            "body": body_json,
             "speed_ratio": opt_stat(ratio("speed")),
             "variance_ratio": opt_stat(ratio("variance")),
             "band_energy_ratio": stats_json(&stats_of(&energy)),
@@ -308,8 +330,12 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             "mmfde": opt_stat(over_actions("multimodal", "mmfde")),
             "pseudo_per_window": opt_stat(over_actions("multimodal", "pseudo_per_window")),
         },
-        "generation": movement(&long, "means"),
-        "generation_draws": movement(&long, "draws"),
+        "generation": movement(&medium, "means"),
+        "generation_draws": movement(&medium, "draws"),
+        "generation_long": movement(&long, "means"),
+        "generation_long_draws": movement(&long, "draws"),
+        "generation_long_tail": movement(&long_tail, "means"),
+        "generation_long_tail_draws": movement(&long_tail, "draws"),
         "generation_short": movement(&short, "means"),
         "generation_short_draws": movement(&short, "draws"),
         "train_seconds": opt_stat(seconds),
@@ -442,6 +468,7 @@ mod tests {
             benchmark: None,
             motion: None,
             motion_short: None,
+            motion_long: None,
         }];
         let e = results(&json!({}), &runs).unwrap_err().to_string();
         assert!(e.contains("storn-k1-s1/eval.json"), "{e}");
