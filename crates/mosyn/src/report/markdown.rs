@@ -515,7 +515,9 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
              length): a model whose motion drifts with time reads far from 1 in the last frames.\n",
             s["gen_long_frames"], s["gen_tail_frames"]
         );
+        let _ = writeln!(out, "Whole samples:\n");
         table(&mut out, "generation_long", "generation_long_draws");
+        let _ = writeln!(out, "Their last {} frames:\n", s["gen_tail_frames"]);
         table(&mut out, "generation_long_tail", "generation_long_tail_draws");
     }
 
