@@ -8,7 +8,7 @@
 
 use ndarray::{Array2, ArrayView2};
 
-use crate::rotation::{Quat, dot3, expmap_to_quat, norm3};
+use crate::rotation::{dot3, expmap_to_quat, norm3};
 
 /// Frames whose rotation angle is below this (radians) say nothing of the axis.
 const MIN_ANGLE: f64 = 0.05;
@@ -69,8 +69,7 @@ impl Hinges {
                 continue;
             }
             for mut row in values.rows_mut() {
-                let Quat { w, x, y, z } = expmap_to_quat([row[c], row[c + 1], row[c + 2]]);
-                let angle = 2.0 * dot3(&[x, y, z], &a).atan2(w);
+                let angle = expmap_to_quat([row[c], row[c + 1], row[c + 2]]).twist_angle(&a);
                 (0..3).for_each(|i| row[c + i] = angle * a[i]);
             }
         }
@@ -80,7 +79,7 @@ impl Hinges {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rotation::quat_to_expmap;
+    use crate::rotation::{Quat, quat_to_expmap};
     use ndarray::array;
 
     fn close(y: &Array2<f64>, want: [f64; 9]) -> bool {

@@ -13,23 +13,24 @@
 //! | `root.heading_velocity_a`, `_b` | the horizontal step `p_t - p_{t-1}` turned into frame `t`'s heading (`R_u(-ψ_t)`) |
 //! | `root.height_u` | the position along the vertical, absolute |
 //! | `root.tilt_x`, `_y`, `_z` | the swing `S = R_u(-ψ_t) R_t` as an exponential map (its `u` part is 0: dropped as constant) |
-//! | `root.turn` | `ψ_t - ψ_{t-1}`, wrapped to `(-π, π]` |
+//! | `root.turn` | `ψ_t - ψ_{t-1}`, wrapped to `[-π, π]` |
 //!
 //! Decoding integrates turn and steps from an [`Anchor`], the heading and position before the first frame; a
 //! take encoded whole decodes exactly with the anchor [`Heading::encode`] returns, and a generated sequence
 //! starts from [`Anchor::origin`].
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 use std::fmt;
 use std::str::FromStr;
 
 use ndarray::{Array2, ArrayView2, s};
 
+use crate::continuity::{nearest_equivalent, unwrap_euler};
 use crate::error::{Error, Result};
 use crate::repr::{Representation, encode, feature_names, joint_columns};
 use crate::rotation::{
-    Axis, EulerOrder, Mat3, Quat, Vec3, axis_rotation, euler_to_matrix, expmap_to_matrix, mat_mul, mat_vec,
-    matrix_to_euler, matrix_to_expmap, transpose,
+    Axis, EulerOrder, Mat3, Quat, Vec3, axis_rotation, dot3, euler_to_matrix, expmap_to_matrix, mat_mul,
+    mat_vec, matrix_to_euler, matrix_to_expmap, norm3, transpose,
 };
 use crate::take::{Layout, Take};
 
@@ -109,21 +110,18 @@ impl Vertical {
         Vertical { axis: Axis::from_index(i).expect("0..3"), positive: d[i] > 0.0 }
     }
 
-    /// The heading of world rotation `m`: the angle of its twist about up, in `(-π, π]`.
+    /// The heading of world rotation `m`: the angle of its twist about up, in `[-π, π]`.
     pub fn heading(self, m: &Mat3<f64>) -> f64 {
-        let q = Quat::from_matrix(m);
-        let v = [q.x, q.y, q.z][self.axis.index()];
-        wrap(2.0 * (if self.positive { v } else { -v }).atan2(q.w))
+        wrap(Quat::from_matrix(m).twist_angle(&self.unit()))
     }
 
     /// The angle in degrees between direction `d` and up (0 upright, 90 lying, 180 upside down).
     pub fn lean_degrees(self, d: Vec3<f64>) -> f64 {
-        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let n = norm3(&d);
         if n == 0.0 {
             return 0.0;
         }
-        let c = (self.unit().iter().zip(&d).map(|(a, b)| a * b).sum::<f64>() / n).clamp(-1.0, 1.0);
-        c.acos().to_degrees()
+        (dot3(&self.unit(), &d) / n).clamp(-1.0, 1.0).acos().to_degrees()
     }
 }
 
@@ -133,10 +131,9 @@ impl fmt::Display for Vertical {
     }
 }
 
-/// `a` wrapped to `(-π, π]`.
+/// `a` moved by whole turns into `[-π, π]`.
 fn wrap(a: f64) -> f64 {
-    let w = a - TAU * ((a + PI) / TAU).floor();
-    if w <= -PI { w + TAU } else { w }
+    nearest_equivalent(a, 0.0, TAU)
 }
 
 /// The heading and position before a sequence's first frame, from which decoding integrates.
@@ -392,7 +389,7 @@ impl Heading {
             }
         }
         if !eulers.is_empty() {
-            crate::continuity::unwrap_euler(&mut eulers);
+            unwrap_euler(&mut eulers);
             for (t, e) in eulers.iter().enumerate() {
                 for k in 0..3 {
                     out[[t, rc.rotation[k]]] = e[k].to_degrees();
@@ -424,15 +421,6 @@ pub fn head_joint(names: &[String]) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn wrap_is_in_the_half_open_interval() {
-        for a in [-7.0, -PI, -1.0, 0.0, 1.0, PI, 7.0, 3.0 * PI] {
-            let w = wrap(a);
-            assert!(w > -PI && w <= PI, "{a} -> {w}");
-            assert!(((a - w) / TAU - ((a - w) / TAU).round()).abs() < 1e-12);
-        }
-    }
 
     #[test]
     fn heading_and_tilt_split_a_rotation_about_up() {

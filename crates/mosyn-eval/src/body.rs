@@ -6,6 +6,7 @@
 //! with the floor and the body's size taken from the test data ([`BodyScale`]).
 
 use mosyn_data::Vertical;
+use mosyn_data::rotation::norm3;
 use ndarray::ArrayView3;
 
 /// A frame whose root-to-head axis leans more than this many degrees from the vertical counts as fallen.
@@ -137,8 +138,7 @@ impl BodyStats {
                 let mut speed = 0.0;
                 for j in 0..nj {
                     let r = |g: usize, c: usize| p[[g, j, c]] - p[[g, joints.root, c]];
-                    let v = [0, 1, 2].map(|c| r(f, c) - r(f - 1, c));
-                    speed += (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    speed += norm3(&[0, 1, 2].map(|c| r(f, c) - r(f - 1, c)));
                 }
                 still += usize::from(speed / nj as f64 * fps / h < STILL);
                 moved += 1;

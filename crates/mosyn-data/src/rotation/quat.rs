@@ -49,6 +49,12 @@ impl<F: Real> Quat<F> {
         Quat { w: self.w / n, x: self.x / n, y: self.y / n, z: self.z / n }
     }
 
+    /// The angle of this unit quaternion's twist about the unit `axis` (the rotation about `axis` left when the
+    /// swing about an axis perpendicular to it is taken out): `2 atan2(v . axis, w)`, in `(-2π, 2π]`.
+    pub fn twist_angle(self, axis: &super::Vec3<F>) -> F {
+        F::c(2.0) * super::dot3(&[self.x, self.y, self.z], axis).atan2(self.w)
+    }
+
     /// The rotation matrix of a unit quaternion.
     pub fn to_matrix(self) -> Mat3<F> {
         let Quat { w, x, y, z } = self;
