@@ -257,7 +257,7 @@ impl Heading {
         let joint = body_root(layout, takes);
         root_columns(layout, joint)?;
         let mut sum = [0.0; 3];
-        if let Some(h) = head_joint(&joint_names(layout)) {
+        if let Some(h) = head_joint(&layout.joint_names()) {
             for t in takes {
                 let Ok(p) = t.positions() else { continue };
                 for f in 0..p.dim().0 {
@@ -397,15 +397,6 @@ impl Heading {
             }
         }
         Ok(out)
-    }
-}
-
-/// The joint names of a skeleton layout (none for a plain matrix).
-pub fn joint_names(layout: &Layout) -> Vec<String> {
-    match layout {
-        Layout::Bvh(s) => s.joints.iter().map(|j| j.name.clone()).collect(),
-        Layout::Expmap(s) => s.joint_names.clone(),
-        Layout::Plain { .. } => Vec::new(),
     }
 }
 

@@ -55,6 +55,24 @@ impl Layout {
         }
     }
 
+    /// The joint names of a skeleton layout (none for a plain matrix).
+    pub fn joint_names(&self) -> Vec<String> {
+        match self {
+            Layout::Bvh(s) => s.joints.iter().map(|j| j.name.clone()).collect(),
+            Layout::Expmap(s) => s.joint_names.clone(),
+            Layout::Plain { .. } => Vec::new(),
+        }
+    }
+
+    /// The parent of each joint (`None` for a root), or `None` for a plain matrix.
+    pub fn parents(&self) -> Option<Vec<Option<usize>>> {
+        match self {
+            Layout::Bvh(s) => Some(s.parents()),
+            Layout::Expmap(s) => Some(s.parents.clone()),
+            Layout::Plain { .. } => None,
+        }
+    }
+
     /// True when takes in `self` and `other` can share one model: the same columns with the same meaning (for
     /// BVH: the same joints, parents, channels and End Sites). Offsets may differ — performers differ in bone
     /// length, and a model sees only channel values; results are written with one take's skeleton.

@@ -1,12 +1,13 @@
 //! What a viewer sees of a body at once, from world joint positions: how far it leans from upright, whether its
-//! feet go through the floor or slide while planted, and whether it freezes.
+//! feet go through the floor or slide while planted, whether it freezes, and whether its limbs bend as the
+//! data's never do.
 //!
 //! Model-space statistics (speed, band energies) cannot see these: a body lying on the floor can have the
 //! right joint speeds. Every figure here is measured the same way on generated sequences and on the test data,
 //! with the floor and the body's size taken from the test data ([`BodyScale`]).
 
 use mosyn_data::Vertical;
-use mosyn_data::rotation::norm3;
+use mosyn_data::rotation::{dot3, norm3};
 use ndarray::ArrayView3;
 
 /// A frame whose root-to-head axis leans more than this many degrees from the vertical counts as fallen.
@@ -18,6 +19,9 @@ pub const BELOW_FLOOR: f64 = 0.05;
 pub const CONTACT: f64 = 0.03;
 /// A frame whose root-relative joints move on average slower than this many body heights per second is still.
 pub const STILL: f64 = 0.02;
+/// A joint bends oddly when the angle between its bone and its parent's leaves the training data's range by
+/// more than this many degrees.
+pub const ODD_BEND_DEGREES: f64 = 10.0;
 
 /// The joints the checks use.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,17 +34,36 @@ pub struct BodyJoints {
     pub feet: Vec<usize>,
     /// The data's vertical.
     pub up: Vertical,
+    /// Each joint's parent (bends are measured between a joint's bone and its parent's).
+    pub parents: Vec<Option<usize>>,
 }
 
 impl BodyJoints {
     /// The joints of a skeleton from its joint names: `head` (else a name containing it), and every joint whose
     /// name contains `foot` or `toe` (any case). `None` without a head or feet.
-    pub fn from_names(names: &[String], root: usize, up: Vertical) -> Option<BodyJoints> {
+    pub fn from_names(
+        names: &[String],
+        parents: Vec<Option<usize>>,
+        root: usize,
+        up: Vertical,
+    ) -> Option<BodyJoints> {
         let head = mosyn_data::root::head_joint(names)?;
         let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
         let feet: Vec<usize> =
             (0..lower.len()).filter(|&j| lower[j].contains("foot") || lower[j].contains("toe")).collect();
-        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up })
+        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up, parents })
+    }
+
+    /// The angle (degrees) at frame `f` between joint `j`'s bone (from its parent) and its parent's bone, or
+    /// `None` where either bone is shorter than `min_bone` (joints at their parent's place).
+    fn bend(&self, p: &ArrayView3<'_, f64>, f: usize, j: usize, min_bone: f64) -> Option<f64> {
+        let q = self.parents.get(j).copied().flatten()?;
+        let g = self.parents.get(q).copied().flatten()?;
+        let bone = |a: usize, b: usize| [0, 1, 2].map(|c| p[[f, a, c]] - p[[f, b, c]]);
+        let (u, v) = (bone(j, q), bone(q, g));
+        let (nu, nv) = (norm3(&u), norm3(&v));
+        (nu >= min_bone && nv >= min_bone)
+            .then(|| (dot3(&u, &v) / (nu * nv)).clamp(-1.0, 1.0).acos().to_degrees())
     }
 
     fn height(&self, p: &ArrayView3<'_, f64>, f: usize, j: usize) -> f64 {
@@ -54,14 +77,20 @@ impl BodyJoints {
     }
 }
 
-/// The floor and the body's size, from reference sequences.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+/// The floor and the body's size from reference sequences, and how far each joint bends in the data.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BodyScale {
     /// The floor's height: the median over frames of the lowest foot point.
     pub floor: f64,
     /// The body's height: the median over frames of the head above the lowest foot point.
     pub height: f64,
+    /// Per joint, the least and the greatest angle (degrees) between its bone and its parent's in the poses
+    /// given to [`BodyScale::of`]; `None` for a joint without both bones.
+    pub bend: Vec<Option<[f64; 2]>>,
 }
+
+/// Bones shorter than this share of the body's height are not bones (joints at their parent's place).
+const MIN_BONE: f64 = 1e-3;
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -72,8 +101,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 impl BodyScale {
-    /// The scale of `reference` (each `(frames, joints, 3)`).
-    pub fn of(joints: &BodyJoints, reference: &[ArrayView3<'_, f64>]) -> BodyScale {
+    /// The floor and height of `reference`, the bends' ranges over `poses` (each `(frames, joints, 3)`: the
+    /// training data, which may hold poses the reference does not).
+    pub fn of(
+        joints: &BodyJoints,
+        reference: &[ArrayView3<'_, f64>],
+        poses: &[ArrayView3<'_, f64>],
+    ) -> BodyScale {
         let (mut low, mut tall) = (Vec::new(), Vec::new());
         for p in reference {
             for f in 0..p.dim().0 {
@@ -82,7 +116,19 @@ impl BodyScale {
                 tall.push(joints.height(p, f, joints.head) - l);
             }
         }
-        BodyScale { floor: median(low), height: median(tall) }
+        let height = median(tall);
+        let mut bend: Vec<Option<[f64; 2]>> = vec![None; joints.parents.len()];
+        for p in poses {
+            for f in 0..p.dim().0 {
+                for (j, range) in bend.iter_mut().enumerate() {
+                    if let Some(a) = joints.bend(p, f, j, MIN_BONE * height) {
+                        let r = range.get_or_insert([a, a]);
+                        *r = [r[0].min(a), r[1].max(a)];
+                    }
+                }
+            }
+        }
+        BodyScale { floor: median(low), height, bend }
     }
 }
 
@@ -104,6 +150,10 @@ pub struct BodyStats {
     pub foot_slide: f64,
     /// Share of frames whose root-relative joints move slower than [`STILL`] body heights per second.
     pub still_share: f64,
+    /// Share of frames with a joint bent [`ODD_BEND_DEGREES`] or more outside the training data's range
+    /// ([`BodyScale::bend`]): limbs folded as the data's never are.
+    #[serde(default)]
+    pub odd_bend_share: f64,
 }
 
 impl BodyStats {
@@ -113,6 +163,7 @@ impl BodyStats {
         let [a, b] = joints.up.horizontal();
         let (mut frames, mut lean, mut fallen, mut below, mut foot_h) = (0usize, 0.0, 0usize, 0usize, 0.0);
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
+        let mut odd = 0usize;
         for p in seqs {
             let (t, nj, _) = p.dim();
             for f in 0..t {
@@ -124,6 +175,12 @@ impl BodyStats {
                 below += usize::from(low < -BELOW_FLOOR);
                 foot_h += low;
                 frames += 1;
+                let odd_bend = scale.bend.iter().enumerate().any(|(j, range)| {
+                    range
+                        .zip(joints.bend(p, f, j, MIN_BONE * h))
+                        .is_some_and(|([lo, hi], a)| a < lo - ODD_BEND_DEGREES || a > hi + ODD_BEND_DEGREES)
+                });
+                odd += usize::from(odd_bend);
                 if f == 0 {
                     continue;
                 }
@@ -153,6 +210,7 @@ impl BodyStats {
             foot_height: foot_h / n,
             foot_slide: if planted > 0 { slide / planted as f64 } else { 0.0 },
             still_share: still as f64 / moved.max(1) as f64,
+            odd_bend_share: odd as f64 / n,
         }
     }
 }
@@ -178,14 +236,20 @@ mod tests {
     }
 
     fn joints() -> BodyJoints {
-        BodyJoints { root: 0, head: 1, feet: vec![2], up: Vertical::Y_UP }
+        BodyJoints {
+            root: 0,
+            head: 1,
+            feet: vec![2],
+            up: Vertical::Y_UP,
+            parents: vec![None, Some(0), Some(0)],
+        }
     }
 
     #[test]
     fn an_upright_still_body_on_the_floor() {
         let truth = body(10, 0.0, 0.0, 0.0);
-        let scale = BodyScale::of(&joints(), &[truth.view()]);
-        assert_eq!(scale, BodyScale { floor: 0.0, height: 2.0 });
+        let scale = BodyScale::of(&joints(), &[truth.view()], &[truth.view()]);
+        assert_eq!((scale.floor, scale.height), (0.0, 2.0));
         let s = BodyStats::of(&joints(), &scale, &[truth.view()], 30.0);
         assert_eq!((s.frames, s.lean_mean, s.fallen_share, s.below_floor_share), (10, 0.0, 0.0, 0.0));
         assert_eq!((s.foot_slide, s.still_share), (0.0, 1.0));
@@ -194,7 +258,7 @@ mod tests {
     #[test]
     fn a_lying_sinking_sliding_body_is_seen() {
         let truth = body(10, 0.0, 0.0, 0.0);
-        let scale = BodyScale::of(&joints(), &[truth.view()]);
+        let scale = BodyScale::of(&joints(), &[truth.view()], &[truth.view()]);
         let fallen = body(10, 90.0, -0.3, 0.01);
         let s = BodyStats::of(&joints(), &scale, &[fallen.view()], 30.0);
         assert!((s.lean_mean - 90.0).abs() < 1e-9 && s.fallen_share == 1.0);
@@ -211,8 +275,44 @@ mod tests {
     fn joints_by_name() {
         let names: Vec<String> =
             ["root", "lfoot", "ltoes", "thorax", "head", "head_end"].iter().map(|s| s.to_string()).collect();
-        let j = BodyJoints::from_names(&names, 0, Vertical::Y_UP).unwrap();
+        let j = BodyJoints::from_names(&names, vec![None; 6], 0, Vertical::Y_UP).unwrap();
         assert_eq!((j.head, j.feet.clone()), (4, vec![1, 2]));
-        assert!(BodyJoints::from_names(&names[..3], 0, Vertical::Y_UP).is_none());
+        assert!(BodyJoints::from_names(&names[..3], vec![None; 3], 0, Vertical::Y_UP).is_none());
+    }
+
+    /// An arm: shoulder at the origin under a neck, the elbow out along x, the hand bent by `deg` at the elbow.
+    fn arm(deg: &[f64]) -> Array3<f64> {
+        let mut p = Array3::zeros((deg.len(), 4, 3));
+        for (f, d) in deg.iter().enumerate() {
+            let r = d.to_radians();
+            p[[f, 0, 1]] = 1.0; // neck above the shoulder
+            p[[f, 2, 0]] = 1.0; // elbow
+            p[[f, 3, 0]] = 1.0 + r.cos();
+            p[[f, 3, 1]] = r.sin();
+        }
+        p
+    }
+
+    #[test]
+    fn limbs_bent_past_the_data_are_seen() {
+        // Joints: 0 neck, 1 shoulder (child of 0), 2 elbow (child of 1), 3 hand (child of 2).
+        let j = BodyJoints {
+            root: 1,
+            head: 0,
+            feet: vec![1],
+            up: Vertical::Y_UP,
+            parents: vec![None, Some(0), Some(1), Some(2)],
+        };
+        let truth = arm(&[0.0, 30.0, 60.0]);
+        let scale = BodyScale::of(&j, &[truth.view()], &[truth.view()]);
+        // The elbow's bend is the angle between the forearm and the upper arm: 0-60 degrees in the data; the
+        // upper arm is at 90 degrees to the neck-shoulder bone throughout.
+        let [lo, hi] = scale.bend[3].unwrap();
+        assert!(lo.abs() < 1e-9 && (hi - 60.0).abs() < 1e-9, "{lo} {hi}");
+        assert!((scale.bend[2].unwrap()[0] - 90.0).abs() < 1e-9);
+        assert_eq!(scale.bend[1], None);
+        let s = |deg: &[f64]| BodyStats::of(&j, &scale, &[arm(deg).view()], 30.0).odd_bend_share;
+        assert_eq!(s(&[0.0, 45.0, 65.0]), 0.0, "within the range and its margin");
+        assert_eq!(s(&[0.0, 120.0, 170.0, 30.0]), 0.5);
     }
 }

@@ -67,13 +67,12 @@ pub fn run(a: &Args) -> Result<()> {
         Target::Positions => {
             let p = take.positions()?;
             let (t, j, _) = p.dim();
-            let joint_names: Vec<String> = match &take.layout {
-                Layout::Bvh(s) => s.joints.iter().map(|j| j.name.clone()).collect(),
-                Layout::Expmap(s) => s.joint_names.clone(),
-                Layout::Plain { .. } => unreachable!("rejected above"),
-            };
-            let names =
-                joint_names.iter().flat_map(|n| ["x", "y", "z"].map(|a| format!("{n}.{a}"))).collect();
+            let names = take
+                .layout
+                .joint_names()
+                .iter()
+                .flat_map(|n| ["x", "y", "z"].map(|a| format!("{n}.{a}")))
+                .collect();
             (names, p.into_shape_with_order((t, j * 3))?)
         }
         Target::Euler | Target::Expmap | Target::Quat => {

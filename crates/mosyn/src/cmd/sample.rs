@@ -218,10 +218,14 @@ fn measure(
                 None => Heading::fit(&data.layout, &ref_takes.iter().collect::<Vec<_>>())
                     .unwrap_or(Heading { up: mosyn_data::Vertical::Y_UP, joint: 0 }),
             };
-            let names = mosyn_data::root::joint_names(&data.layout);
-            match BodyJoints::from_names(&names, heading.joint, heading.up) {
+            let names = data.layout.joint_names();
+            let parents = data.layout.parents().unwrap_or_default();
+            match BodyJoints::from_names(&names, parents, heading.joint, heading.up) {
                 Some(joints) => {
-                    let scale = BodyScale::of(&joints, &views(&ref_pos));
+                    // How far joints bend: over the training takes, the poses the model learned from.
+                    let train: Vec<Array2<f64>> = data.train.iter().map(|t| t.x.clone()).collect();
+                    let poses = positions(&skeleton_takes(data, fps, &train)?).unwrap_or_default();
+                    let scale = BodyScale::of(&joints, &views(&ref_pos), &views(&poses));
                     let of = |xs: &[Array2<f64>]| -> Result<Option<BodyStats>> {
                         Ok(positions(&skeleton_takes(data, fps, xs)?)
                             .map(|p| BodyStats::of(&joints, &scale, &views(&p), fps)))

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use mosyn_data::{Layout, Split, Take};
+use mosyn_data::{Split, Take};
 use serde_json::Value;
 
 use super::RunFiles;
@@ -103,15 +103,6 @@ pub fn training_curves(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, Str
     Ok(out)
 }
 
-/// Parents of a take's joints (for stick figures).
-fn parents(layout: &Layout) -> Option<Vec<Option<usize>>> {
-    match layout {
-        Layout::Bvh(s) => Some(s.parents()),
-        Layout::Expmap(s) => Some(s.parents.clone()),
-        Layout::Plain { .. } => None,
-    }
-}
-
 /// The band decomposition of the first test take of a banded run (three most varying channels).
 pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Result<Vec<(String, String)>> {
     let Some(r) = runs.iter().filter(|r| r.bands > 1).max_by_key(|r| r.bands) else { return Ok(vec![]) };
@@ -170,7 +161,7 @@ pub fn filmstrips(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>
                 continue;
             }
             let take = Take::read(&path, None)?;
-            skeleton = skeleton.or_else(|| parents(&take.layout));
+            skeleton = skeleton.or_else(|| take.layout.parents());
             strips.push((caption.to_string(), take.positions()?));
         }
         let Some(par) = skeleton else { continue };

@@ -151,8 +151,8 @@ fn observations(res: &Value) -> Vec<String> {
         }
         if !like.is_empty() {
             obs.push(format!(
-                "Like the data ({what}: upright, and speed, variance and every band's energy within 2x of the test \
-                 windows): {}.",
+                "Like the data ({what}: upright, limbs within the training data's bends, and speed, variance and \
+                 every band's energy within 2x of the test windows): {}.",
                 like.join("; ")
             ));
         }
@@ -170,8 +170,8 @@ fn sample_key(row: &Value, prefix: &str) -> String {
 }
 
 /// Whether generation statistics `g` are like the data's, and the figures that say so: the lean within 2x of
-/// the test windows' mean lean, at most 2x their share of frames past 45 degrees (and under 5% where theirs
-/// is ~0), and speed, variance and every band's energy within 2x.
+/// the test windows' mean lean; at most 2x their share of frames past 45 degrees and of frames with a limb bent
+/// past the training data's range (or under 5% of frames); speed, variance and every band's energy within 2x.
 fn verdict(g: &Value) -> Option<(bool, String)> {
     let (sp, va) = (stat(&g["speed_ratio"])?, stat(&g["variance_ratio"])?);
     let e: Vec<f64> = g["band_energy_ratio"]
@@ -181,10 +181,12 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
     let within = |x: f64| (0.5..=2.0).contains(&x);
     let b = &g["body"];
     let mean = |k: &str| stat(&b[k]).map(|s| s.mean);
+    // A share of frames is like the data's when it is at most twice theirs, or under 5%.
+    let share_ok = |x: f64, r: f64| x <= (2.0 * r).max(0.05);
     let lean =
         match (mean("lean_mean"), mean("lean_mean_ref"), mean("fallen_share"), mean("fallen_share_ref")) {
             (Some(l), Some(lr), Some(f), Some(fr)) => Some((
-                within(l / lr) && f <= (2.0 * fr).max(0.05),
+                within(l / lr) && share_ok(f, fr),
                 format!(
                     "lean {l:.0} deg against {lr:.0}, {:.0}% past 45 deg against {:.0}%, ",
                     100.0 * f,
@@ -193,13 +195,20 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
             )),
             _ => None,
         };
-    let upright = lean.as_ref().is_none_or(|l| l.0);
-    let ok = upright && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
+    let bends = match (mean("odd_bend_share"), mean("odd_bend_share_ref")) {
+        (Some(o), Some(or)) => {
+            Some((share_ok(o, or), format!("{:.0}% odd bends against {:.0}%, ", 100.0 * o, 100.0 * or)))
+        }
+        _ => None,
+    };
+    let body_ok = [&lean, &bends].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
+    let ok = body_ok && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
     Some((
         ok,
         format!(
-            "{}speed {:.2}x, variance {:.2}x, band energy {}",
+            "{}{}speed {:.2}x, variance {:.2}x, band energy {}",
             lean.map_or(String::new(), |l| l.1),
+            bends.map_or(String::new(), |b| b.1),
             sp.mean,
             va.mean,
             e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
@@ -218,13 +227,16 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
         "What a viewer sees, from the joints' world positions (forward kinematics of the written poses): the mean \
          angle of the root-to-head axis from the vertical, the share of frames leaning past 45 degrees, of frames \
          whose lowest foot point is 5% of the body's height or more below the floor (the test windows' median \
-         lowest point), the planted feet's horizontal speed (body heights per second) and the share of still \
-         frames. Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
+         lowest point), the planted feet's horizontal speed (body heights per second), the share of still \
+         frames and of frames with a limb bent 10 degrees or more past any bend of that joint in the training \
+         takes (the angle between a joint's bone and its parent's). Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
          frames they fed back), the latent ODE by its means.\n"
     );
-    let _ =
-        writeln!(out, "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still |");
-    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        out,
+        "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends |"
+    );
+    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|");
     let lengths = [
         ("generation", format!("{}", s["gen_frames"])),
         ("generation_long", format!("{}", s["gen_long_frames"])),
@@ -246,13 +258,14 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
             };
             let _ = writeln!(
                 out,
-                "| {} | {frames} | {} | {} | {} | {} | {} |",
+                "| {} | {frames} | {} | {} | {} | {} | {} | {} |",
                 name(r),
                 pair("lean_mean", false),
                 pair("fallen_share", true),
                 pair("below_floor_share", true),
                 pair("foot_slide", false),
-                pair("still_share", true)
+                pair("still_share", true),
+                pair("odd_bend_share", true)
             );
         }
     }

@@ -279,6 +279,8 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             "foot_slide_ref": body("foot_slide", "reference"),
             "still_share": body("still_share", kind),
             "still_share_ref": body("still_share", "reference"),
+            "odd_bend_share": body("odd_bend_share", kind),
+            "odd_bend_share_ref": body("odd_bend_share", "reference"),
         });
         json!({
             "body": body_json,
