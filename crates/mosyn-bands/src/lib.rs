@@ -28,7 +28,7 @@ mod smooth;
 mod spec;
 
 pub use bands::Bands;
-pub use boundary::Boundary;
+pub use boundary::{Boundary, Source};
 pub use error::{BandError, Result};
 pub use filter::Filter;
 pub use spec::{BandSpec, MAX_BANDS};

@@ -10,7 +10,7 @@
 use ndarray::NdFloat;
 use rayon::prelude::*;
 
-use crate::boundary::Boundary;
+use crate::boundary::{Boundary, Source};
 
 /// Output rows per block (at least; grown for wide filters so that the overlap stays small).
 const BLOCK_ROWS: usize = 512;
@@ -129,8 +129,13 @@ fn run_block<F: NdFloat>(job: &Job<'_, F>, r0: usize, r1: usize, bands: &mut [&m
                 for (j, &w) in side.iter().enumerate() {
                     let d = isize::try_from(j + 1).unwrap_or(isize::MAX);
                     for s in [ti - d, ti + d] {
-                        if let Some(s) = boundary.source(s, frames) {
-                            add_one(out_row, row(s), w);
+                        match boundary.source(s, frames) {
+                            Source::Zero => {}
+                            Source::Sample(s) => add_one(out_row, row(s), w),
+                            Source::Odd { end, mirror } => {
+                                add_one(out_row, row(end), w + w);
+                                add_one(out_row, row(mirror), -w);
+                            }
                         }
                     }
                 }

@@ -21,9 +21,9 @@ pub struct BandSpec {
 }
 
 impl Default for BandSpec {
-    /// 3 bands (the paper's experiments), the seed code's `box3` filter, `reflect` boundary.
+    /// 3 bands (the paper's experiments), the seed code's `box3` filter, the `odd` boundary.
     fn default() -> Self {
-        BandSpec { bands: 3, filter: Filter::Box(3), boundary: Boundary::Reflect }
+        BandSpec { bands: 3, filter: Filter::Box(3), boundary: Boundary::Odd }
     }
 }
 

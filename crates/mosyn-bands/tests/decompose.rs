@@ -14,7 +14,7 @@ const FILTERS: [Filter; 6] = [
     Filter::Gaussian(4.0),
     Filter::Box(1),
 ];
-const BOUNDARIES: [Boundary; 3] = [Boundary::Zero, Boundary::Reflect, Boundary::Replicate];
+const BOUNDARIES: [Boundary; 4] = [Boundary::Zero, Boundary::Reflect, Boundary::Replicate, Boundary::Odd];
 
 fn fixtures() -> std::path::PathBuf {
     mosyn_data::paths::fixtures_dir().unwrap()
@@ -93,11 +93,7 @@ fn naive(x: &[f64], spec: &BandSpec) -> Vec<Vec<f64>> {
     for _ in 1..spec.bands {
         let prev = u.last().unwrap();
         let next: Vec<f64> = (0..n as isize)
-            .map(|t| {
-                (-h..=h)
-                    .map(|i| spec.boundary.source(t + i, n).map_or(0.0, |s| taps[(i + h) as usize] * prev[s]))
-                    .sum()
-            })
+            .map(|t| (-h..=h).map(|i| taps[(i + h) as usize] * spec.boundary.value(prev, t + i)).sum())
             .collect();
         u.push(next);
     }
@@ -143,6 +139,8 @@ fn hand_computed_values_for_each_boundary() {
         (Boundary::Zero, [1.0f64, 2.0, 3.0, 4.0, 3.0]),
         (Boundary::Reflect, [5.0 / 3.0, 2.0, 3.0, 4.0, 13.0 / 3.0]),
         (Boundary::Replicate, [4.0 / 3.0, 2.0, 3.0, 4.0, 14.0 / 3.0]),
+        // a line is its own smoothing under point reflection: no texture at the edges either
+        (Boundary::Odd, [1.0, 2.0, 3.0, 4.0, 5.0]),
     ];
     for (boundary, base) in cases {
         let b = BandSpec { bands: 2, filter: Filter::Box(3), boundary }.decompose(x.view()).unwrap();

@@ -20,8 +20,8 @@ pub struct Args {
     /// Smoothing filter: box3, box5, binomial5, gaussian:SIGMA.
     #[arg(long, default_value = "box3")]
     pub filter: Filter,
-    /// Boundary: zero (the seed code's), reflect, replicate.
-    #[arg(long, default_value = "reflect")]
+    /// Boundary: odd (point reflection, the default), reflect, replicate, zero (the seed code's).
+    #[arg(long, default_value = "odd")]
     pub boundary: Boundary,
     /// Decompose the values as stored, or converted first: stored, euler, expmap, quat.
     #[arg(long, default_value = "stored")]
