@@ -48,6 +48,16 @@ pub struct DatasetConfig {
     /// (-1.59 -> -1.75), because the rest poses widen the training statistics; see docs/training.md.
     #[serde(default)]
     pub skip_frames: usize,
+    /// Convert every window to the representation on its own, from its own first frame, as the benchmark and
+    /// `mosyn predict` convert the contexts they are given (true by default). Unwrapped angles (Euler angles,
+    /// continuous expmaps and quaternion signs) then start every window in their principal range, instead of
+    /// carrying the turns a whole take accumulates: a joint near gimbal lock spins its first and third Euler
+    /// angles by whole turns (the CMU training take `directing_traffic_1` carries the right upper arm to -20
+    /// rad), which no test window, context or sample start ever has, and which widens that channel's training
+    /// statistics three-fold. The normalisation is fitted on the training windows so converted.
+    /// Configurations written before the choice read as `false` (whole takes), as they were trained.
+    #[serde(default)]
+    pub encode_windows: bool,
 }
 
 fn world_root() -> RootFrame {
@@ -68,6 +78,7 @@ impl Default for DatasetConfig {
             test_fraction: 0.2,
             split_seed: 0,
             skip_frames: 0,
+            encode_windows: true,
         }
     }
 }
@@ -101,8 +112,11 @@ pub struct ModelTake {
     pub labels: BTreeMap<String, String>,
     /// Frames per second after downsampling.
     pub fps: f64,
-    /// frames x model dimensions.
+    /// frames x model dimensions (the whole take converted at once).
     pub x: Array2<f64>,
+    /// The take's stored values after downsampling (frames x stored columns), which windows are converted
+    /// from when [`DatasetConfig::encode_windows`] is set.
+    pub values: Array2<f64>,
 }
 
 /// Which part of a dataset.
@@ -198,8 +212,30 @@ impl Dataset {
             Some(h) => h.feature_names(&layout, repr)?,
             None => feature_names(&layout, repr)?,
         };
-        let views: Vec<ArrayView2<'_, f64>> = train.iter().map(|(_, f)| f.view()).collect();
+        // The statistics of what the model is given: every training window converted on its own, or the
+        // whole takes (also when no training take is as long as a window).
+        let own: Vec<Array2<f64>> = if config.encode_windows {
+            let mut out = Vec::new();
+            for (t, _) in &train {
+                let n = t.values.nrows();
+                let mut start = 0;
+                while start + config.window <= n {
+                    let v = t.values.slice(s![start..start + config.window, ..]);
+                    out.push(features(heading.as_ref(), &t.layout, v, repr)?);
+                    start += config.stride;
+                }
+            }
+            out
+        } else {
+            Vec::new()
+        };
+        let views: Vec<ArrayView2<'_, f64>> = if own.is_empty() {
+            train.iter().map(|(_, f)| f.view()).collect()
+        } else {
+            own.iter().map(|f| f.view()).collect()
+        };
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
+        drop(own);
         let hinges = match layout {
             Layout::Expmap(_) => Hinges::fit(&train.iter().map(|(t, _)| t.values.view()).collect::<Vec<_>>()),
             _ => Hinges::default(),
@@ -207,7 +243,13 @@ impl Dataset {
         let to_model = |v: Vec<(Take, Array2<f64>)>| -> Result<Vec<ModelTake>> {
             v.into_iter()
                 .map(|(t, f)| {
-                    Ok(ModelTake { x: space.to_model(f.view())?, name: t.name, labels: t.labels, fps: t.fps })
+                    Ok(ModelTake {
+                        x: space.to_model(f.view())?,
+                        name: t.name,
+                        labels: t.labels,
+                        fps: t.fps,
+                        values: t.values,
+                    })
                 })
                 .collect()
         };
@@ -229,9 +271,33 @@ impl Dataset {
         window_starts(self.split(split), self.config.window, self.config.stride)
     }
 
-    /// The frames of one window (window x dims).
-    pub fn window(&self, split: Split, w: WindowRef) -> ArrayView2<'_, f64> {
-        self.split(split)[w.take].x.slice(s![w.start..w.start + self.config.window, ..])
+    /// The frames of one window (window x dims), as the model is given them.
+    pub fn window(&self, split: Split, w: WindowRef) -> Result<Array2<f64>> {
+        self.span(split, w.take, w.start, self.config.window)
+    }
+
+    /// Frames `start..start + len` of take `take` of a split in model space: converted on their own when
+    /// [`DatasetConfig::encode_windows`] is set (as [`Self::prepare`] converts a context), else cut from the
+    /// whole take's conversion.
+    pub fn span(&self, split: Split, take: usize, start: usize, len: usize) -> Result<Array2<f64>> {
+        let t = self
+            .split(split)
+            .get(take)
+            .ok_or_else(|| Error::usage(format!("no take {take} in the {split:?} split")))?;
+        if start + len > t.x.nrows() {
+            return Err(Error::usage(format!(
+                "{}: frames {start}..{} past its {} frames",
+                t.name,
+                start + len,
+                t.x.nrows()
+            )));
+        }
+        if !self.config.encode_windows {
+            return Ok(t.x.slice(s![start..start + len, ..]).to_owned());
+        }
+        let v = t.values.slice(s![start..start + len, ..]);
+        let f = features(self.heading.as_ref(), &self.layout, v, self.space.representation)?;
+        self.space.to_model(f.view())
     }
 
     /// A take (in the layout the dataset was built from) in model space: downsampled, converted to the

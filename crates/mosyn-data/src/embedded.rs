@@ -45,6 +45,6 @@ pub fn embedded_windows(frames: usize, stride: usize, split: Split) -> Result<Wi
         .ok_or_else(|| Error::Usage("no fixtures/cmu folder (set MOSYN_FIXTURES)".into()))?;
     let cfg = DatasetConfig { downsample: 2, window: frames, stride, ..DatasetConfig::default() };
     let d = Dataset::build(load_collection(&dir)?, cfg)?;
-    let windows = d.windows(split).into_iter().map(|r| d.window(split, r).to_owned()).collect();
+    let windows = d.windows(split).into_iter().map(|r| d.window(split, r)).collect::<Result<_>>()?;
     Ok(Windows { windows, fps: d.train.first().map_or(30.0, |t| t.fps), dims: d.space.dims() })
 }

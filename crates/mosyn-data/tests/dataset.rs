@@ -69,7 +69,7 @@ fn splits_are_by_whole_take_and_deterministic() {
 }
 
 #[test]
-fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
+fn constant_dimensions_are_dropped_and_statistics_come_from_training_windows() {
     // The stored root: model columns are the stored ones.
     let d = cmu_dataset_with(Representation::Expmap, RootFrame::World);
     let space = &d.space;
@@ -80,11 +80,14 @@ fn constant_dimensions_are_dropped_and_statistics_come_from_training_takes() {
             assert!(!space.kept.contains(&(3 + 3 * j + k)), "joint {j} should be constant");
         }
     }
-    let frames: usize = d.train.iter().map(|t| t.x.nrows()).sum();
+    // The statistics are those of the training windows, each converted on its own (what the model is given).
+    let windows: Vec<_> =
+        d.windows(Split::Train).into_iter().map(|w| d.window(Split::Train, w).unwrap()).collect();
+    let frames: usize = windows.iter().map(|x| x.nrows()).sum();
     for k in 0..space.dims() {
-        let mean: f64 = d.train.iter().flat_map(|t| t.x.column(k).to_vec()).sum::<f64>() / frames as f64;
+        let mean: f64 = windows.iter().flat_map(|x| x.column(k).to_vec()).sum::<f64>() / frames as f64;
         let var: f64 =
-            d.train.iter().flat_map(|t| t.x.column(k).to_vec()).map(|v| (v - mean).powi(2)).sum::<f64>()
+            windows.iter().flat_map(|x| x.column(k).to_vec()).map(|v| (v - mean).powi(2)).sum::<f64>()
                 / frames as f64;
         assert!(mean.abs() < 1e-9, "dim {k}: mean {mean}");
         assert!((var - 1.0).abs() < 1e-9, "dim {k}: var {var}");
@@ -119,7 +122,7 @@ fn windows_and_the_way_back() {
     let expect: usize =
         d.train.iter().map(|t| if t.x.nrows() >= 50 { (t.x.nrows() - 50) / 25 + 1 } else { 0 }).sum();
     assert_eq!(w.len(), expect);
-    assert_eq!(d.window(Split::Train, w[3]).dim(), (50, d.space.dims()));
+    assert_eq!(d.window(Split::Train, w[3]).unwrap().dim(), (50, d.space.dims()));
     // Model space -> stored expmap: the same world positions (constant joints put back), from the first frame
     // the dataset keeps.
     let skip = d.config.skip_frames;
@@ -243,4 +246,78 @@ fn skip_frames_drops_the_rest_pose() {
     for (x, y) in a.test.iter().zip(&b.test) {
         assert_eq!(x.x.nrows(), y.x.nrows() + 1, "{}", x.name);
     }
+}
+
+/// Windows are converted on their own, as `prepare` converts a context the benchmark gives: a training window
+/// is `prepare` of the same frames, its Euler angles start in their principal range, and the whole-take
+/// conversion (what configurations written before the choice keep) has windows that start whole turns away.
+#[test]
+fn windows_are_converted_on_their_own() {
+    use mosyn_data::Take;
+    use ndarray::s;
+    let d = cmu_dataset(Representation::Euler);
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let whole = Dataset::build(
+        c,
+        DatasetConfig { encode_windows: false, window: 50, stride: 25, ..DatasetConfig::default() },
+    )
+    .unwrap();
+    assert!(d.config.encode_windows, "the default converts windows on their own");
+    // A configuration written before the choice (and before the heading root) reads as it was trained.
+    let mut old = serde_json::to_value(DatasetConfig::default()).unwrap();
+    let m = old.as_object_mut().unwrap();
+    m.remove("encode_windows");
+    m.remove("root");
+    let old: DatasetConfig = serde_json::from_value(old).unwrap();
+    assert!(!old.encode_windows);
+    assert_eq!(old.root, RootFrame::World);
+    let euler: Vec<usize> = d
+        .space
+        .kept_names()
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.contains(".euler_"))
+        .map(|(i, _)| i)
+        .collect();
+    assert!(!euler.is_empty());
+    let first_angle = |ds: &Dataset, w| -> f64 {
+        let f = ds.space.from_model(ds.window(Split::Train, w).unwrap().view()).unwrap();
+        let kept = &ds.space.kept;
+        euler.iter().map(|&i| f[[0, kept[i]]].abs()).fold(0.0, f64::max)
+    };
+    let windows = d.windows(Split::Train);
+    assert_eq!(windows, whole.windows(Split::Train));
+    let (mut own_max, mut whole_max) = (0.0f64, 0.0f64);
+    for (i, &w) in windows.iter().enumerate() {
+        own_max = own_max.max(first_angle(&d, w));
+        whole_max = whole_max.max(first_angle(&whole, w));
+        if i % 20 == 0 {
+            let t = &d.train[w.take];
+            let take = Take {
+                name: t.name.clone(),
+                labels: t.labels.clone(),
+                fps: t.fps,
+                layout: d.layout.clone(),
+                values: t.values.slice(s![w.start..w.start + 50, ..]).to_owned(),
+            };
+            assert_eq!(
+                d.prepare(&take).unwrap(),
+                d.window(Split::Train, w).unwrap(),
+                "{} from {}",
+                t.name,
+                w.start
+            );
+        }
+    }
+    assert!(own_max <= std::f64::consts::PI + 1e-9, "a window starts at {own_max} rad");
+    assert!(
+        whole_max > 2.0 * std::f64::consts::PI,
+        "the whole takes reach {whole_max} rad at a window start"
+    );
+    // The statistics follow: the right upper arm's spread is a fraction of the whole takes'.
+    let std_of = |ds: &Dataset, name: &str| {
+        ds.space.std[ds.space.kept.iter().position(|&k| ds.space.names[k] == name).unwrap()]
+    };
+    let (a, b) = (std_of(&d, "rhumerus.euler_1"), std_of(&whole, "rhumerus.euler_1"));
+    assert!(a < 0.5 * b, "rhumerus.euler_1 std {a} against the whole takes' {b}");
 }

@@ -155,18 +155,18 @@ impl RunConfig {
 }
 
 /// Every window of a split, owned.
-pub fn windows(d: &Dataset, split: Split) -> Vec<Array2<f64>> {
-    d.windows(split).into_iter().map(|w| d.window(split, w).to_owned()).collect()
+pub fn windows(d: &Dataset, split: Split) -> Result<Vec<Array2<f64>>> {
+    Ok(d.windows(split).into_iter().map(|w| d.window(split, w)).collect::<mosyn_data::Result<_>>()?)
 }
 
 /// The training data of a dataset.
 pub fn train_data(d: &Dataset, spec: &BandSpec) -> Result<TrainData> {
-    let train = windows(d, Split::Train);
+    let train = windows(d, Split::Train)?;
     if train.is_empty() {
         bail!("no training windows of {} frames (takes are shorter?)", d.config.window);
     }
     let fps = d.train.first().map_or(1.0, |t| t.fps);
-    Ok(TrainData { train, valid: windows(d, Split::Valid), fps, spec: *spec })
+    Ok(TrainData { train, valid: windows(d, Split::Valid)?, fps, spec: *spec })
 }
 
 /// Runs `$body` with `$M` bound to the model type named `$name`.

@@ -33,7 +33,7 @@ pub struct Args {
 fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
-    let test = windows(&data, Split::Test);
+    let test = windows(&data, Split::Test)?;
     anyhow::ensure!(!test.is_empty(), "no test windows of {} frames", data.config.window);
     let fps = data.test.first().map_or(1.0, |t| t.fps);
     let report = evaluate(
@@ -49,7 +49,7 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     )?;
     // The per-dimension Gaussian of the training frames, scored on the same test windows: the floor every model
     // should clear.
-    let baseline = gaussian_baseline(&windows(&data, Split::Train), &test, 1e-6);
+    let baseline = gaussian_baseline(&windows(&data, Split::Train)?, &test, 1e-6);
     let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report, "gaussian_baseline": baseline });
     write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));

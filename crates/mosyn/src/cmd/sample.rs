@@ -162,17 +162,17 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
 }
 
 /// Windows of `frames` frames (half-overlapping) of a split's takes, in model space.
-fn reference_windows(data: &Dataset, split: Split, frames: usize) -> Vec<Array2<f64>> {
+fn reference_windows(data: &Dataset, split: Split, frames: usize) -> Result<Vec<Array2<f64>>> {
     let stride = (frames / 2).max(1);
     data.split(split)
         .iter()
-        .flat_map(|t| {
+        .enumerate()
+        .flat_map(|(i, t)| {
             let n = t.x.nrows();
-            (0..n.saturating_sub(frames - 1))
-                .step_by(stride)
-                .map(move |s| t.x.slice(ndarray::s![s..s + frames, ..]).to_owned())
+            (0..n.saturating_sub(frames - 1)).step_by(stride).map(move |s| data.span(split, i, s, frames))
         })
-        .collect()
+        .collect::<mosyn_data::Result<_>>()
+        .map_err(Into::into)
 }
 
 /// Model-space sequences as the files get them (hinge joints kept to their axis).
@@ -203,7 +203,7 @@ fn measure(
     fps: f64,
 ) -> Result<serde_json::Value> {
     let frames = means.first().map_or(0, |x| x.nrows());
-    let reference = reference_windows(data, split, frames);
+    let reference = reference_windows(data, split, frames)?;
     // Energies also by blocks of the training windows' length: a drift grows over them, a start-up shows in the
     // first.
     let block = c.dataset.window;
