@@ -76,6 +76,12 @@ pub struct LatentOdeConfig {
     pub learned_prior: bool,
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
+    /// Predictions start where the context ends: each band's predicted mean is its last observed value plus the
+    /// change the latent path decodes to since the last context frame, `x^j_c-1 + (μ^j_t - μ^j_c-1)`. Without it
+    /// the prediction is the decoded path itself, which starts wherever the model's reconstruction of the last
+    /// context frame is (for a model whose reconstructions are smoother and stiller than the data, far from the
+    /// last pose). Prediction only: training and likelihoods do not change.
+    pub anchored_prediction: bool,
 }
 
 impl Default for LatentOdeConfig {
@@ -99,6 +105,7 @@ impl Default for LatentOdeConfig {
             norm_preserving: true,
             learned_prior: false,
             adjoint: false,
+            anchored_prediction: true,
         }
     }
 }

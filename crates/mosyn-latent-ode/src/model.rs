@@ -318,11 +318,14 @@ impl BandElbo for LatentOde {
         let (z0, _) = self.sample(&mu, &logvar, samples, ctx)?;
         let c = context.frames();
         let g = self.decode(&self.solve(&z0, c + horizon, context.fps)?)?;
-        Ok(BandGaussians {
-            mean: g.mean.narrow(2, c, horizon)?,
-            var: g.var.narrow(2, c, horizon)?,
-            draws: None,
-        })
+        let mut mean = g.mean.narrow(2, c, horizon)?;
+        if self.cfg.anchored_prediction && c > 0 {
+            // (B s, K, 1, D): the last observed band values against the path's decoding of that frame.
+            let seen = repeat_each(&context.bands.narrow(2, c - 1, 1)?, 0, samples.max(1))?;
+            let offset = (seen.to_dtype(mean.dtype())? - g.mean.narrow(2, c - 1, 1)?)?;
+            mean = mean.broadcast_add(&offset)?;
+        }
+        Ok(BandGaussians { mean: mean.contiguous()?, var: g.var.narrow(2, c, horizon)?, draws: None })
     }
 
     /// Per-band output variances start at the variance of each band and dimension in the first batch.
@@ -349,6 +352,41 @@ impl BandElbo for LatentOde {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An anchored prediction is the decoded path shifted so that it passes through each band's last observed
+    /// value: `x^j_c-1 + (μ^j_c+i - μ^j_c-1)` for the same latent draws; without the anchor it is the path.
+    #[test]
+    fn anchored_predictions_start_from_the_last_observed_frame() -> Result<()> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(2);
+        let (d, c, h, s, fps) = (4, 6, 5, 3, 30.0);
+        let x = ndarray::Array2::from_shape_fn((c, d), |(t, j)| (0.3 * t as f64 + j as f64).sin());
+        let batch = BandBatch::from_windows(
+            &[x.view(), x.slice(ndarray::s![..;-1, ..])],
+            &spec,
+            fps,
+            DType::F64,
+            &dev,
+        )?;
+        for anchored in [true, false] {
+            let cfg =
+                LatentOdeConfig { anchored_prediction: anchored, latent: 4, ..LatentOdeConfig::default() };
+            let model = LatentOde::new(&cfg, &spec, d, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+            let pred = model.predict(&batch, h, s, &mut ElboCtx::eval(9))?.mean; // (B s, K, h, D)
+            let mut ctx = ElboCtx::eval(9);
+            let (mu, logvar) = model.encode(&batch.bands)?;
+            let (z0, _) = model.sample(&mu, &logvar, s, &mut ctx)?;
+            let path = model.generate_from(&z0, c + h, fps)?.mean; // (B s, K, c + h, D)
+            let mut want = path.narrow(2, c, h)?;
+            if anchored {
+                let seen = repeat_each(&batch.bands.narrow(2, c - 1, 1)?, 0, s)?;
+                want = want.broadcast_add(&(seen - path.narrow(2, c - 1, 1)?)?)?;
+            }
+            let diff = (pred - want)?.abs()?.max_all()?.to_scalar::<f64>()?;
+            assert!(diff < 1e-12, "anchored {anchored}: {diff}");
+        }
+        Ok(())
+    }
 
     /// With `norm_preserving`, every band's latent keeps its norm along the path (to the solver's tolerance);
     /// without it, the same field changes it.
