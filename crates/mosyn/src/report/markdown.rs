@@ -64,8 +64,25 @@ fn error_table(out: &mut String, res: &Value, pick: impl Fn(&Value) -> Option<Va
 }
 
 /// Mean of a row's averaged error at reported horizon index `h`.
-fn avg_error(row: &Value, which: &str, frame: usize) -> Option<f64> {
-    stat(&row["prediction"][which]["average"][frame]).map(|s| s.mean)
+fn avg_stat(row: &Value, which: &str, frame: usize) -> Option<Stat> {
+    stat(&row["prediction"][which]["average"][frame])
+}
+
+/// `y ± s vs x ± s`.
+fn pair(y: &Stat, x: &Stat) -> String {
+    format!("{:.3} ± {:.3} vs {:.3} ± {:.3}", y.mean, y.std, x.mean, x.std)
+}
+
+/// Whether `y` differs from `x` beyond the larger of their seeds' spreads, and which way.
+fn against(y: &Stat, x: &Stat, higher_is_better: bool) -> String {
+    let d = y.mean - x.mean;
+    if d.abs() <= x.std.max(y.std) {
+        "within the seeds' spread".to_string()
+    } else if (d > 0.0) == higher_is_better {
+        format!("better by {:.3}", d.abs())
+    } else {
+        format!("worse by {:.3}", d.abs())
+    }
 }
 
 /// Observations computed from the numbers: what beat what, and what did not.
@@ -101,37 +118,38 @@ fn observations(res: &Value) -> Vec<String> {
         let (Some(a), Some(b)) = (of(lo), of(hi)) else { continue };
         let mut parts = Vec::new();
         if let (Some(x), Some(y)) = (elbo(a), elbo(b)) {
-            let spread = x.std.max(y.std);
-            let verdict = if (y.mean - x.mean).abs() <= spread {
-                "within the seeds' spread".to_string()
-            } else if y.mean > x.mean {
-                format!("better by {:.3}", y.mean - x.mean)
-            } else {
-                format!("worse by {:.3}", x.mean - y.mean)
-            };
-            parts.push(format!("sequence ELBO {:.3} vs {:.3} ({verdict})", y.mean, x.mean));
+            parts.push(format!("sequence ELBO {} ({})", pair(&y, &x), against(&y, &x, true)));
         }
-        for (&f, &t) in frames.iter().zip(&ms).filter(|(_, t)| [80, 400, 1000].contains(*t)) {
-            if let (Some(x), Some(y)) = (avg_error(a, "mean", f), avg_error(b, "mean", f)) {
-                parts.push(format!("error at {t} ms {y:.3} vs {x:.3}"));
+        for (&f, &t) in frames.iter().zip(&ms) {
+            if let (Some(x), Some(y)) = (avg_stat(a, "mean", f), avg_stat(b, "mean", f)) {
+                parts.push(format!("error at {t} ms {} ({})", pair(&y, &x), against(&y, &x, false)));
             }
         }
         obs.push(format!("{} with {hi} bands against {lo}: {}.", model_label(m), parts.join("; ")));
     }
-    // Against zero velocity.
+    // Against zero velocity: better only where the mean over seeds plus its spread is below it.
     let zv = &res["zero_velocity"]["average"];
     for (&f, &t) in frames.iter().zip(&ms) {
         let Some(z) = stat(&zv[f]).map(|s| s.mean) else { continue };
-        let beat: Vec<String> = rows
-            .iter()
-            .filter_map(|r| {
-                avg_error(r, "mean", f).filter(|e| *e < z).map(|e| format!("{} ({e:.3})", name(r)))
-            })
-            .collect();
-        obs.push(if beat.is_empty() {
-            format!("At {t} ms no model's mean prediction beats zero velocity ({z:.3}).")
+        let (mut beat, mut near) = (Vec::new(), Vec::new());
+        for r in &rows {
+            let Some(e) = avg_stat(r, "mean", f) else { continue };
+            let text = format!("{} ({:.3} ± {:.3})", name(r), e.mean, e.std);
+            if e.mean + e.std < z {
+                beat.push(text);
+            } else if e.mean - e.std < z {
+                near.push(text);
+            }
+        }
+        let near = if near.is_empty() {
+            String::new()
         } else {
-            format!("At {t} ms zero velocity scores {z:.3}; better: {}.", beat.join(", "))
+            format!("; within the seeds' spread of it: {}", near.join(", "))
+        };
+        obs.push(if beat.is_empty() {
+            format!("At {t} ms no model's mean prediction beats zero velocity ({z:.3}) beyond the seeds' spread{near}.")
+        } else {
+            format!("At {t} ms zero velocity scores {z:.3}; better beyond the seeds' spread: {}{near}.", beat.join(", "))
         });
     }
     // Generation: for the VRNN and STORN the frames they fed back (their draws), for the latent ODE its means
