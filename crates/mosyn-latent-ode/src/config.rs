@@ -82,6 +82,17 @@ pub struct LatentOdeConfig {
     /// context frame is (for a model whose reconstructions are smoother and stiller than the data, far from the
     /// last pose). Prediction only: training and likelihoods do not change.
     pub anchored_prediction: bool,
+    /// Extrapolation training (Rubanova et al.'s extrapolation mode): in training the encoder reads only this
+    /// fraction of each window's first frames and the whole window is scored, so the path must continue what
+    /// was seen, as a prediction does (0.6 by default: 19 of 32 frames seen, 13 continued, the CMU protocol's
+    /// 25 + 13 at 30 frames/s). 1 reads the whole window; evaluation always does. Configurations written
+    /// before the field read 1, as they were trained.
+    #[serde(default = "whole_window")]
+    pub observed_fraction: f64,
+}
+
+fn whole_window() -> f64 {
+    1.0
 }
 
 impl Default for LatentOdeConfig {
@@ -106,6 +117,7 @@ impl Default for LatentOdeConfig {
             learned_prior: false,
             adjoint: false,
             anchored_prediction: true,
+            observed_fraction: 0.6,
         }
     }
 }
@@ -163,6 +175,12 @@ impl ModelConfig for LatentOdeConfig {
                 ("var_floor", self.var_floor),
             ],
         )?;
+        if !(self.observed_fraction > 0.0 && self.observed_fraction <= 1.0) {
+            return Err(format!(
+                "latent-ode: observed_fraction must be in (0, 1], got {}",
+                self.observed_fraction
+            ));
+        }
         let [lo, hi] = self.oscillator_hz;
         let off = lo == 0.0 && hi == 0.0;
         let on = lo > 0.0 && hi >= lo && hi.is_finite();

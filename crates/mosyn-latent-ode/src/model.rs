@@ -203,7 +203,15 @@ impl LatentOde {
         s: usize,
         ctx: &mut ElboCtx,
     ) -> Result<(BandGaussians, Tensor, Tensor, Tensor)> {
-        let (mu, logvar) = self.encode(&batch.bands)?;
+        // Extrapolation training: the encoder reads only the first part of each window; the whole window is
+        // scored, so the latent path must continue what the encoder saw.
+        let t = batch.frames();
+        let seen = if ctx.train && self.cfg.observed_fraction < 1.0 {
+            ((t as f64 * self.cfg.observed_fraction).round() as usize).clamp(1, t)
+        } else {
+            t
+        };
+        let (mu, logvar) = self.encode(&batch.bands.narrow(2, 0, seen)?)?;
         let (z0, _) = self.sample(&mu, &logvar, s, ctx)?;
         let g = self.decode(&self.solve(&z0, batch.frames(), batch.fps)?)?;
         Ok((g, mu, logvar, z0))
@@ -385,6 +393,36 @@ mod tests {
             let diff = (pred - want)?.abs()?.max_all()?.to_scalar::<f64>()?;
             assert!(diff < 1e-12, "anchored {anchored}: {diff}");
         }
+        Ok(())
+    }
+
+    /// With `observed_fraction` below 1 the training posterior reads only the first frames: two windows that
+    /// agree there get the same KL (and different reconstructions, as the whole window is scored); evaluation
+    /// reads the whole window.
+    #[test]
+    fn extrapolation_training_encodes_only_the_observed_frames() -> Result<()> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(2);
+        let (d, t) = (3, 8);
+        let a = ndarray::Array2::from_shape_fn((t, d), |(i, j)| (0.4 * i as f64 + j as f64).sin());
+        let mut b = a.clone();
+        // frames 5 on: the bands of the first 4 (one box3 smoothing reaches one frame) stay the same
+        b.slice_mut(ndarray::s![5.., ..]).mapv_inplace(|v| v + 0.7);
+        let batch =
+            |x: &ndarray::Array2<f64>| BandBatch::from_windows(&[x.view()], &spec, 30.0, DType::F64, &dev);
+        let (ba, bb) = (batch(&a)?, batch(&b)?);
+        let cfg = LatentOdeConfig { observed_fraction: 0.5, latent: 4, ..LatentOdeConfig::default() };
+        let model = LatentOde::new(&cfg, &spec, d, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+        let terms = |batch: &BandBatch, train: bool| -> Result<(f64, f64)> {
+            let mut ctx = ElboCtx { train, ..ElboCtx::eval(3) };
+            let v = model.elbo(batch, &mut ctx)?.values()?;
+            Ok((v.kl.iter().sum(), v.recon.iter().sum()))
+        };
+        let ((kl_a, rec_a), (kl_b, rec_b)) = (terms(&ba, true)?, terms(&bb, true)?);
+        assert!((kl_a - kl_b).abs() < 1e-12, "training KL read the unobserved frames: {kl_a} vs {kl_b}");
+        assert!((rec_a - rec_b).abs() > 1e-6, "the unobserved frames are scored");
+        let ((kl_a, _), (kl_b, _)) = (terms(&ba, false)?, terms(&bb, false)?);
+        assert!((kl_a - kl_b).abs() > 1e-9, "evaluation reads the whole window");
         Ok(())
     }
 
