@@ -105,10 +105,9 @@ fn lowers_loss_and_beats_the_gaussian<M: BandElbo>(steps: usize, held_out: bool)
     assert_eq!(s.nonfinite_steps, 0);
 }
 
-/// The latent ODE learns its training windows beyond a per-dimension Gaussian, but on the validation takes,
-/// with every window converted on its own (`DatasetConfig::encode_windows`), it does not beat that Gaussian
-/// (docs/training.md): its likelihood edge had come from the offsets whole takes carried into their windows.
-/// So its training windows are what it is held to.
+/// The latent ODE learns its training windows beyond a per-dimension Gaussian. With every window converted on
+/// its own (`DatasetConfig::encode_windows`) its validation score barely moves within these 300 steps
+/// (-1.629 -> -1.617; docs/training.md), so its training windows are what it is held to here.
 #[test]
 fn the_latent_ode_lowers_training_loss_and_beats_a_per_dimension_gaussian() {
     lowers_loss_and_beats_the_gaussian::<LatentOde>(300, false);
