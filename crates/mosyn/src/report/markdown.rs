@@ -125,6 +125,31 @@ fn observations(res: &Value) -> Vec<String> {
                 parts.push(format!("error at {t} ms {} ({})", pair(&y, &x), against(&y, &x, false)));
             }
         }
+        // Samples: limbs bent past the data (lower is better) and the base band's energy (nearer 1 is better),
+        // at 128 frames and at the end of the long samples.
+        for (prefix, label) in
+            [("generation", "128-frame samples"), ("generation_long_tail", "the long samples' last frames")]
+        {
+            let (ga, gb) = (&a[sample_key(a, prefix)], &b[sample_key(b, prefix)]);
+            let pct = |s: Stat| Stat { mean: 100.0 * s.mean, std: 100.0 * s.std, values: vec![] };
+            if let (Some(x), Some(y)) =
+                (stat(&ga["body"]["odd_bend_share"]), stat(&gb["body"]["odd_bend_share"]))
+            {
+                let (x, y) = (pct(x), pct(y));
+                parts.push(format!("odd bends in {label} {}% ({})", pair(&y, &x), against(&y, &x, false)));
+            }
+            if let (Some(x), Some(y)) = (stat(&ga["band_energy_ratio"][0]), stat(&gb["band_energy_ratio"][0]))
+            {
+                let nearer = if (y.mean.ln().abs() - x.mean.ln().abs()).abs() < 0.05 {
+                    "as near the data"
+                } else if y.mean.ln().abs() < x.mean.ln().abs() {
+                    "nearer the data with bands"
+                } else {
+                    "nearer the data without"
+                };
+                parts.push(format!("base-band energy of {label} {}x ({nearer})", pair(&y, &x)));
+            }
+        }
         obs.push(format!("{} with {hi} bands against {lo}: {}.", model_label(m), parts.join("; ")));
     }
     // Against zero velocity: better only where the mean over seeds plus its spread is below it.
