@@ -217,12 +217,9 @@ impl Dataset {
         let own: Vec<Array2<f64>> = if config.encode_windows {
             let mut out = Vec::new();
             for (t, _) in &train {
-                let n = t.values.nrows();
-                let mut start = 0;
-                while start + config.window <= n {
+                for start in starts(t.values.nrows(), config.window, config.stride) {
                     let v = t.values.slice(s![start..start + config.window, ..]);
                     out.push(features(heading.as_ref(), &t.layout, v, repr)?);
-                    start += config.stride;
                 }
             }
             out
@@ -372,14 +369,14 @@ fn features(
 
 /// Starts of all windows of `len` frames, `stride` apart, in each take.
 pub fn window_starts(takes: &[ModelTake], len: usize, stride: usize) -> Vec<WindowRef> {
-    let mut out = Vec::new();
-    for (i, t) in takes.iter().enumerate() {
-        let n = t.x.nrows();
-        let mut start = 0;
-        while start + len <= n {
-            out.push(WindowRef { take: i, start });
-            start += stride.max(1);
-        }
-    }
-    out
+    takes
+        .iter()
+        .enumerate()
+        .flat_map(|(i, t)| starts(t.x.nrows(), len, stride).map(move |start| WindowRef { take: i, start }))
+        .collect()
+}
+
+/// The starts of the windows of `len` frames, `stride` apart, in `n` frames.
+fn starts(n: usize, len: usize, stride: usize) -> impl Iterator<Item = usize> {
+    (0..(n + 1).saturating_sub(len)).step_by(stride.max(1))
 }
