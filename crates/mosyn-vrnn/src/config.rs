@@ -42,6 +42,14 @@ pub struct VrnnConfig {
     /// "Fed-back noise by band"). Configs without the field read as `None`, as they were trained.
     #[serde(default)]
     pub texture_input_noise: Option<f64>,
+    /// Training only, with `input_noise`: the GRU reads the fed frames too (`φ^x` of the noisy frames into its
+    /// input gates), as generation feeds it the model's own draws; the encoder still reads the data it infers
+    /// `z_t` from. Without it the recurrence only ever sees clean data and the carry alone learns to pull a
+    /// perturbed frame back: 512-frame draws drifted out of the data's range (the last 128 frames' base-band
+    /// energy 14x the test windows', a joint bent past the training takes in 53% of frames, 3 seeds, one band;
+    /// docs/training.md, "What the recurrence reads"). On in every preset; off for configs without the field.
+    #[serde(default)]
+    pub noisy_recurrence: bool,
 }
 
 impl Default for VrnnConfig {
@@ -58,6 +66,7 @@ impl Default for VrnnConfig {
             carry: true,
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
+            noisy_recurrence: true,
         }
     }
 }
@@ -125,6 +134,7 @@ mod tests {
         assert_eq!((old.texture_input_noise, old.noise_scales(3)), (None, vec![0.5; 3]));
         let off = VrnnConfig { input_noise: 0.0, ..VrnnConfig::default() };
         assert_eq!(off.noise_scales(3), [0.0; 3]);
+        assert!(!old.noisy_recurrence && VrnnConfig::dvae().noisy_recurrence);
         let bad = VrnnConfig { texture_input_noise: Some(-0.1), ..VrnnConfig::default() };
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }

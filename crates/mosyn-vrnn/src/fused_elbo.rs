@@ -28,11 +28,16 @@ pub(crate) struct ElboKernel {
     /// The carry's previous frames are not the data: each band's data is followed by them, of its size (see
     /// `VrnnConfig::input_noise`). Off from [`ElboKernel::new`].
     pub fed: bool,
+    /// With `fed`: the GRU's input gates read the projection of the fed frames, the encoder's that of the data
+    /// (`VrnnConfig::noisy_recurrence`). Off from [`ElboKernel::new`].
+    pub fed_recurrence: bool,
 }
 
 /// What one band's forward pass keeps for its backward pass.
 pub(crate) struct BandCache<T> {
     proj: Vec<Vec<T>>,
+    /// The projection's outputs for the fed frames (with `fed_recurrence`).
+    proj_fed: Option<Vec<Vec<T>>>,
     out: Vec<T>,
     filter: Cache<T>,
     dec_in: Vec<T>,
@@ -60,7 +65,7 @@ impl ElboKernel {
         floor: f64,
         residual: bool,
     ) -> Self {
-        ElboKernel { s, d, proj, dec, prior, floor, residual, fed: false }
+        ElboKernel { s, d, proj, dec, prior, floor, residual, fed: false, fed_recurrence: false }
     }
 
     fn kernels(&self) -> [MlpKernel; 3] {
@@ -143,8 +148,21 @@ impl BandElboKernel for ElboKernel {
         let [proj, dec, prior] = self.kernels();
         let b = self.band(p, j);
         let proj_outs = proj.forward(&b.proj, x, rows, proj.layers());
+        let proj_fed =
+            (self.fed && self.fed_recurrence).then(|| proj.forward(&b.proj, fed, rows, proj.layers()));
+        let a = match &proj_fed {
+            // Per row the encoder's first `m` columns from the data, the GRU's gates from the fed frames.
+            Some(pf) => {
+                let (mut a, af) = (proj_outs.last().expect("layers").clone(), pf.last().expect("layers"));
+                for (row, rf) in a.chunks_exact_mut(s.w()).zip(af.chunks_exact(s.w())) {
+                    row[s.m..].copy_from_slice(&rf[s.m..]);
+                }
+                std::borrow::Cow::Owned(a)
+            }
+            None => std::borrow::Cow::Borrowed(proj_outs.last().expect("layers")),
+        };
         let mut out = vec![T::zero(); rows * o];
-        let filter = forward_band(p, proj_outs.last().expect("layers"), eps, &s, floor, j, &mut out);
+        let filter = forward_band(p, &a, eps, &s, floor, j, &mut out);
         // The decoder reads [φ^z, h_{t-1}], the prior h_{t-1}: rows of the recurrence's output.
         let mut dec_in = Vec::with_capacity(rows * (f + h));
         let mut hp = Vec::with_capacity(rows * h);
@@ -171,7 +189,16 @@ impl BandElboKernel for ElboKernel {
         // The backward pass needs the heads' raw outputs too: keep them as the last "layer".
         dec_outs.push(raw);
         prior_outs.push(praw);
-        let cache = BandCache { proj: proj_outs, out, filter, dec_in, dec: dec_outs, hp, prior: prior_outs };
+        let cache = BandCache {
+            proj: proj_outs,
+            proj_fed,
+            out,
+            filter,
+            dec_in,
+            dec: dec_outs,
+            hp,
+            prior: prior_outs,
+        };
         (recon, T::from_f64(kl), cache)
     }
 
@@ -237,7 +264,30 @@ impl BandElboKernel for ElboKernel {
         // The recurrence, then the projection (the data needs no gradient).
         let mut da = vec![T::zero(); rows * s.w()];
         backward_band(p, &c.out, eps, &s, &c.filter, &g, j, &mut da, gp);
-        let proj_grads = proj.backward(&b.proj, x, &c.proj[..proj.layers() - 1], da, rows, None);
+        let hidden = proj.layers() - 1;
+        let proj_grads = match &c.proj_fed {
+            // The encoder's columns came from the data, the GRU's from the fed frames: each projection gets its
+            // columns' gradient, and the parameters the sum.
+            Some(pf) => {
+                let mut da_fed = da.clone();
+                for (row, rf) in da.chunks_exact_mut(s.w()).zip(da_fed.chunks_exact_mut(s.w())) {
+                    row[s.m..].fill(T::zero());
+                    rf[..s.m].fill(T::zero());
+                }
+                let from_data = proj.backward(&b.proj, x, &c.proj[..hidden], da, rows, None);
+                let from_fed = proj.backward(&b.proj, fed, &pf[..hidden], da_fed, rows, None);
+                from_data
+                    .into_iter()
+                    .zip(from_fed)
+                    .map(|((mut gw, mut gb), (fw, fb))| {
+                        gw.iter_mut().zip(fw).for_each(|(a, b)| *a += b);
+                        gb.iter_mut().zip(fb).for_each(|(a, b)| *a += b);
+                        (gw, gb)
+                    })
+                    .collect()
+            }
+            None => proj.backward(&b.proj, x, &c.proj[..hidden], da, rows, None),
+        };
         for (m, (grads, widths)) in
             [(proj_grads, &self.proj), (dec_grads, &self.dec), (prior_grads, &self.prior)]
                 .into_iter()

@@ -85,15 +85,24 @@ impl Vrnn {
     }
 
     /// Runs the posterior recurrence over `xs` (`(K, T, N, D)`) from `h0` (`(K, N, H)`) with the noise `eps`
-    /// (`(K, T, N, Z)`).
-    fn filter(&self, xs: &Tensor, eps: &Tensor, h0: &Tensor) -> Result<Filtered> {
+    /// (`(K, T, N, Z)`); with `fed` (`(K, T, N, D)`), the GRU reads those frames instead of `xs`
+    /// ([`VrnnConfig::noisy_recurrence`]).
+    fn filter(&self, xs: &Tensor, eps: &Tensor, h0: &Tensor, fed: Option<&Tensor>) -> Result<Filtered> {
         let t_len = xs.dims()[1];
         let m = self.cfg.mlp_hidden;
         let mut h = h0.clone();
         let mut cols: [Vec<Tensor>; 5] = Default::default();
+        let project = |x: &Tensor, t: usize| -> Result<Tensor> {
+            self.from_x.forward(&self.features(&self.phi_x, &x.narrow(1, t, 1)?.squeeze(1)?)?)
+        };
         for t in 0..t_len {
-            let x = xs.narrow(1, t, 1)?.squeeze(1)?;
-            let a = self.from_x.forward(&self.features(&self.phi_x, &x)?)?;
+            let a = project(xs, t)?;
+            let a = match fed {
+                Some(f) => {
+                    Tensor::cat(&[&a.narrow(2, 0, m)?, &project(f, t)?.narrow(2, m, a.dim(2)? - m)?], 2)?
+                }
+                None => a,
+            };
             let hh = self.from_h.forward(&h)?;
             let e = self.cfg.activation.apply(&(a.narrow(2, 0, m)? + hh.narrow(2, 0, m)?)?)?;
             let (mu, var) = gaussian_head(&self.enc_out.forward(&e)?, self.cfg.var_floor)?;
@@ -111,7 +120,7 @@ impl Vrnn {
 
     /// [`Self::filter`] from a zero state as one op with a hand-written backward ([`FilterOp`]), for the tanh
     /// activation (the default); the same values.
-    fn filter_fused(&self, xs: &Tensor, eps: &Tensor) -> Result<Filtered> {
+    fn filter_fused(&self, xs: &Tensor, eps: &Tensor, fed: Option<&Tensor>) -> Result<Filtered> {
         let (k, t, n, _) = xs.dims4()?;
         let c = &self.cfg;
         let sizes = Sizes { k, t, n, h: c.hidden, m: c.mlp_hidden, z: c.latent, f: c.features };
@@ -120,7 +129,12 @@ impl Vrnn {
             layers: self.phi_x.layers.iter().cloned().chain([self.from_x.clone()]).collect(),
             act: c.activation,
         };
-        let a = proj.forward_fused(xs)?;
+        let mut a = proj.forward_fused(xs)?;
+        if let Some(fed) = fed {
+            // The encoder's columns from the data, the GRU's from the fed frames.
+            let (m, w) = (c.mlp_hidden, a.dim(3)?);
+            a = Tensor::cat(&[&a.narrow(3, 0, m)?, &proj.forward_fused(fed)?.narrow(3, m, w - m)?], 3)?;
+        }
         let lin = &self.phi_z.layers[0];
         let parts = [
             &self.from_h.weight,
@@ -149,19 +163,27 @@ impl Vrnn {
         })
     }
 
-    /// Filters a batch repeated `s` times: the frame Gaussians, the posterior, the prior, and the noise.
-    /// The posterior recurrence over a batch repeated `s` times from a zero state (fused for tanh), and its
-    /// noise.
-    fn posterior(&self, batch: &BandBatch, s: usize, ctx: &mut ElboCtx) -> Result<(Filtered, Tensor)> {
+    /// The posterior recurrence over a batch repeated `s` times from a zero state (fused for tanh), its noise,
+    /// and the frames fed to the carry in training ([`Self::fed_frames`], drawn after the noise), which the GRU
+    /// reads too with [`VrnnConfig::noisy_recurrence`].
+    fn posterior(
+        &self,
+        batch: &BandBatch,
+        s: usize,
+        ctx: &mut ElboCtx,
+    ) -> Result<(Filtered, Tensor, Option<Tensor>)> {
         let xs = band_major(batch, s)?;
         let (k, t, n, _) = xs.dims4()?;
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
+        let fed = self.fed_frames(&xs, ctx)?;
+        let rec = fed.as_ref().filter(|_| self.cfg.noisy_recurrence);
         let f = if self.cfg.activation == Activation::Tanh {
-            self.filter_fused(&xs, &eps)?
+            self.filter_fused(&xs, &eps, rec)?
         } else {
-            self.filter(&xs, &eps, &Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?)?
+            let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
+            self.filter(&xs, &eps, &h0, rec)?
         };
-        Ok((f, eps))
+        Ok((f, eps, fed))
     }
 
     fn forward(
@@ -170,7 +192,7 @@ impl Vrnn {
         s: usize,
         ctx: &mut ElboCtx,
     ) -> Result<(FrameGaussians, Filtered, (Tensor, Tensor), Tensor)> {
-        let (f, eps) = self.posterior(batch, s, ctx)?;
+        let (f, eps, fed) = self.posterior(batch, s, ctx)?;
         let dec_in = match &f.dec_in {
             Some(d) => d.clone(),
             None => Tensor::cat(&[&f.fz, &f.h_prev], 3)?,
@@ -178,7 +200,6 @@ impl Vrnn {
         let raw = self.decoder.forward_fused(&dec_in)?;
         let prior = gaussian_head(&self.prior.forward_fused(&f.h_prev)?, self.cfg.var_floor)?;
         let xs = band_major(batch, s)?;
-        let fed = self.fed_frames(&xs, ctx)?;
         let g = FrameGaussians::residual(raw, self.cfg.var_floor, self.carry.as_ref(), &xs, fed.as_ref())?;
         Ok((g, f, prior, eps))
     }
@@ -189,8 +210,8 @@ impl Vrnn {
         ctx.train && self.cfg.noise_scales(self.k).iter().any(|&s| s > 0.0) && self.carry.is_some()
     }
 
-    /// With [`Self::noisy`], the frames the carry starts from in place of `xs` (`(K, T, N, D)`); `None`
-    /// otherwise (the data itself).
+    /// With [`Self::noisy`], the frames the carry (and with `noisy_recurrence` the GRU) is fed in place of `xs`
+    /// (`(K, T, N, D)`); `None` otherwise (the data itself).
     fn fed_frames(&self, xs: &Tensor, ctx: &mut ElboCtx) -> Result<Option<Tensor>> {
         if !self.noisy(ctx) {
             return Ok(None);
@@ -252,6 +273,7 @@ impl Vrnn {
         );
         // Per band, the data and then (with fed frames) what the carry starts from.
         op.fed = self.noisy(ctx);
+        op.fed_recurrence = op.fed && c.noisy_recurrence;
         let data = if op.fed { data_and_noisy_frames(&xs, &c.noise_scales(k), &mut ctx.rng)? } else { xs };
         let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
         Ok(ElboTerms {
@@ -338,7 +360,7 @@ impl BandElbo for Vrnn {
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
     fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
-        let (f, _) = self.posterior(batch, 1, &mut ElboCtx::eval(0))?;
+        let (f, _, _) = self.posterior(batch, 1, &mut ElboCtx::eval(0))?;
         let (k, t, n, z) = f.mu.dims4()?;
         Ok(Some(f.mu.detach().reshape((k, t * n, z))?))
     }
@@ -354,7 +376,7 @@ impl BandElbo for Vrnn {
         let (k, t, n, _) = xs.dims4()?;
         let eps = ctx.rng.normal_tensor((k, t, n, self.cfg.latent), xs.dtype(), xs.device())?;
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
-        let h = self.filter(&xs, &eps, &h0)?.h_last.expect("the stepped filter keeps it").detach();
+        let h = self.filter(&xs, &eps, &h0, None)?.h_last.expect("the stepped filter keeps it").detach();
         let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
         self.run_prior(h, x, horizon, &mut ctx.rng)
     }
@@ -390,7 +412,8 @@ mod tests {
         )
     }
 
-    /// The fused filter against the stepped candle graph (f64): every output and every parameter gradient.
+    /// The fused filter against the stepped candle graph (f64): every output and every parameter gradient, with
+    /// the GRU reading other frames than the encoder.
     #[test]
     fn the_fused_filter_matches_the_stepped_one() -> Result<()> {
         let dev = Device::Cpu;
@@ -404,8 +427,9 @@ mod tests {
             .reshape((k, t, n, d))?;
         let eps = ElboCtx::eval(2).rng.normal_tensor((k, t, n, cfg.latent), DType::F64, &dev)?;
         let h0 = Tensor::zeros((k, n, cfg.hidden), DType::F64, &dev)?;
-        let a = model.filter(&xs, &eps, &h0)?;
-        let b = model.filter_fused(&xs, &eps)?;
+        let fed = xs.affine(0.9, 0.05)?;
+        let a = model.filter(&xs, &eps, &h0, Some(&fed))?;
+        let b = model.filter_fused(&xs, &eps, Some(&fed))?;
         let mut la = Tensor::zeros((), DType::F64, &dev)?;
         let mut lb = la.clone();
         for (i, (x, y)) in
