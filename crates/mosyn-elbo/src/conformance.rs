@@ -63,7 +63,8 @@ pub fn check_fused_against_graph<M: BandElbo>(
     let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
     let spec = BandSpec::with_bands(k);
     let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
-    let ctx = |train| ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train };
+    let ctx =
+        |train| ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train, carry_limit: None };
     for (residual, carry) in [(true, true), (true, false), (false, false)] {
         let mut elbos = Vec::new();
         for noise in [0.0, 0.5] {

@@ -21,12 +21,17 @@ pub struct ElboCtx {
     pub samples: usize,
     /// Training (true) or evaluation.
     pub train: bool,
+    /// Generation only: the largest carry coefficient of a residual recurrent model's base band while it
+    /// feeds back its own draws (`None`: as learned). Trained on short windows, that carry settles at 1 and
+    /// integrates every small bias of the predicted change, so long samples drift out of the data's range;
+    /// below 1 the base band's deviation from the training mean decays (0.985: it halves in 46 frames).
+    pub carry_limit: Option<f64>,
 }
 
 impl ElboCtx {
     /// Evaluation with one sample and the full KL.
     pub fn eval(seed: u64) -> Self {
-        ElboCtx { rng: SeededRng::new(seed), kl_weight: 1.0, samples: 1, train: false }
+        ElboCtx { rng: SeededRng::new(seed), kl_weight: 1.0, samples: 1, train: false, carry_limit: None }
     }
 }
 

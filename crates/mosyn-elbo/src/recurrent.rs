@@ -48,6 +48,8 @@ pub struct Carry {
     /// `[band is the base]`, `(K, 1, D)`.
     base: Tensor,
     w: Option<Tensor>,
+    /// The base band's largest coefficient, `(K, 1, D)` (the textures' unbounded), when bounded.
+    limit: Option<Tensor>,
 }
 
 impl Carry {
@@ -60,14 +62,29 @@ impl Carry {
         };
         let base: Vec<f64> = (0..k * d).map(|i| if i < d { 1.0 } else { 0.0 }).collect();
         let base = Tensor::from_vec(base, (k, 1, d), vb.device())?.to_dtype(vb.dtype())?;
-        Ok(Carry { base, w })
+        Ok(Carry { base, w, limit: None })
     }
 
-    /// The coefficients `c`, `(K, 1, D)`.
+    /// This carry with the base band's coefficients at most `limit` (`None`: as learned), for generation
+    /// ([`crate::ElboCtx::carry_limit`]); the textures' are kept.
+    pub fn limited(&self, limit: Option<f64>) -> Result<Carry> {
+        let Some(l) = limit else { return Ok(self.clone()) };
+        let (k, _, d) = self.base.dims3()?;
+        let v: Vec<f64> = (0..k * d).map(|i| if i < d { l } else { f64::MAX }).collect();
+        let limit = Tensor::from_vec(v, (k, 1, d), self.base.device())?.to_dtype(self.base.dtype())?;
+        Ok(Carry { limit: Some(limit), ..self.clone() })
+    }
+
+    /// The coefficients `c`, `(K, 1, D)`; with a limit ([`Carry::limited`]), the base band's are
+    /// `min(c, limit)`.
     pub fn coefficients(&self) -> Result<Tensor> {
-        match &self.w {
-            Some(w) => &self.base + w,
-            None => Ok(self.base.clone()),
+        let c = match &self.w {
+            Some(w) => (&self.base + w)?,
+            None => self.base.clone(),
+        };
+        match &self.limit {
+            Some(l) => &c - (&c - l)?.relu()?,
+            None => Ok(c),
         }
     }
 
@@ -273,11 +290,13 @@ pub struct Ancestral {
 }
 
 impl Ancestral {
-    /// Room for `frames` frames of heads with variance floor `floor`, residual with `carry`.
-    pub fn new(frames: usize, floor: f64, carry: Option<&Carry>) -> Self {
+    /// Room for `frames` frames of heads with variance floor `floor`, residual with `carry`, its base band's
+    /// coefficients at most `limit` ([`crate::ElboCtx::carry_limit`]).
+    pub fn new(frames: usize, floor: f64, carry: Option<&Carry>, limit: Option<f64>) -> Result<Self> {
         let (raws, offsets, draws) =
             (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::with_capacity(frames));
-        Ancestral { raws, offsets, draws, floor, carry: carry.cloned() }
+        let carry = carry.map(|c| c.limited(limit)).transpose()?;
+        Ok(Ancestral { raws, offsets, draws, floor, carry })
     }
 
     /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
@@ -375,6 +394,16 @@ mod tests {
             frame.get(0)?.flatten_all()?.to_vec1::<f64>()?
         );
         assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
+        // A limit bounds the base band's coefficients only, and `None` keeps them.
+        let store = crate::ParamStore::new(0);
+        let moved = Carry::new(2, 2, true, store.var_builder(DType::F64, &dev))?;
+        for (_, v) in store.vars() {
+            v.set(&Tensor::new(&[[[0.2f64, -0.3]], [[0.5, 1.5]]], &dev)?)?;
+        }
+        let c = |c: &Carry| c.coefficients()?.flatten_all()?.to_vec1::<f64>();
+        assert_eq!(c(&moved)?, [1.2, 0.7, 0.5, 1.5]);
+        assert_eq!(c(&moved.limited(Some(0.9))?)?, [0.9, 0.7, 0.5, 1.5]);
+        assert_eq!(c(&moved.limited(None)?)?, [1.2, 0.7, 0.5, 1.5]);
         let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
         assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
         Ok(())

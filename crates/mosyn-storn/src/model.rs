@@ -165,8 +165,9 @@ impl Storn {
         mut x_prev: Tensor,
         frames: usize,
         rng: &mut SeededRng,
+        limit: Option<f64>,
     ) -> Result<BandGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref());
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
@@ -222,7 +223,7 @@ impl BandElbo for Storn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, &mut ctx.rng)
+        self.run_prior(h, x, frames, &mut ctx.rng, ctx.carry_limit)
     }
 
     /// `E_q[z_t]` of every window and frame.
@@ -244,7 +245,7 @@ impl BandElbo for Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, &mut ctx.rng)
+        self.run_prior(h, x, horizon, &mut ctx.rng, ctx.carry_limit)
     }
 }
 

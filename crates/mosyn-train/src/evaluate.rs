@@ -38,6 +38,7 @@ pub fn evaluate<M: BandElbo>(
             kl_weight: 1.0,
             samples: 1,
             train: false,
+            carry_limit: None,
         };
         let e = model.elbo(&b, &mut ctx)?.values()?;
         if let Some(m) = model.posterior_means(&b)? {

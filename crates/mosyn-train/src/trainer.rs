@@ -176,6 +176,7 @@ impl<M: BandElbo> Trainer<M> {
             kl_weight: klw,
             samples: cfg.samples,
             train: true,
+            carry_limit: None,
         };
         let terms = self.model.elbo(&batch, &mut ctx)?;
         let loss = terms.loss(klw)?;

@@ -292,8 +292,9 @@ impl Vrnn {
         mut x_prev: Tensor,
         frames: usize,
         rng: &mut SeededRng,
+        limit: Option<f64>,
     ) -> Result<BandGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref());
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -355,7 +356,7 @@ impl BandElbo for Vrnn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, &mut ctx.rng)
+        self.run_prior(h, x, frames, &mut ctx.rng, ctx.carry_limit)
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
@@ -378,7 +379,7 @@ impl BandElbo for Vrnn {
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let h = self.filter(&xs, &eps, &h0, None)?.h_last.expect("the stepped filter keeps it").detach();
         let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, &mut ctx.rng)
+        self.run_prior(h, x, horizon, &mut ctx.rng, ctx.carry_limit)
     }
 }
 

@@ -75,6 +75,43 @@ pub struct DrawArgs {
     /// Use the last checkpoint's weights instead of the best validation weights.
     #[arg(long)]
     pub last: bool,
+    /// The VRNN's and STORN's base band carries at most this much of its previous frame while they generate
+    /// (a number in (0, 1], or `off` for the carry as learned; docs/training.md, "Long samples").
+    #[arg(long, default_value_t = CarryLimit::DEFAULT)]
+    pub carry_limit: CarryLimit,
+}
+
+/// `--carry-limit`: the largest carry coefficient of a recurrent model's base band while it feeds back its own
+/// draws ([`mosyn_elbo::ElboCtx::carry_limit`]), or none.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarryLimit(pub Option<f64>);
+
+impl CarryLimit {
+    /// 0.985: a deviation of the base band from the training mean halves in 46 frames without the model's
+    /// push; 512-frame samples stay in the data's range (docs/training.md, "Long samples").
+    pub const DEFAULT: CarryLimit = CarryLimit(Some(0.985));
+}
+
+impl std::str::FromStr for CarryLimit {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "off" {
+            return Ok(CarryLimit(None));
+        }
+        match s.parse::<f64>() {
+            Ok(v) if v > 0.0 && v <= 1.0 => Ok(CarryLimit(Some(v))),
+            _ => Err(format!("{s:?}: a carry limit is a number in (0, 1] or `off`")),
+        }
+    }
+}
+
+impl std::fmt::Display for CarryLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(v) => write!(f, "{v}"),
+            None => f.write_str("off"),
+        }
+    }
 }
 
 /// The data folder a run uses: `--data`, or the embedded CMU set.

@@ -231,7 +231,7 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
 
     let run = dir("bench-run");
     let cfg = run.with_extension("json");
-    std::fs::write(&cfg, r#"{"model": "storn", "model_config": {"hidden": 8, "inference_hidden": 8, "latent": 2, "mlp_hidden": 8}}"#).unwrap();
+    std::fs::write(&cfg, r#"{"model": "storn", "model_config": {"hidden": 8, "inference_hidden": 8, "latent": 2, "mlp_hidden": 8, "residual": true, "carry": true}}"#).unwrap();
     ok(&mosyn(&[
         "train",
         "--config",
@@ -252,6 +252,21 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let scored = run.join("bench.json");
     ok(&mosyn(&["benchmark", s(&run), "--samples", "2", "--out", s(&scored)]));
     let b = json(&scored);
+    assert_eq!(b["carry_limit"], 0.985, "the default carry limit is recorded");
+    // Samples with the base band's carry limited (the default) and as learned: recorded, and other draws.
+    let (limited, learned) = (dir("bench-run-limited"), dir("bench-run-learned"));
+    for (out, extra) in [(&limited, None), (&learned, Some("off"))] {
+        let mut a = vec!["sample", s(&run), "--n", "2", "--frames", "48", "--noise", "--out", s(out)];
+        a.extend(extra.iter().flat_map(|v| ["--carry-limit", v]));
+        ok(&mosyn(&a));
+    }
+    let limit = |d: &Path| json(&d.join("motion_stats.json"))["carry_limit"].clone();
+    assert_eq!((limit(&limited), limit(&learned)), (0.985.into(), serde_json::Value::Null));
+    let csv = |d: &Path| std::fs::read_to_string(d.join("sample_000.csv")).unwrap();
+    assert_ne!(csv(&limited), csv(&learned), "the carry limit changed nothing");
+    let r = mosyn(&["sample", s(&run), "--carry-limit", "1.5", "--out", s(&dir("bench-run-bad"))]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("carry limit") && err.trim().lines().count() == 1, "{err}");
     for action in ["walking", "running"] {
         for method in ["storn mean of 2", "storn best of 2"] {
             let e =

@@ -53,6 +53,10 @@ pub struct Args {
     /// Use the last checkpoint's weights instead of the best validation weights.
     #[arg(long)]
     pub last: bool,
+    /// The VRNN's and STORN's base band carries at most this much of its previous frame while they predict (a
+    /// number in (0, 1], or `off`; as in `mosyn sample`).
+    #[arg(long, default_value_t = crate::run::CarryLimit::DEFAULT)]
+    pub carry_limit: crate::run::CarryLimit,
     /// Where to write the JSON results.
     #[arg(long)]
     pub out: PathBuf,
@@ -205,7 +209,7 @@ fn model_errors<M: BandElbo>(
         prepared.iter().map(|x| subsample_context(x.slice(s![..p.context, ..]), q)).collect();
     let views: Vec<_> = contexts.iter().map(|x| x.view()).collect();
     let batch = BandBatch::from_windows(&views, &c.bands, fps / q as f64, c.dtype(), &Device::Cpu)?;
-    let mut ctx = ElboCtx::eval(a.seed);
+    let mut ctx = ElboCtx { carry_limit: a.carry_limit.0, ..ElboCtx::eval(a.seed) };
     let n = a.samples.max(1);
     let g = model.predict(&batch, coarse_horizon(p.horizon, q), n, &mut ctx)?;
     let (mean, _) = g.combined()?; // (windows n, coarse horizon, D)
@@ -376,6 +380,7 @@ pub fn run(a: &Args) -> Result<()> {
         "stochastic": stoch,
         "multimodal": multi,
         "mm_threshold": a.mm_threshold,
+        "carry_limit": a.carry_limit.0,
         "npss_mpjpe": extras.iter().map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.to_json())).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
     });
     mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;

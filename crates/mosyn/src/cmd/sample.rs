@@ -89,7 +89,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
-    let mut ctx = ElboCtx::eval(a.draw.seed);
+    let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
     let g = model.generate(a.n, a.frames, fps, &mut ctx)?;
     let means = frames_of(&g, false, &mut ctx.rng)?;
     let draws = frames_of(&g, true, &mut ctx.rng)?;
@@ -109,6 +109,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         stats["tail"] = measure(&data, c, (&last(&means), &last(&draws)), split, a.draw.noise, fps)?;
         stats["tail"]["frames"] = tail.into();
     }
+    stats["carry_limit"] = a.draw.carry_limit.0.into();
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let gen_stats: MotionStats = serde_json::from_value(stats["samples"].clone())?;
     let channels = plot_channels(&data);
@@ -118,10 +119,13 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         .map(|(i, r)| Panel { caption: format!("sample {i}"), data: r.view() })
         .collect();
     let title = format!("{} x {} bands: {} samples of {} frames", c.model, c.bands.bands, a.n, a.frames);
-    plot(
-        &a.draw.out.join("samples.png"),
-        &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
-    )?;
+    // `--write 0` measures without writing any sample, so there is nothing to plot.
+    if !reps.is_empty() {
+        plot(
+            &a.draw.out.join("samples.png"),
+            &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
+        )?;
+    }
     let r = stats["reference"].clone();
     let ratio = |k: &str| {
         r[k].as_f64()

@@ -489,6 +489,20 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          what `mosyn sample` writes by default) and the **ancestral draws** (`--noise`: the frames the VRNN and \
          STORN fed back while generating; for the latent ODE, each frame drawn from its Gaussian).\n"
     );
+    match res["carry_limit"].as_f64() {
+        Some(l) => {
+            let _ = writeln!(
+                out,
+                "The VRNN and STORN generate (and predict) with their base band's carry at most {l}                  (`--carry-limit`; docs/training.md, \"Long samples\"): trained on short windows, the learned                  carry is about 1 and long samples drift out of the data's range. The likelihoods are of the                  model as trained.\n"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                out,
+                "The VRNN and STORN generate with their carry as learned (no `--carry-limit`).\n"
+            );
+        }
+    }
     let table = |out: &mut String, means: &str, draws: &str| {
         let _ = writeln!(
             out,

@@ -391,6 +391,9 @@ pub fn results(exp: &Value, runs: &[RunFiles]) -> Result<Value> {
         "protocol": first.map(|b| b["protocol"].clone()),
         "absent_actions": first.map(|b| b["absent"].clone()),
         "mm_threshold": first.map(|b| b["mm_threshold"].clone()),
+        // The recurrent models' carry limit while generating (`mosyn sample --carry-limit`), as the first
+        // recurrent run's samples recorded it (`null`: as learned, or files from before it was recorded).
+        "carry_limit": runs.iter().filter(|r| r.model != "latent-ode").find_map(|r| r.motion.as_ref()?.get("carry_limit").cloned()),
         "zero_velocity": zv,
         "zero_velocity_npss": zv_extras.as_ref().and_then(|e| e.0),
         "zero_velocity_mpjpe": zv_extras.map(|e| prediction(&[e.1])),
