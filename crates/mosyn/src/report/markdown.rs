@@ -493,7 +493,10 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         Some(l) => {
             let _ = writeln!(
                 out,
-                "The VRNN and STORN generate (and predict) with their base band's carry at most {l}                  (`--carry-limit`; docs/training.md, \"Long samples\"): trained on short windows, the learned                  carry is about 1 and long samples drift out of the data's range. The likelihoods are of the                  model as trained.\n"
+                "The VRNN and STORN generate (and predict) with their base band's carry at most {l} \
+                 (`--carry-limit`; docs/training.md, \"Long samples\"): trained on short windows, the learned \
+                 carry is about 1 and long samples drift out of the data's range. The likelihoods are of the \
+                 model as trained.\n"
             );
         }
         None => {
