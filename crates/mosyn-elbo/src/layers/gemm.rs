@@ -185,9 +185,24 @@ mod tests {
         Array2::from_shape_fn((r, c), |(i, j)| ((i * 31 + j * 17) as f32 * 0.37 + seed).sin())
     }
 
-    /// Against ndarray's product for tile-aligned and ragged shapes, transposed operands (A and B), and beta 0 / 1.
+    /// Against ndarray's product for tile-aligned and ragged shapes, transposed operands (A and B), and beta 0 / 1:
+    /// `gemm` as callers see it and, where the CPU has AVX-512, the AVX-512 kernel itself on every shape (also
+    /// those `gemm` leaves to ndarray). Without AVX-512 (AMD EPYC, many users' CPUs) the kernel cannot run, and
+    /// the test says so instead of passing as if it had been checked.
     #[test]
     fn matches_ndarray() {
+        #[cfg(target_arch = "x86_64")]
+        let kernel = avx512();
+        #[cfg(not(target_arch = "x86_64"))]
+        let kernel = false;
+        if kernel {
+            println!("gemm: the AVX-512 kernel is tested on this CPU");
+        } else {
+            println!(
+                "gemm: this CPU has no AVX-512, so the AVX-512 kernel is NOT tested here (ndarray's path only)"
+            );
+        }
+        let mut checked = 0;
         for &(m, k, n) in
             &[(12, 16, 32), (32, 64, 192), (7, 5, 3), (50, 33, 70), (2048, 64, 152), (13, 128, 31)]
         {
@@ -201,10 +216,22 @@ mod tests {
                     let mut got = want.clone();
                     general_mat_mul(0.5, &av, &bv, beta, &mut want.view_mut());
                     gemm(0.5, &av, &bv, beta, &mut got.view_mut());
-                    let err = (&want - &got).iter().fold(0.0f32, |e, v| e.max(v.abs()));
-                    assert!(err <= 1e-4 * k as f32, "{m}x{k}x{n} beta {beta} transposed {transposed}: {err}");
+                    let mut products = vec![("gemm", got)];
+                    #[cfg(target_arch = "x86_64")]
+                    if kernel {
+                        let mut direct = filled(m, n, 0.5);
+                        gemm_avx512(0.5, &av, &bv, beta, &mut direct.view_mut());
+                        products.push(("the AVX-512 kernel", direct));
+                    }
+                    for (name, got) in products {
+                        let err = (&want - &got).iter().fold(0.0f32, |e, v| e.max(v.abs()));
+                        let at = format!("{name}, {m}x{k}x{n} beta {beta} transposed {transposed}");
+                        assert!(err <= 1e-4 * k as f32, "{at}: {err}");
+                        checked += 1;
+                    }
                 }
             }
         }
+        assert_eq!(checked, if kernel { 48 } else { 24 });
     }
 }
