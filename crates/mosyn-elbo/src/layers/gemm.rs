@@ -190,6 +190,7 @@ mod tests {
     /// those `gemm` leaves to ndarray). Without AVX-512 (AMD EPYC, many users' CPUs) the kernel cannot run, and
     /// the test says so instead of passing as if it had been checked.
     #[test]
+    #[allow(clippy::print_stdout)] // which path was tested (shown with --nocapture)
     fn matches_ndarray() {
         #[cfg(target_arch = "x86_64")]
         let kernel = avx512();
