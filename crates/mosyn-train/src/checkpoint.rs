@@ -59,21 +59,27 @@ fn io(path: &Path, e: std::io::Error) -> candle_core::Error {
     candle_core::Error::Msg(format!("{}: {e}", path.display()))
 }
 
-/// Writes `text` to `path` through a temporary file and a rename.
+/// Writes `text` to `path` atomically ([`mosyn_data::write_bytes_atomic`]: a synced temporary file beside it,
+/// renamed over it; on failure the temporary file is removed and `path` is left as it was).
 pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    mosyn_data::write_bytes_atomic(path, text.as_bytes()).map_err(|e| candle_core::Error::Msg(e.to_string()))
 }
 
-/// Saves the parameters to `path` through a temporary file and a rename; refuses non-finite weights.
+/// Saves the parameters to `path` through a synced temporary file and a rename; refuses non-finite weights. On
+/// failure the temporary file is removed and `path` is left as it was.
 pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
     if !store.all_finite()? {
         candle_core::bail!("refusing to write non-finite weights to {}", path.display());
     }
     let tmp = path.with_extension(format!("tmp-{}.safetensors", std::process::id()));
-    store.save(&tmp)?;
-    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    let result = store.save(&tmp).and_then(|()| {
+        std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| io(&tmp, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// Writes a checkpoint folder `dir` (replacing an older one).
@@ -127,4 +133,41 @@ pub fn load_checkpoint(
     let config = serde_json::from_str(&read("config.json")?)
         .map_err(|e| candle_core::Error::Msg(format!("{}: {e}", dir.join("config.json").display())))?;
     Ok((state, config))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+
+    /// Writes that cannot land (the target is a folder) fail naming it, keep it, and leave no temporary file
+    /// behind; a write that can replaces the old text.
+    #[test]
+    fn failed_writes_leave_the_folder_as_it_was() -> Result<()> {
+        let dir = std::env::temp_dir().join(format!("mosyn-checkpoint-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("taken")).map_err(|e| io(&dir, e))?;
+        let err = write_text_atomic(&dir.join("taken"), "text").unwrap_err().to_string();
+        assert!(err.contains("taken"), "{err}");
+        let store = ParamStore::new(0);
+        store.var_builder(DType::F32, &Device::Cpu).get_with_hints(2, "w", candle_nn::Init::Const(1.0))?;
+        assert!(save_weights_atomic(&store, &dir.join("taken")).is_err());
+        let names = |d: &Path| -> Vec<String> {
+            let mut v: Vec<String> = std::fs::read_dir(d)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&dir), ["taken"]);
+        assert!(dir.join("taken").is_dir());
+        let file = dir.join("a.json");
+        write_text_atomic(&file, "old")?;
+        write_text_atomic(&file, "new")?;
+        assert_eq!(std::fs::read_to_string(&file).map_err(|e| io(&file, e))?, "new");
+        assert_eq!(names(&dir), ["a.json", "taken"]);
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(())
+    }
 }
