@@ -36,7 +36,7 @@ mod table;
 mod take;
 mod text;
 
-pub use atomic::{write_atomic, write_bytes_atomic};
+pub use atomic::{replace_atomic, write_atomic, write_bytes_atomic};
 pub use bvh::{Bvh, Motion, Precision, parse_bvh, read_bvh, write_bvh};
 pub use checksum::folder_checksum;
 pub use collection::{Collection, load_collection, split_by_take};

@@ -83,7 +83,7 @@ impl Carry {
             None => self.base.clone(),
         };
         match &self.limit {
-            Some(l) => &c - (&c - l)?.relu()?,
+            Some(l) => c.minimum(l),
             None => Ok(c),
         }
     }

@@ -65,21 +65,13 @@ pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
     mosyn_data::write_bytes_atomic(path, text.as_bytes()).map_err(|e| candle_core::Error::Msg(e.to_string()))
 }
 
-/// Saves the parameters to `path` through a synced temporary file and a rename; refuses non-finite weights. On
-/// failure the temporary file is removed and `path` is left as it was.
+/// Saves the parameters to `path` atomically ([`mosyn_data::replace_atomic`]); refuses non-finite weights.
 pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
     if !store.all_finite()? {
         candle_core::bail!("refusing to write non-finite weights to {}", path.display());
     }
-    let tmp = path.with_extension(format!("tmp-{}.safetensors", std::process::id()));
-    let result = store.save(&tmp).and_then(|()| {
-        std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| io(path, e))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    mosyn_data::replace_atomic(path, |tmp| store.save(tmp).map_err(|e| std::io::Error::other(e.to_string())))
+        .map_err(|e| candle_core::Error::Msg(e.to_string()))
 }
 
 /// Writes a checkpoint folder `dir` (replacing an older one).

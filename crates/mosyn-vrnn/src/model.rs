@@ -25,6 +25,15 @@ use crate::config::VrnnConfig;
 use crate::fused::{FilterOp, Sizes};
 use crate::fused_elbo::ElboKernel;
 
+/// The projections `from_x(φ^x(·))` of the data `a` and of the fed frames `a_fed` (last axis `M + 3H`) as the
+/// filter reads them ([`VrnnConfig::noisy_recurrence`]): the encoder's first `m` columns from the data, the
+/// GRU's gates from the fed frames.
+fn encoder_and_gru(a: &Tensor, a_fed: &Tensor, m: usize) -> Result<Tensor> {
+    let axis = a.rank() - 1;
+    let w = a.dim(axis)?;
+    Tensor::cat(&[&a.narrow(axis, 0, m)?, &a_fed.narrow(axis, m, w - m)?], axis)
+}
+
 /// The model.
 #[derive(Debug)]
 pub struct Vrnn {
@@ -96,12 +105,9 @@ impl Vrnn {
             self.from_x.forward(&self.features(&self.phi_x, &x.narrow(1, t, 1)?.squeeze(1)?)?)
         };
         for t in 0..t_len {
-            let a = project(xs, t)?;
             let a = match fed {
-                Some(f) => {
-                    Tensor::cat(&[&a.narrow(2, 0, m)?, &project(f, t)?.narrow(2, m, a.dim(2)? - m)?], 2)?
-                }
-                None => a,
+                Some(f) => encoder_and_gru(&project(xs, t)?, &project(f, t)?, m)?,
+                None => project(xs, t)?,
             };
             let hh = self.from_h.forward(&h)?;
             let e = self.cfg.activation.apply(&(a.narrow(2, 0, m)? + hh.narrow(2, 0, m)?)?)?;
@@ -129,12 +135,10 @@ impl Vrnn {
             layers: self.phi_x.layers.iter().cloned().chain([self.from_x.clone()]).collect(),
             act: c.activation,
         };
-        let mut a = proj.forward_fused(xs)?;
-        if let Some(fed) = fed {
-            // The encoder's columns from the data, the GRU's from the fed frames.
-            let (m, w) = (c.mlp_hidden, a.dim(3)?);
-            a = Tensor::cat(&[&a.narrow(3, 0, m)?, &proj.forward_fused(fed)?.narrow(3, m, w - m)?], 3)?;
-        }
+        let a = match fed {
+            Some(fed) => encoder_and_gru(&proj.forward_fused(xs)?, &proj.forward_fused(fed)?, c.mlp_hidden)?,
+            None => proj.forward_fused(xs)?,
+        };
         let lin = &self.phi_z.layers[0];
         let parts = [
             &self.from_h.weight,
