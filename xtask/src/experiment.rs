@@ -17,6 +17,8 @@ pub struct Preset {
     name: &'static str,
     /// Training steps per run.
     steps: usize,
+    /// Training windows' length in frames (the dataset's default is 32).
+    window: usize,
     /// Model size preset of the latent ODE, and of VRNN / STORN.
     latent_ode_size: &'static str,
     recurrent_size: &'static str,
@@ -41,12 +43,21 @@ pub struct Preset {
     seeds: &'static [u64],
 }
 
-/// The three presets: `smoke` (CI, a few minutes), `quick` (README's main command, at most 15 minutes on 2 cores),
-/// `full` (the paper-sized models; hours).
-pub const PRESETS: [Preset; 3] = [
+/// `standard`'s training steps and latent-ODE size. Measured at 75-frame windows, 3 bands, two runs at a time on
+/// 2 cores: a step of the DVAE-sized VRNN takes 0.28 s, STORN 0.17 s, the small latent ODE 0.26 s and the paper's
+/// (latent 96, widths 128) 0.99 s. With the paper's latent ODE an hour buys about 1100 steps; with the small one,
+/// 1800 steps of every model fit in about 45 minutes of training.
+const STANDARD_STEPS: usize = 1800;
+const STANDARD_LATENT_ODE: &str = "small";
+
+/// The four presets: `smoke` (CI, a few minutes), `quick` (README's main command, at most 15 minutes on 2 cores),
+/// `standard` (at most an hour on 2 cores: DVAE-sized recurrent models, windows as long as the CMU protocol's
+/// 75 frames), `full` (the paper-sized models; hours).
+pub const PRESETS: [Preset; 4] = [
     Preset {
         name: "smoke",
         steps: 30,
+        window: 32,
         latent_ode_size: "small",
         recurrent_size: "small",
         iwae: 4,
@@ -65,6 +76,7 @@ pub const PRESETS: [Preset; 3] = [
         // 1500: the banded VRNN's mean prediction at 1500 steps beat 600's at every horizon on 3 seeds
         // (80 ms 0.391 against 0.405, 400 ms 1.308 against 1.343); 3000 did not help the VRNN without bands.
         steps: 1500,
+        window: 32,
         latent_ode_size: "small",
         recurrent_size: "small",
         iwae: 16,
@@ -79,8 +91,26 @@ pub const PRESETS: [Preset; 3] = [
         seeds: &[1, 2, 3],
     },
     Preset {
+        name: "standard",
+        steps: STANDARD_STEPS,
+        window: 75,
+        latent_ode_size: STANDARD_LATENT_ODE,
+        recurrent_size: "dvae",
+        iwae: 16,
+        windows: 8,
+        samples: 50,
+        gen_n: 128,
+        gen_write: 8,
+        gen_frames: 128,
+        gen_short_frames: 75,
+        gen_long_frames: 512,
+        gen_tail_frames: 128,
+        seeds: &[1, 2, 3],
+    },
+    Preset {
         name: "full",
         steps: 20_000,
+        window: 32,
         latent_ode_size: "paper",
         recurrent_size: "dvae",
         iwae: 64,
@@ -167,7 +197,7 @@ fn commands(
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let mut train = s(&["train", "--model", &r.model, "--preset", size]);
     train.extend(s(&["--bands", &r.bands.to_string(), "--seed", &r.seed.to_string()]));
-    train.extend(s(&["--steps", &steps.to_string(), "--out", &d]));
+    train.extend(s(&["--steps", &steps.to_string(), "--window", &p.window.to_string(), "--out", &d]));
     train.extend(data.clone());
     let mut eval = s(&["eval", &d, "--iwae", &p.iwae.to_string(), "--out", &format!("{d}/eval.json")]);
     eval.extend(data.clone());
@@ -320,7 +350,7 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     let p = *PRESETS
         .iter()
         .find(|p| p.name == o.preset)
-        .ok_or_else(|| format!("unknown preset '{}': expected smoke, quick or full", o.preset))?;
+        .ok_or_else(|| format!("unknown preset '{}': expected smoke, quick, standard or full", o.preset))?;
     for m in &o.models {
         if !["latent-ode", "vrnn", "storn"].contains(&m.as_str()) {
             return Err(format!("unknown model '{m}': expected latent-ode, vrnn or storn"));

@@ -3,7 +3,7 @@
 //! - `cargo xtask ci`: what CI runs — format check, clippy with warnings denied, the test suite, the smoke
 //!   experiment.
 //! - `cargo xtask bench [--quick] [--peer] [--rounds N]`: the benchmark suite, next to PyTorch with `--peer`.
-//! - `cargo xtask experiment [--preset smoke|quick|full] ...`: the three models with and without bands, trained,
+//! - `cargo xtask experiment [--preset smoke|quick|standard|full] ...`: the three models with and without bands, trained,
 //!   evaluated and reported.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 

@@ -1,7 +1,8 @@
 //! One training step (band ELBO forward + backward) of the banded latent ODE at two presets and 1 or 3 bands —
 //! `paper` (latent 96 per band, GRU 128, ODE MLP 96 -> 128 -> 96, decoder 96 -> 128 -> D) and `small` (the
 //! default: latent 16, GRU 64, ODE MLP 16 -> 64 -> 64 -> 16, decoder 16 -> 64 -> D), both with the
-//! norm-preserving field and fixed oscillators — on 32 real CMU windows of 64 frames (30 fps, D = 76 model
+//! norm-preserving free field and fixed oscillators (the peer's model; the presets' default is now a Hamiltonian
+//! field with one hidden layer, which the peer does not implement) — on 32 real CMU windows of 64 frames (30 fps, D = 76 model
 //! dimensions, unwrapped Euler angles): RK4 with one step per frame (252 function evaluations on both sides) and
 //! dopri5 at rtol 1e-3, atol 1e-4.
 //! The peer is `scripts/peer/latent_ode_torch.py`, which reads the same batch from
@@ -49,7 +50,17 @@ fn step(method: OdeMethod, case: &str, bencher: divan::Bencher<'_, '_>) {
     let bands: usize = bands.parse().expect("bands");
     let b = batch(bands);
     let base = LatentOdeConfig::preset(preset).expect("preset");
-    let cfg = LatentOdeConfig { method, step: 1.0 / b.fps, rtol: 1e-3, atol: 1e-4, ..base };
+    let layers = if preset == "small" { 2 } else { base.ode_layers };
+    let cfg = LatentOdeConfig {
+        method,
+        step: 1.0 / b.fps,
+        rtol: 1e-3,
+        atol: 1e-4,
+        hamiltonian: false,
+        norm_preserving: true,
+        ode_layers: layers,
+        ..base
+    };
     let store = ParamStore::new(1);
     let model = LatentOde::new(&cfg, &b.spec, b.dims(), store.var_builder(DType::F32, &Device::Cpu)).unwrap();
     model.init_from_data(&b, &store).unwrap();

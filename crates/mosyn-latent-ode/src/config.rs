@@ -69,7 +69,14 @@ pub struct LatentOdeConfig {
     pub oscillator_hz: [f64; 2],
     /// Keep each band's latent norm constant along the path: the field's component along `z` is removed, so the
     /// flow can rotate the latent but not shrink it (long samples cannot settle into a still pose).
+    #[serde(default = "yes")]
     pub norm_preserving: bool,
+    /// A Hamiltonian field (`f_j = J ∇H_j` with a learned energy `H_j`, [`crate::Hamiltonian`]) instead of a free
+    /// MLP: the flow keeps every band's energy and the volume of latent sets, so it has no attractor for prior
+    /// draws to settle into (a free field, norm-preserving or not, learns sinks: 512-frame sample means slow to
+    /// a still pose). Excludes `norm_preserving`. Configurations written before the field read `false`.
+    #[serde(default)]
+    pub hamiltonian: bool,
     /// A learned per-band diagonal Gaussian prior on `z0` instead of N(0, I): it moves to the moments of each
     /// band's aggregate posterior. Off by default: measured in docs/training.md, it turns the texture overshoot
     /// of N(0, I) (2-4x the data's energy for 2 of 3 seeds) into an undershoot (0.15-0.21x for all three).
@@ -95,6 +102,10 @@ fn whole_window() -> f64 {
     1.0
 }
 
+fn yes() -> bool {
+    true
+}
+
 impl Default for LatentOdeConfig {
     /// Small sizes that train in minutes on two cores.
     fn default() -> Self {
@@ -102,18 +113,22 @@ impl Default for LatentOdeConfig {
             latent: 16,
             encoder_hidden: 64,
             ode_hidden: 64,
-            ode_layers: 2,
+            // One hidden layer of the energy, RK4 at one step per frame of 30 frames/s: a Hamiltonian field keeps
+            // its latents moving, which costs dopri5 2.5x the evaluations a free field needs (measured in
+            // docs/training.md).
+            ode_layers: 1,
             decoder_hidden: 64,
             activation: Activation::Tanh,
-            method: OdeMethod::Dopri5,
+            method: OdeMethod::Rk4,
             rtol: 1e-3,
             atol: 1e-4,
-            step: 0.05,
+            step: 1.0 / 30.0,
             time_scale: 1.0,
             var_floor: 1e-4,
             state_variance: false,
             oscillator_hz: [0.25, 4.0],
-            norm_preserving: true,
+            norm_preserving: false,
+            hamiltonian: true,
             learned_prior: false,
             adjoint: false,
             anchored_prediction: true,
@@ -180,6 +195,11 @@ impl ModelConfig for LatentOdeConfig {
                 "latent-ode: observed_fraction must be in (0, 1], got {}",
                 self.observed_fraction
             ));
+        }
+        if self.hamiltonian && self.norm_preserving {
+            return Err(
+                "latent-ode: hamiltonian and norm_preserving exclude each other (set one false)".into()
+            );
         }
         let [lo, hi] = self.oscillator_hz;
         let off = lo == 0.0 && hi == 0.0;

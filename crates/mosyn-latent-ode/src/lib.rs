@@ -6,7 +6,9 @@
 //! frames, which would weigh it by the window length).
 
 mod config;
+mod hamiltonian;
 mod model;
 
 pub use config::{LatentOdeConfig, OdeMethod};
+pub use hamiltonian::Hamiltonian;
 pub use model::{Dynamics, LatentOde};

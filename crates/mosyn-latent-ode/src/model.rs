@@ -16,25 +16,49 @@ use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelCo
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 use crate::config::{LatentOdeConfig, OdeMethod};
+use crate::hamiltonian::Hamiltonian;
 
-/// The block-diagonal dynamics on `(K, N, L)`: per band `f_j(z) = z R_j^T + MLP_j(z)`, `R_j` fixed oscillators.
+/// The block-diagonal dynamics on `(K, N, L)`: per band `f_j(z) = z R_j^T + g_j(z)`, `R_j` fixed oscillators and
+/// `g_j` a free MLP or the field of a learned energy.
 #[derive(Debug, Clone)]
 pub struct Dynamics {
-    mlp: BandMlp,
+    learned: Learned,
     /// `(K, L, L)`: `R_j^T`, or `None` without oscillators.
     rotation: Option<Tensor>,
-    /// Remove the field's component along `z`.
-    norm_preserving: bool,
+}
+
+/// The learned part of the field.
+#[derive(Debug, Clone)]
+enum Learned {
+    /// An MLP; with `norm_preserving`, the sum's component along `z` is removed.
+    Free { mlp: BandMlp, norm_preserving: bool },
+    /// `J ∇H` (the oscillators are Hamiltonian too, so the whole flow keeps an energy).
+    Hamiltonian(Hamiltonian),
 }
 
 impl OdeFunc for Dynamics {
     fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
-        let m = self.mlp.forward(z)?;
+        let (m, norm_preserving) = match &self.learned {
+            Learned::Free { mlp, norm_preserving } => (mlp.forward(z)?, *norm_preserving),
+            Learned::Hamiltonian(h) => (h.field(z)?, false),
+        };
         let f = match &self.rotation {
             Some(r) => (z.matmul(r)? + m)?,
             None => m,
         };
-        if self.norm_preserving { tangent(&f, z) } else { Ok(f) }
+        if norm_preserving { tangent(&f, z) } else { Ok(f) }
+    }
+}
+
+impl Dynamics {
+    /// The flow's conserved energy per band and row, `(K, N)`, for a Hamiltonian field; `None` otherwise.
+    pub fn energy(&self, z: &Tensor) -> Result<Option<Tensor>> {
+        let Learned::Hamiltonian(h) = &self.learned else { return Ok(None) };
+        let e = h.energy(z)?;
+        Ok(Some(match &self.rotation {
+            Some(r) => (e + h.quadratic_energy(z, r)?)?,
+            None => e,
+        }))
     }
 }
 
@@ -81,7 +105,12 @@ fn oscillators(
 
 impl AdjointOdeFunc for Dynamics {
     fn params(&self) -> Vec<Tensor> {
-        self.mlp.layers.iter().flat_map(|l| [l.weight.clone(), l.bias.clone()]).collect()
+        match &self.learned {
+            Learned::Free { mlp, .. } => {
+                mlp.layers.iter().flat_map(|l| [l.weight.clone(), l.bias.clone()]).collect()
+            }
+            Learned::Hamiltonian(h) => h.params(),
+        }
     }
 }
 
@@ -169,15 +198,17 @@ impl LatentOde {
         if self.cfg.adjoint {
             let sol = odeint_adjoint(self.dynamics.clone(), z0, &ts, &opts, &AdjointOptions::default())?;
             self.nfe.set(sol.stats.nfe);
-            Ok(sol.ys)
-        } else {
-            // The field as one op per evaluation (parameters packed once per solve).
-            let fused = FusedBandMlp::new(&self.dynamics.mlp, self.dynamics.rotation.as_ref())?;
-            let f = FusedDynamics(fused, self.cfg.norm_preserving);
-            let sol = odeint(&f, z0, &ts, &opts)?;
-            self.nfe.set(sol.stats.nfe);
-            Ok(sol.ys)
+            return Ok(sol.ys);
         }
+        let sol = if let Learned::Free { mlp, norm_preserving } = &self.dynamics.learned {
+            // The free field as one op per evaluation (parameters packed once per solve).
+            let fused = FusedBandMlp::new(mlp, self.dynamics.rotation.as_ref())?;
+            odeint(&FusedDynamics(fused, *norm_preserving), z0, &ts, &opts)?
+        } else {
+            odeint(self.dynamics.as_ref(), z0, &ts, &opts)?
+        };
+        self.nfe.set(sol.stats.nfe);
+        Ok(sol.ys)
     }
 
     /// Per-band Gaussians of the latent path: `(N, K, T, D)` means and variances.
@@ -261,13 +292,20 @@ impl BandElbo for LatentOde {
                 BandPrior::standard(k, l)
             },
             dynamics: Arc::new(Dynamics {
-                mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
+                learned: if cfg.hamiltonian {
+                    let vb = vb.pp("dynamics");
+                    Learned::Hamiltonian(Hamiltonian::new(k, l, cfg.ode_hidden, cfg.ode_layers, vb)?)
+                } else {
+                    Learned::Free {
+                        mlp: BandMlp::new(k, &ode_widths, cfg.activation, vb.pp("dynamics"))?,
+                        norm_preserving: cfg.norm_preserving,
+                    }
+                },
                 rotation: if cfg.oscillator_hz == [0.0, 0.0] {
                     None
                 } else {
                     Some(oscillators(k, l, cfg.oscillator_hz, cfg.time_scale, vb.dtype(), vb.device())?)
                 },
-                norm_preserving: cfg.norm_preserving,
             }),
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
             raw_var,
@@ -426,6 +464,39 @@ mod tests {
         Ok(())
     }
 
+    /// With `hamiltonian` (the default), every band's path keeps the flow's energy, oscillators included (to the
+    /// solver's tolerance) while the latents move; the free field changes it.
+    #[test]
+    fn the_hamiltonian_field_keeps_each_band_energy() -> Result<()> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(2);
+        let cfg = LatentOdeConfig {
+            method: OdeMethod::Dopri5,
+            rtol: 1e-7,
+            atol: 1e-9,
+            ..LatentOdeConfig::default()
+        };
+        assert!(cfg.hamiltonian && !cfg.norm_preserving);
+        let model = LatentOde::new(&cfg, &spec, 5, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+        let z0 = ElboCtx::eval(3).rng.normal_tensor((2, 3, cfg.latent), DType::F64, &dev)?;
+        let zs = model.solve(&z0, 60, 30.0)?; // (T, K, N, L)
+        let energy = |t: usize| -> Result<Tensor> {
+            Ok(model.dynamics.energy(&zs.get(t)?)?.expect("a Hamiltonian field has an energy"))
+        };
+        let (first, last) = (energy(0)?, energy(59)?);
+        let drift = (&last - &first)?.abs()?.max_all()?.to_scalar::<f64>()?;
+        let scale = first.abs()?.max_all()?.to_scalar::<f64>()?;
+        assert!(drift < 1e-4 * scale, "energy drifted by {drift} (of {scale})");
+        let moved = (zs.get(59)? - zs.get(0)?)?.abs()?.max_all()?.to_scalar::<f64>()?;
+        assert!(moved > 0.1, "the latents should move ({moved})");
+        let free = LatentOdeConfig { hamiltonian: false, ..cfg };
+        let model = LatentOde::new(&free, &spec, 5, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+        assert!(model.dynamics.energy(&z0)?.is_none());
+        let bad = LatentOdeConfig { norm_preserving: true, ..LatentOdeConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("norm_preserving"));
+        Ok(())
+    }
+
     /// With `norm_preserving`, every band's latent keeps its norm along the path (to the solver's tolerance);
     /// without it, the same field changes it.
     #[test]
@@ -435,6 +506,8 @@ mod tests {
         for preserve in [true, false] {
             let cfg = LatentOdeConfig {
                 norm_preserving: preserve,
+                hamiltonian: false,
+                method: OdeMethod::Dopri5,
                 rtol: 1e-7,
                 atol: 1e-9,
                 ..LatentOdeConfig::default()
