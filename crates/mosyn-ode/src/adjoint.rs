@@ -144,6 +144,15 @@ pub struct AdjointSolution {
     found: Arc<Mutex<Option<AdjointGrads>>>,
 }
 
+impl std::fmt::Debug for AdjointSolution {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AdjointSolution")
+            .field("ys", &self.ys.shape())
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
 impl AdjointSolution {
     /// After `loss.backward()`: adds the parameter gradients the adjoint solve found into `grads` (they cannot
     /// travel through candle's graph, which knows the solve only as one op on `y0`) and returns the backward

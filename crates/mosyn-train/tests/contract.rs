@@ -71,11 +71,22 @@ fn tiny_latent_ode(learned_prior: bool) -> LatentOdeConfig {
     }
 }
 
-/// Both priors: N(0, I), and the learned one (whose parameters are checked too); the solver reports its work.
+/// Both priors: N(0, I), and the learned one (whose parameters are checked too); the free field beside the
+/// Hamiltonian default; gradients by the adjoint method (added by `complete_grads`); the solver reports its work.
 #[test]
 fn the_latent_ode_conforms() -> Result<()> {
     conforms::<LatentOde>(&tiny_latent_ode(false), 30)?;
     conforms::<LatentOde>(&tiny_latent_ode(true), 36)?;
+    let free = LatentOdeConfig { hamiltonian: false, ode_layers: 2, ..tiny_latent_ode(false) };
+    conforms::<LatentOde>(&free, 30)?;
+    let adjoint = LatentOdeConfig {
+        adjoint: true,
+        method: OdeMethod::Dopri5,
+        rtol: 1e-10,
+        atol: 1e-12,
+        ..tiny_latent_ode(false)
+    };
+    conforms::<LatentOde>(&adjoint, 30)?;
     let b = batch(2, 8, usize::MAX, 3, DType::F32);
     let (m, _) = model::<LatentOde>(&LatentOdeConfig::default(), &b, 1, DType::F32)?;
     m.elbo(&b, &mut mosyn_elbo::ElboCtx::eval(1))?;
