@@ -11,6 +11,9 @@
 //! - [`recurrent`]: band-major layouts, Gaussian heads and ELBO terms of the recurrent models.
 //!
 //! This crate knows tensors and the ELBO; it knows no concrete model, trainer or file.
+//!
+//! It re-exports the candle it is built on ([`candle_core`], [`candle_nn`]): a crate that builds tensors or
+//! `VarBuilder`s for these traits uses `mosyn_elbo::candle_core` and need not match candle's version by hand.
 
 mod batch;
 pub mod conformance;
@@ -23,6 +26,7 @@ mod rng;
 mod terms;
 
 pub use batch::BandBatch;
+pub use {candle_core, candle_nn};
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };
