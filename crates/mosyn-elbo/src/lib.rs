@@ -26,10 +26,10 @@ mod rng;
 mod terms;
 
 pub use batch::BandBatch;
-pub use {candle_core, candle_nn};
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };
 pub use params::ParamStore;
 pub use rng::SeededRng;
 pub use terms::{ElboTerms, ElboValues};
+pub use {candle_core, candle_nn};
