@@ -28,7 +28,9 @@ impl Windows {
 }
 
 /// Writes a benchmark's batch for its PyTorch peer: `DIR/NAME.npy` with the bands `(B, K, T, D)` (row-major
-/// `values`) stored as `(B K, T, D)` float64, and `DIR/NAME.json` with the sizes and the frame rate.
+/// `values`) stored as `(B K, T, D)` float64, and `DIR/NAME.json` with the sizes and the frame rate. Plumbing of
+/// the workspace's benchmarks, hidden from the documented API.
+#[doc(hidden)]
 pub fn write_peer_batch(dir: &Path, name: &str, values: Vec<f64>, shape: [usize; 4], fps: f64) -> Result<()> {
     let [b, k, t, d] = shape;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
