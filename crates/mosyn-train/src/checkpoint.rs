@@ -5,9 +5,10 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use candle_core::{Device, Result, Tensor};
+use candle_core::{Device, Tensor};
 use mosyn_elbo::ParamStore;
 
+use crate::error::{Error, Result};
 use crate::optim::Optimizer;
 
 /// Where the trainer stands: enough to continue exactly.
@@ -55,23 +56,24 @@ impl Default for TrainState {
     }
 }
 
-fn io(path: &Path, e: std::io::Error) -> candle_core::Error {
-    candle_core::Error::Msg(format!("{}: {e}", path.display()))
-}
-
 /// Writes `text` to `path` atomically ([`mosyn_data::write_bytes_atomic`]: a synced temporary file beside it,
 /// renamed over it; on failure the temporary file is removed and `path` is left as it was).
 pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    mosyn_data::write_bytes_atomic(path, text.as_bytes()).map_err(|e| candle_core::Error::Msg(e.to_string()))
+    mosyn_data::write_bytes_atomic(path, text.as_bytes()).map_err(|e| Error::file(path, e))
 }
 
 /// Saves the parameters to `path` atomically ([`mosyn_data::replace_atomic`]); refuses non-finite weights.
 pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
     if !store.all_finite()? {
-        candle_core::bail!("refusing to write non-finite weights to {}", path.display());
+        return Err(Error::Run(format!("refusing to write non-finite weights to {}", path.display())));
     }
     mosyn_data::replace_atomic(path, |tmp| store.save(tmp).map_err(|e| std::io::Error::other(e.to_string())))
-        .map_err(|e| candle_core::Error::Msg(e.to_string()))
+        .map_err(|e| Error::file(path, e))
+}
+
+fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| Error::file(path, e))?;
+    std::fs::write(path, text).map_err(|e| Error::file(path, e))
 }
 
 /// Writes a checkpoint folder `dir` (replacing an older one).
@@ -83,25 +85,25 @@ pub fn save_checkpoint(
     config: &serde_json::Value,
 ) -> Result<()> {
     if !store.all_finite()? {
-        candle_core::bail!("refusing to checkpoint non-finite weights");
+        return Err(Error::Run("refusing to checkpoint non-finite weights".into()));
     }
     let pid = std::process::id();
     let tmp: PathBuf = dir.with_extension(format!("tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
-    store.save(&tmp.join("model.safetensors"))?;
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::file(&tmp, e))?;
+    let weights = tmp.join("model.safetensors");
+    store.save(&weights).map_err(|e| Error::file(&weights, e))?;
     let opt_state: HashMap<String, Tensor> = opt.state.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-    candle_core::safetensors::save(&opt_state, tmp.join("optimizer.safetensors"))?;
+    let moments = tmp.join("optimizer.safetensors");
+    candle_core::safetensors::save(&opt_state, &moments).map_err(|e| Error::file(&moments, e))?;
     let state = TrainState { optimizer_steps: opt.steps, ..state.clone() };
-    let text = serde_json::to_string_pretty(&state).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-    std::fs::write(tmp.join("state.json"), text).map_err(|e| io(&tmp, e))?;
-    let text = serde_json::to_string_pretty(config).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-    std::fs::write(tmp.join("config.json"), text).map_err(|e| io(&tmp, e))?;
+    write_json(&tmp.join("state.json"), &state)?;
+    write_json(&tmp.join("config.json"), config)?;
     let old = dir.with_extension(format!("old-{pid}"));
     if dir.exists() {
-        std::fs::rename(dir, &old).map_err(|e| io(dir, e))?;
+        std::fs::rename(dir, &old).map_err(|e| Error::file(dir, e))?;
     }
-    std::fs::rename(&tmp, dir).map_err(|e| io(dir, e))?;
+    std::fs::rename(&tmp, dir).map_err(|e| Error::file(dir, e))?;
     let _ = std::fs::remove_dir_all(&old);
     Ok(())
 }
@@ -113,17 +115,20 @@ pub fn load_checkpoint(
     opt: &mut Optimizer,
     device: &Device,
 ) -> Result<(TrainState, serde_json::Value)> {
-    store.load(&dir.join("model.safetensors"))?;
-    let tensors = candle_core::safetensors::load(dir.join("optimizer.safetensors"), device)?;
+    let weights = dir.join("model.safetensors");
+    store.load(&weights).map_err(|e| Error::file(&weights, e))?;
+    let moments = dir.join("optimizer.safetensors");
+    let tensors = candle_core::safetensors::load(&moments, device).map_err(|e| Error::file(&moments, e))?;
     opt.state = tensors.into_iter().collect();
     let read = |name: &str| -> Result<String> {
-        std::fs::read_to_string(dir.join(name)).map_err(|e| io(&dir.join(name), e))
+        let path = dir.join(name);
+        std::fs::read_to_string(&path).map_err(|e| Error::file(&path, e))
     };
-    let state: TrainState = serde_json::from_str(&read("state.json")?)
-        .map_err(|e| candle_core::Error::Msg(format!("{}: {e}", dir.join("state.json").display())))?;
+    let state: TrainState =
+        serde_json::from_str(&read("state.json")?).map_err(|e| Error::file(&dir.join("state.json"), e))?;
     opt.steps = state.optimizer_steps;
-    let config = serde_json::from_str(&read("config.json")?)
-        .map_err(|e| candle_core::Error::Msg(format!("{}: {e}", dir.join("config.json").display())))?;
+    let config =
+        serde_json::from_str(&read("config.json")?).map_err(|e| Error::file(&dir.join("config.json"), e))?;
     Ok((state, config))
 }
 
@@ -138,7 +143,7 @@ mod tests {
     fn failed_writes_leave_the_folder_as_it_was() -> Result<()> {
         let dir = std::env::temp_dir().join(format!("mosyn-checkpoint-atomic-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("taken")).map_err(|e| io(&dir, e))?;
+        std::fs::create_dir_all(dir.join("taken")).map_err(|e| Error::file(&dir, e))?;
         let err = write_text_atomic(&dir.join("taken"), "text").unwrap_err().to_string();
         assert!(err.contains("taken"), "{err}");
         let store = ParamStore::new(0);
@@ -157,7 +162,7 @@ mod tests {
         let file = dir.join("a.json");
         write_text_atomic(&file, "old")?;
         write_text_atomic(&file, "new")?;
-        assert_eq!(std::fs::read_to_string(&file).map_err(|e| io(&file, e))?, "new");
+        assert_eq!(std::fs::read_to_string(&file).map_err(|e| Error::file(&file, e))?, "new");
         assert_eq!(names(&dir), ["a.json", "taken"]);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(())

@@ -1,11 +1,12 @@
 //! Evaluation of a model on windows: band ELBO, sequence ELBO and (optionally) the IWAE bound, in nats per
 //! frame-dimension, with a fixed noise stream so that numbers are reproducible.
 
-use candle_core::{DType, Device, Result, Tensor};
+use candle_core::{DType, Device, Tensor};
 use mosyn_bands::BandSpec;
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, SeededRng, active_units, iwae_bound};
 use ndarray::Array2;
 
+use crate::error::{Error, Result};
 use crate::records::EvalReport;
 
 /// Evaluates `model` on `windows` in batches of `batch`; `iwae_samples > 0` adds the IWAE bound.
@@ -22,7 +23,7 @@ pub fn evaluate<M: BandElbo>(
     device: &Device,
 ) -> Result<EvalReport> {
     if windows.is_empty() {
-        candle_core::bail!("no windows to evaluate");
+        return Err(Error::Run("no windows to evaluate".into()));
     }
     let k = spec.bands;
     let (mut band, mut seq, mut iw) = (0.0, 0.0, 0.0);

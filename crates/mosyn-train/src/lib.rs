@@ -11,6 +11,7 @@
 mod baseline;
 mod checkpoint;
 mod config;
+mod error;
 mod evaluate;
 mod motion;
 mod optim;
@@ -21,6 +22,7 @@ mod trainer;
 pub use baseline::gaussian_baseline;
 pub use checkpoint::{TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic};
 pub use config::TrainConfig;
+pub use error::{Error, Result};
 pub use evaluate::evaluate;
 pub use motion::{MotionStats, motion_stats};
 pub use optim::{Optimizer, OptimizerConfig, grad_norm, scale_grads};

@@ -6,7 +6,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use candle_core::{DType, Device, Result};
+use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ModelConfig, ParamStore, SeededRng};
 use ndarray::Array2;
@@ -16,6 +16,7 @@ use crate::checkpoint::{
     TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic,
 };
 use crate::config::TrainConfig;
+use crate::error::{Error, Result};
 use crate::evaluate::evaluate;
 use crate::optim::{Optimizer, grad_norm, scale_grads};
 use crate::records::{EpochRecord, EvalReport, Observer, StepRecord, TrainSummary};
@@ -61,10 +62,6 @@ pub struct Trainer<M: BandElbo> {
     best_weights: Option<Vec<(String, candle_core::Tensor)>>,
 }
 
-fn msg(e: impl std::fmt::Display) -> candle_core::Error {
-    candle_core::Error::Msg(e.to_string())
-}
-
 impl<M: BandElbo> Trainer<M> {
     /// A fresh run. With `run_dir`, metrics, checkpoints and the best model are written there; `run_config`
     /// (the whole run's configuration) is stored with every checkpoint.
@@ -75,17 +72,17 @@ impl<M: BandElbo> Trainer<M> {
         run_dir: Option<&Path>,
         run_config: serde_json::Value,
     ) -> Result<Self> {
-        config.validate().map_err(msg)?;
-        model_config.validate().map_err(msg)?;
+        config.validate().map_err(Error::Config)?;
+        model_config.validate().map_err(Error::Config)?;
         if data.train.is_empty() {
-            candle_core::bail!("no training windows");
+            return Err(Error::Run("no training windows".into()));
         }
         let device = Device::Cpu;
         let store = ParamStore::new(config.seed);
         let dtype = if config.f64 { DType::F64 } else { DType::F32 };
         let model = M::new(model_config, &data.spec, data.dims(), store.var_builder(dtype, &device))?;
         if let Some(dir) = run_dir {
-            std::fs::create_dir_all(dir).map_err(|e| msg(format!("{}: {e}", dir.display())))?;
+            std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
         }
         Ok(Trainer {
             model,
@@ -158,9 +155,9 @@ impl<M: BandElbo> Trainer<M> {
             .create(true)
             .append(true)
             .open(&path)
-            .map_err(|e| msg(format!("{}: {e}", path.display())))?;
-        let text = serde_json::to_string(line).map_err(msg)?;
-        writeln!(f, "{text}").map_err(|e| msg(format!("{}: {e}", path.display())))
+            .map_err(|e| Error::file(&path, e))?;
+        let text = serde_json::to_string(line).map_err(|e| Error::file(&path, e))?;
+        writeln!(f, "{text}").map_err(|e| Error::file(&path, e))
     }
 
     /// One training step on the training windows `idx`; returns the record (skipped when non-finite).
@@ -213,11 +210,10 @@ impl<M: BandElbo> Trainer<M> {
             if self.state.nonfinite_in_row >= self.config.max_nonfinite {
                 // Skipped steps never touch the weights, so these are the last good step's: keep them.
                 self.checkpoint()?;
-                candle_core::bail!(
+                return Err(Error::Run(format!(
                     "training stopped: {} non-finite steps in a row (last at step {}); the weights of the last good step are in the last checkpoint",
-                    self.state.nonfinite_in_row,
-                    self.state.step
-                );
+                    self.state.nonfinite_in_row, self.state.step
+                )));
             }
         } else {
             self.state.nonfinite_in_row = 0;
@@ -384,9 +380,10 @@ impl<M: BandElbo> Trainer<M> {
             parameters: self.store.count(),
         };
         if let Some(dir) = &self.run_dir {
+            let path = dir.join("summary.json");
             write_text_atomic(
-                &dir.join("summary.json"),
-                &serde_json::to_string_pretty(&summary).map_err(msg)?,
+                &path,
+                &serde_json::to_string_pretty(&summary).map_err(|e| Error::file(&path, e))?,
             )?;
         }
         Ok(summary)
