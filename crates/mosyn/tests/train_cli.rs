@@ -104,13 +104,19 @@ fn train_resume_eval_sample_predict() {
     }
     let split = dir("split");
     ok(&train(&split, "12", &[]));
-    let r = mosyn(&["train", "--steps", "30", "--out", s(&split), "--resume"]);
+    let r = mosyn(&["train", "--steps", "20", "--out", s(&split), "--resume"]);
     ok(&r);
+    // The original command line with --resume appended (every flag equal to the run's) continues it too.
+    ok(&train(&split, "30", &["--resume"]));
     assert_eq!(metrics(&straight), metrics(&split), "resumed run logged other losses");
 
-    // Changing anything but the length on resume is refused.
+    // Changing anything but the length on resume is refused by name, and the run folder is left as it was.
+    let before = std::fs::read(split.join("config.json")).unwrap();
     let r = mosyn(&["train", "--steps", "40", "--lr", "0.1", "--out", s(&split), "--resume"]);
-    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("only --steps and --epochs"));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("only --steps and --epochs") && err.contains("train.lr"), "{err}");
+    assert!(err.contains("0.1") && err.contains("0.003"), "{err}");
+    assert_eq!(std::fs::read(split.join("config.json")).unwrap(), before, "config.json changed");
 
     let eval = straight.join("eval.json");
     ok(&mosyn(&["eval", s(&straight), "--iwae", "4", "--out", s(&eval)]));

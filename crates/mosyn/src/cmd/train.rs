@@ -1,7 +1,7 @@
 //! `mosyn train`: train a banded generative model; the run folder gets `config.json`, `model.safetensors` (best
 //! validation weights), `checkpoint/` (last), `metrics.jsonl` and `summary.json`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use mosyn_bands::{Boundary, Filter};
@@ -83,7 +83,8 @@ pub struct Args {
     /// The run folder.
     #[arg(long)]
     pub out: PathBuf,
-    /// Continue the run in --out from its checkpoint (only --steps / --epochs may change).
+    /// Continue the run in --out from its checkpoint: only --steps / --epochs may change; other flags must equal
+    /// the run's (so the original command line with --resume appended works).
     #[arg(long)]
     pub resume: bool,
 }
@@ -110,16 +111,24 @@ fn preset(model: &str, name: &str) -> Result<serde_json::Value> {
     }
 }
 
+/// A `--config` file.
+fn read_config_file(p: &Path) -> Result<RunConfig> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    serde_json::from_str::<RunConfig>(&text).with_context(|| format!("{}: not a valid run configuration", p.display()))
+}
+
 /// The run configuration from defaults, preset, config file and flags (in that order of precedence).
 fn build_config(a: &Args) -> Result<RunConfig> {
     let mut c = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            serde_json::from_str::<RunConfig>(&text)
-                .with_context(|| format!("{}: not a valid run configuration", p.display()))?
-        }
+        Some(p) => read_config_file(p)?,
         None => RunConfig::default(),
     };
+    apply_flags(&mut c, a)?;
+    Ok(c)
+}
+
+/// The command line's flags over `c`.
+fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     if let Some(m) = &a.model {
         c.model.clone_from(m);
     }
@@ -191,6 +200,59 @@ fn build_config(a: &Args) -> Result<RunConfig> {
     if a.data.is_some() {
         c.data.clone_from(&a.data);
     }
+    Ok(())
+}
+
+/// The first field where two configurations differ (a dotted path), with both values.
+fn first_difference(
+    path: &str,
+    saved: &serde_json::Value,
+    given: &serde_json::Value,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    match (saved, given) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter().find_map(|k| {
+                let at = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                first_difference(&at, x.get(k).unwrap_or(&Value::Null), y.get(k).unwrap_or(&Value::Null))
+            })
+        }
+        _ if saved == given => None,
+        _ => Some((path.to_string(), saved.to_string(), given.to_string())),
+    }
+}
+
+/// With `--resume`: the run's own `config.json`, with `--steps` / `--epochs` as given. Every other flag (and a
+/// `--config` file) must agree with it, so the original command line with `--resume` appended works; a flag that
+/// differs is refused, naming the field, the saved value and the given one.
+fn resume_config(a: &Args) -> Result<RunConfig> {
+    let saved = RunConfig::load(&a.out)?;
+    let mut given = match &a.config {
+        Some(p) => read_config_file(p)?,
+        None => saved.clone(),
+    };
+    apply_flags(&mut given, a)?;
+    let mut c = saved.clone();
+    c.train.steps = given.train.steps;
+    c.train.epochs = given.train.epochs;
+    // What the flags may not change: everything but the length and the record of how the run was made.
+    given.train.steps = c.train.steps;
+    given.train.epochs = c.train.epochs;
+    given.command.clone_from(&saved.command);
+    given.git_revision.clone_from(&saved.git_revision);
+    given.data_checksum.clone_from(&saved.data_checksum);
+    given.version.clone_from(&saved.version);
+    if let Some((field, was, now)) =
+        first_difference("", &serde_json::to_value(&saved)?, &serde_json::to_value(&given)?)
+    {
+        bail!(
+            "{}: with --resume only --steps and --epochs may change, but {field} would be {now} (the run has {was})",
+            a.out.join("config.json").display()
+        );
+    }
     Ok(c)
 }
 
@@ -211,7 +273,6 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let run_json = serde_json::to_value(&c)?;
-    write_text_atomic(&a.out.join("config.json"), &serde_json::to_string_pretty(&run_json)?)?;
     eprintln!(
         "mosyn train: {} x {} bands on {} ({} train / {} valid windows of {} frames, {} dims at {:.1} fps) -> {}",
         c.model,
@@ -224,11 +285,14 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
         td.fps,
         a.out.display()
     );
+    let text = serde_json::to_string_pretty(&run_json)?;
     let mut trainer = if a.resume {
         Trainer::<M>::resume(&model_cfg, td, c.train.clone(), &a.out, run_json)?
     } else {
         Trainer::<M>::new(&model_cfg, td, c.train.clone(), Some(&a.out), run_json)?
     };
+    // Only once the run (and, resuming, its checkpoint) has loaded: a failed resume leaves config.json as it was.
+    write_text_atomic(&a.out.join("config.json"), &text)?;
     let mut progress = Progress::new();
     let result = trainer.run(&mut progress);
     progress.finish();
@@ -265,38 +329,7 @@ fn peak_rss_mb() -> Option<f64> {
 /// Runs training (or resumes it).
 pub fn run(a: &Args) -> Result<()> {
     let c = if a.resume {
-        let changed = a.model.is_some()
-            || a.data.is_some()
-            || a.bands.is_some()
-            || a.filter.is_some()
-            || a.boundary.is_some()
-            || a.repr.is_some()
-            || a.root.is_some()
-            || a.downsample.is_some()
-            || a.window.is_some()
-            || a.stride.is_some()
-            || a.batch.is_some()
-            || a.lr.is_some()
-            || a.optimizer.is_some()
-            || a.schedule.is_some()
-            || a.kl_warmup.is_some()
-            || a.patience.is_some()
-            || a.seed.is_some()
-            || a.preset.is_some()
-            || a.config.is_some();
-        if changed {
-            bail!(
-                "with --resume only --steps and --epochs may change (the run continues with its own config.json)"
-            );
-        }
-        let mut c = RunConfig::load(&a.out)?;
-        if a.steps.is_some() {
-            c.train.steps = a.steps;
-        }
-        if let Some(e) = a.epochs {
-            c.train.epochs = e;
-        }
-        c
+        resume_config(a)?
     } else {
         let mut c = build_config(a)?;
         c.command = std::env::args().collect();
