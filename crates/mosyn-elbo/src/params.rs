@@ -119,12 +119,18 @@ impl ParamStore {
 
     /// True if every parameter is finite.
     pub fn all_finite(&self) -> Result<bool> {
-        for (_, v) in self.vars() {
-            if !v.as_tensor().sum_all()?.to_dtype(DType::F64)?.to_scalar::<f64>()?.is_finite() {
-                return Ok(false);
+        Ok(self.first_non_finite()?.is_none())
+    }
+
+    /// The name of the first parameter (in name order) holding a NaN or an infinity, if any.
+    pub fn first_non_finite(&self) -> Result<Option<String>> {
+        for (name, v) in self.vars() {
+            // Summed in f64, so that large finite f32 weights cannot overflow into a false alarm.
+            if !v.as_tensor().to_dtype(DType::F64)?.sum_all()?.to_scalar::<f64>()?.is_finite() {
+                return Ok(Some(name));
             }
         }
-        Ok(true)
+        Ok(None)
     }
 
     /// A copy of every parameter's current value, by name.

@@ -187,6 +187,9 @@ impl RunConfig {
             run_dir.join("model.safetensors")
         };
         store.load(&weights).with_context(|| format!("{}: cannot load the weights", weights.display()))?;
+        if let Some(name) = store.first_non_finite()? {
+            bail!("{}: tensor {name} holds non-finite values (NaN or infinity)", weights.display());
+        }
         Ok((model, store))
     }
 }

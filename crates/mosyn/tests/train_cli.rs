@@ -114,7 +114,10 @@ fn train_resume_eval_sample_predict() {
     let before = std::fs::read(split.join("config.json")).unwrap();
     let r = mosyn(&["train", "--steps", "40", "--lr", "0.1", "--out", s(&split), "--resume"]);
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("only --steps and --epochs") && err.contains("train.lr"), "{err}");
+    assert!(
+        !r.status.success() && err.contains("only --steps and --epochs") && err.contains("train.lr"),
+        "{err}"
+    );
     assert!(err.contains("0.1") && err.contains("0.003"), "{err}");
     assert_eq!(std::fs::read(split.join("config.json")).unwrap(), before, "config.json changed");
 
@@ -124,6 +127,26 @@ fn train_resume_eval_sample_predict() {
     let t = &e["test"];
     assert!(t["windows"].as_u64().unwrap() > 0);
     assert!(t["iwae"].as_f64().unwrap() >= t["sequence_elbo"].as_f64().unwrap() - 0.05, "{t}");
+
+    // A copy whose weights hold a NaN is refused before any work, naming the file and the tensor.
+    let poisoned = dir("poisoned");
+    std::fs::create_dir_all(&poisoned).unwrap();
+    std::fs::copy(straight.join("config.json"), poisoned.join("config.json")).unwrap();
+    let mut bytes = std::fs::read(straight.join("model.safetensors")).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let (name, info) = header.as_object().unwrap().iter().find(|(k, _)| *k != "__metadata__").unwrap();
+    let at = 8 + n + info["data_offsets"][0].as_u64().unwrap() as usize;
+    if info["dtype"] == "F64" {
+        bytes[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    } else {
+        bytes[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    }
+    std::fs::write(poisoned.join("model.safetensors"), bytes).unwrap();
+    let r = mosyn(&["eval", s(&poisoned), "--out", s(&poisoned.join("eval.json"))]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("model.safetensors") && err.contains(name.as_str()), "{err}");
+    assert!(!poisoned.join("eval.json").exists(), "eval.json written from non-finite weights");
 
     let samples = dir("samples");
     ok(&mosyn(&["sample", s(&straight), "--n", "2", "--frames", "40", "--out", s(&samples)]));

@@ -114,7 +114,8 @@ fn preset(model: &str, name: &str) -> Result<serde_json::Value> {
 /// A `--config` file.
 fn read_config_file(p: &Path) -> Result<RunConfig> {
     let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-    serde_json::from_str::<RunConfig>(&text).with_context(|| format!("{}: not a valid run configuration", p.display()))
+    serde_json::from_str::<RunConfig>(&text)
+        .with_context(|| format!("{}: not a valid run configuration", p.display()))
 }
 
 /// The run configuration from defaults, preset, config file and flags (in that order of precedence).
