@@ -76,7 +76,59 @@ impl SimpleBackend for Backend {
     }
 }
 
+/// A backend that only counts: every parameter is a zero-stride view of one zero (nothing is allocated), and
+/// asking for more than `limit` entries in all fails naming the parameter.
+struct Counter {
+    limit: usize,
+    /// Entries counted so far, and the names already counted.
+    seen: std::sync::Arc<std::sync::Mutex<(usize, std::collections::HashSet<String>)>>,
+}
+
+impl SimpleBackend for Counter {
+    fn get(&self, s: Shape, name: &str, _h: Init, dtype: DType, dev: &Device) -> Result<Tensor> {
+        let mut seen = self.seen.lock().map_err(|_| candle_core::Error::Msg("counter poisoned".into()))?;
+        if seen.1.insert(name.to_string()) {
+            let n = s.dims().iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+            let total = n.and_then(|n| seen.0.checked_add(n)).filter(|&t| t <= self.limit);
+            let Some(total) = total else {
+                candle_core::bail!(
+                    "the model asks for more than {} parameters (at {name}, shape {:?})",
+                    self.limit,
+                    s.dims()
+                );
+            };
+            seen.0 = total;
+        }
+        Tensor::zeros((), dtype, dev)?.broadcast_as(s)
+    }
+
+    fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> Result<Tensor> {
+        Err(candle_core::Error::CannotFindTensor { path: name.to_string() })
+    }
+
+    fn contains_tensor(&self, _name: &str) -> bool {
+        false
+    }
+}
+
 impl ParamStore {
+    /// How many parameters `build` creates through its `VarBuilder`, without allocating them (each comes back
+    /// as a zero-stride view of one zero; model constructors only create parameters, they do not compute with
+    /// them). Fails, naming the parameter, once the count passes `limit`: a configuration can be sized before
+    /// it is built, and a huge one refused instead of aborting on allocation.
+    pub fn count_within<T>(
+        limit: usize,
+        dtype: DType,
+        device: &Device,
+        build: impl FnOnce(VarBuilder<'static>) -> Result<T>,
+    ) -> Result<usize> {
+        let seen = std::sync::Arc::new(std::sync::Mutex::new((0, Default::default())));
+        let counter = Counter { limit, seen: seen.clone() };
+        build(VarBuilder::from_backend(Box::new(counter), dtype, device.clone()))?;
+        let seen = seen.lock().map_err(|_| candle_core::Error::Msg("counter poisoned".into()))?;
+        Ok(seen.0)
+    }
+
     /// An empty store; parameters created through [`ParamStore::var_builder`] are drawn from `seed`.
     pub fn new(seed: u64) -> Self {
         ParamStore { map: VarMap::new(), seed }
@@ -155,5 +207,31 @@ impl ParamStore {
     /// Overwrites the existing parameters with the values in a safetensors file (names and shapes must match).
     pub fn load(&mut self, path: &Path) -> Result<()> {
         self.map.load(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layers::{Activation, BandMlp};
+
+    /// The count equals the built store's, nothing is allocated for a configuration far past any memory, and
+    /// the limit names the parameter that passes it.
+    #[test]
+    fn parameters_are_counted_without_allocating() -> Result<()> {
+        let dev = Device::Cpu;
+        let build =
+            |w: usize| move |vb: VarBuilder<'static>| BandMlp::new(3, &[5, w, 4], Activation::Tanh, vb);
+        let counted = ParamStore::count_within(10_000, DType::F32, &dev, build(7))?;
+        let store = ParamStore::new(1);
+        build(7)(store.var_builder(DType::F32, &dev))?;
+        assert_eq!((counted, store.count()), (3 * (5 * 7 + 7 + 7 * 4 + 4), 3 * (5 * 7 + 7 + 7 * 4 + 4)));
+        // 10^11 hidden units: 1.5e12 entries in the first layer, refused before any allocation.
+        let err = ParamStore::count_within(50_000_000, DType::F32, &dev, build(100_000_000_000)).unwrap_err();
+        assert!(err.to_string().contains("l0.weight") && err.to_string().contains("50000000"), "{err}");
+        // Even a shape whose entry count overflows a usize is refused, not wrapped.
+        let err = ParamStore::count_within(usize::MAX, DType::F32, &dev, build(usize::MAX / 2)).unwrap_err();
+        assert!(err.to_string().contains("more than"), "{err}");
+        Ok(())
     }
 }

@@ -138,6 +138,10 @@ pub fn git_revision() -> String {
         .unwrap_or_default()
 }
 
+/// The most parameters a run's model may have unless `MOSYN_MAX_PARAMS` says otherwise (the paper-sized presets
+/// have a few million).
+pub const DEFAULT_MAX_PARAMS: usize = 50_000_000;
+
 impl RunConfig {
     /// Reads `RUN_DIR/config.json`.
     pub fn load(run_dir: &Path) -> Result<RunConfig> {
@@ -166,6 +170,24 @@ impl RunConfig {
             .with_context(|| format!("model_config for {}", self.model))
     }
 
+    /// Refuses a model configuration that asks for more parameters than `MOSYN_MAX_PARAMS` (default
+    /// [`DEFAULT_MAX_PARAMS`]), counted without allocating them; `file` is the configuration's file, for the
+    /// message.
+    pub fn check_size<M: BandElbo>(&self, cfg: &M::Config, dims: usize, file: &Path) -> Result<usize> {
+        let limit = match std::env::var("MOSYN_MAX_PARAMS") {
+            Ok(v) => v.parse().with_context(|| format!("MOSYN_MAX_PARAMS={v}: not a number"))?,
+            Err(_) => DEFAULT_MAX_PARAMS,
+        };
+        ParamStore::count_within(limit, self.dtype(), &Device::Cpu, |vb| M::new(cfg, &self.bands, dims, vb))
+            .with_context(|| {
+                format!(
+                    "{}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
+                    file.display(),
+                    self.model
+                )
+            })
+    }
+
     /// The run's model with its best validation weights (`model.safetensors`), or with `last`, the last
     /// checkpoint's (`checkpoint/model.safetensors`).
     pub fn load_model<M: BandElbo>(
@@ -174,13 +196,10 @@ impl RunConfig {
         dims: usize,
         last: bool,
     ) -> Result<(M, ParamStore)> {
+        let cfg = self.model_config::<M>()?;
+        self.check_size::<M>(&cfg, dims, &run_dir.join("config.json"))?;
         let mut store = ParamStore::new(self.train.seed);
-        let model = M::new(
-            &self.model_config::<M>()?,
-            &self.bands,
-            dims,
-            store.var_builder(self.dtype(), &Device::Cpu),
-        )?;
+        let model = M::new(&cfg, &self.bands, dims, store.var_builder(self.dtype(), &Device::Cpu))?;
         let weights = if last {
             run_dir.join("checkpoint/model.safetensors")
         } else {

@@ -148,6 +148,15 @@ fn train_resume_eval_sample_predict() {
     assert!(!r.status.success() && err.contains("model.safetensors") && err.contains(name.as_str()), "{err}");
     assert!(!poisoned.join("eval.json").exists(), "eval.json written from non-finite weights");
 
+    // A config asking for 10^11 hidden units is refused by its size, one line naming the file, not an abort.
+    let mut cfg = json(&straight.join("config.json"));
+    cfg["model_config"]["encoder_hidden"] = serde_json::json!(100_000_000_000u64);
+    std::fs::write(poisoned.join("config.json"), cfg.to_string()).unwrap();
+    let r = mosyn(&["eval", s(&poisoned), "--out", s(&poisoned.join("eval.json"))]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("config.json") && err.contains("MOSYN_MAX_PARAMS"), "{err}");
+
     let samples = dir("samples");
     ok(&mosyn(&["sample", s(&straight), "--n", "2", "--frames", "40", "--out", s(&samples)]));
     for i in 0..2 {

@@ -268,6 +268,12 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     c.bands.validate()?;
     let data = c.dataset(None)?;
     let td = train_data(&data, &c.bands)?;
+    let source = if a.resume {
+        a.out.join("config.json")
+    } else {
+        a.config.clone().unwrap_or_else(|| "the command line".into())
+    };
+    c.check_size::<M>(&model_cfg, td.dims(), &source)?;
     if let LrSchedule::Cosine { steps: 0, .. } = c.train.schedule {
         let total = c.train.steps.unwrap_or(c.train.epochs * td.train.len().div_ceil(c.train.batch_size));
         c.train.schedule = LrSchedule::Cosine { steps: total, min_factor: 0.05, warmup: 0 };
