@@ -239,15 +239,25 @@ fn resume_config(a: &Args) -> Result<RunConfig> {
     let mut c = saved.clone();
     c.train.steps = given.train.steps;
     c.train.epochs = given.train.epochs;
-    // What the flags may not change: everything but the length and the record of how the run was made.
-    given.train.steps = c.train.steps;
-    given.train.epochs = c.train.epochs;
+    // What the flags may not change: everything but the length and the record of how the run was made. A
+    // cosine schedule keeps the length it was made for.
+    if let (LrSchedule::Cosine { .. }, LrSchedule::Cosine { .. }) =
+        (&saved.train.schedule, &given.train.schedule)
+    {
+        given.train.schedule = saved.train.schedule.clone();
+    }
+    // A config file or preset names some model fields; the saved config has them all (defaults filled in).
+    if let (Some(had), Some(named)) = (saved.model_config.as_object(), given.model_config.as_object()) {
+        let mut merged = had.clone();
+        merged.extend(named.iter().map(|(k, v)| (k.clone(), v.clone())));
+        given.model_config = serde_json::Value::Object(merged);
+    }
     given.command.clone_from(&saved.command);
     given.git_revision.clone_from(&saved.git_revision);
     given.data_checksum.clone_from(&saved.data_checksum);
     given.version.clone_from(&saved.version);
     if let Some((field, was, now)) =
-        first_difference("", &serde_json::to_value(&saved)?, &serde_json::to_value(&given)?)
+        first_difference("", &serde_json::to_value(&c)?, &serde_json::to_value(&given)?)
     {
         bail!(
             "{}: with --resume only --steps and --epochs may change, but {field} would be {now} (the run has {was})",
