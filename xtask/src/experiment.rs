@@ -3,7 +3,6 @@
 //! `report.md`, `results.json` and the figures. Runs go in parallel, one thread each.
 
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -365,15 +364,16 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     let out =
         if out.is_absolute() { out } else { std::env::current_dir().map_err(|e| e.to_string())?.join(out) };
     std::fs::create_dir_all(out.join("runs")).map_err(|e| format!("{}: {e}", out.display()))?;
-    let tty = std::io::stderr().is_terminal();
-
-    // The binary, built once.
+    // The binary, built once (a first release build takes minutes: say so).
+    eprintln!("building mosyn (release) ...");
+    let built = Instant::now();
     let mut build = cargo();
     build.args(["build", "--release", "-p", "mosyn", "--quiet"]);
     let status = build.status().map_err(|e| format!("cargo build: {e}"))?;
     if !status.success() {
         return Err("building mosyn failed".into());
     }
+    eprintln!("built in {}", fmt_secs(built.elapsed().as_secs_f64()));
     let bin = root().join("target/release/mosyn");
 
     let mut runs = Vec::new();
@@ -443,17 +443,16 @@ pub fn experiment(o: &Options) -> Result<(), String> {
                         g.2 += 1;
                         let el = start.elapsed().as_secs_f64();
                         let eta = el / g.1 * (total_weight - g.1);
-                        if tty {
-                            eprintln!(
-                                "  [{}/{}] {} {} after {}; ETA {}",
-                                g.2,
-                                n_runs,
-                                r.id,
-                                if failed { "failed" } else { "done" },
-                                fmt_secs(el),
-                                fmt_secs(eta)
-                            );
-                        }
+                        // One line per finished run, on a terminal and in CI logs alike.
+                        eprintln!(
+                            "  [{}/{}] {} {} after {}; ETA {}",
+                            g.2,
+                            n_runs,
+                            r.id,
+                            if failed { "failed" } else { "done" },
+                            fmt_secs(el),
+                            fmt_secs(eta)
+                        );
                     }
                 }
             });
