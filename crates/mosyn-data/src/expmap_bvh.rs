@@ -14,7 +14,7 @@ pub const EXPMAP_BVH_ORDER: EulerOrder = EulerOrder::Zyx;
 
 /// Converts expmap rows (`values`: frames x (3 + 3 joints)) to BVH with the same world joint positions.
 ///
-/// The root gets 6 channels (positions `offset_0 + row[0..3]`, then `Zrotation Yrotation Xrotation`), every
+/// The root gets 6 channels (positions `offset_0 + row[0..3]` in the offsets' units, [`ExpmapSkeleton::root_position`], then `Zrotation Yrotation Xrotation`), every
 /// other joint 3 rotation channels. A leaf joint that is its parent's only child and whose rotation is constant
 /// in the data (the `*_end` joints of CMU) becomes that parent's `End Site`: its rotation moves nothing. Local
 /// rotations are `Rodrigues(r)^T` (see [`crate::fk::expmap_positions`]), as Euler angles in
@@ -78,8 +78,9 @@ pub fn expmap_to_bvh(skel: &ExpmapSkeleton, values: ArrayView2<'_, f64>, fps: f6
         let mut c = 0;
         for &j in &kept {
             if skel.parents[j].is_none() {
-                for k in 0..3 {
-                    out[[f, c]] = offsets[j][k] + values[[f, k]];
+                let row = values.row(f);
+                for v in skel.root_position(offsets, &[row[0], row[1], row[2]]) {
+                    out[[f, c]] = v;
                     c += 1;
                 }
             }

@@ -59,6 +59,11 @@ pub struct ExpmapSkeleton {
     pub parents: Vec<Option<usize>>,
     /// Bone offsets (millimetres for CMU), when known; forward kinematics needs them.
     pub offsets: Option<Vec<[f64; 3]>>,
+    /// The offsets' units per unit of a row's root position. The CMU offsets are the published bone vectors
+    /// times 70 while the rows' root positions are in the published units, so world positions (forward
+    /// kinematics, BVH) multiply the root's by 70; without it a walk covers 1/70 of its ground and planted
+    /// feet slide at walking speed. 1 for other layouts.
+    pub position_scale: f64,
     /// Joints whose rotation is exactly constant in the whole data set.
     pub constant_joints: Vec<usize>,
 }
@@ -68,6 +73,7 @@ struct SkeletonFile {
     joints: usize,
     parents: Vec<i64>,
     offsets: Vec<[f64; 3]>,
+    position_scale: f64,
     joints_constant_in_data: Vec<usize>,
 }
 
@@ -84,6 +90,7 @@ impl ExpmapSkeleton {
                 joint_names: CMU_NAMES.iter().map(|s| (*s).to_string()).collect(),
                 parents: f.parents.iter().map(|&p| usize::try_from(p).ok()).collect(),
                 offsets: Some(f.offsets),
+                position_scale: f.position_scale,
                 constant_joints: f.joints_constant_in_data,
             }
         })
@@ -105,6 +112,7 @@ impl ExpmapSkeleton {
             joint_names: (0..joints).map(|j| format!("joint{j}")).collect(),
             parents: vec![None; joints],
             offsets: None,
+            position_scale: 1.0,
             constant_joints: Vec::new(),
         })
     }
@@ -122,6 +130,12 @@ impl ExpmapSkeleton {
     /// Values per row: 3 + 3 * joints.
     pub fn width(&self) -> usize {
         3 + 3 * self.len()
+    }
+
+    /// The root joint's world position in a row (`offset_0 + position_scale * row[0..3]`), in the offsets'
+    /// units.
+    pub fn root_position(&self, offsets: &[[f64; 3]], row: &[f64]) -> [f64; 3] {
+        [0, 1, 2].map(|c| offsets[0][c] + self.position_scale * row[c])
     }
 
     /// The bone offsets, checking that rows of `width` values belong to this skeleton; `purpose` says what

@@ -77,7 +77,7 @@ pub fn bvh_positions(skeleton: &Skeleton, values: ArrayView2<'_, f64>) -> Array3
 }
 
 /// World positions `(frames, joints, 3)` of expmap rows, in the benchmark's `fkl` convention: the root at
-/// `offset_0 + row[0..3]`, and `R_i = Rodrigues(r_i)` used on row vectors (`xyz_i = offset_i R_parent +
+/// `offset_0 + row[0..3]` (times the skeleton's `position_scale`, which puts it in the offsets' units), and `R_i = Rodrigues(r_i)` used on row vectors (`xyz_i = offset_i R_parent +
 /// xyz_parent`, `R_i <- R_i R_parent`). That equals column-vector kinematics with local rotations `R_i^T`, which
 /// is what is computed here.
 ///
@@ -97,7 +97,7 @@ pub fn expmap_positions(skeleton: &ExpmapSkeleton, values: ArrayView2<'_, f64>) 
             let r = [row[3 + 3 * j], row[4 + 3 * j], row[5 + 3 * j]];
             local_r[j] = transpose(&expmap_to_matrix(r));
         }
-        local_t[0] = [offsets[0][0] + row[0], offsets[0][1] + row[1], offsets[0][2] + row[2]];
+        local_t[0] = skeleton.root_position(offsets, &[row[0], row[1], row[2]]);
         chain(&skeleton.parents, &local_r, &local_t, &mut world_r, &mut pos);
         for j in 0..n {
             for c in 0..3 {

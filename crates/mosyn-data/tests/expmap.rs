@@ -82,3 +82,35 @@ fn fk_keeps_bone_lengths_and_bvh_conversion_keeps_positions() {
         assert!(worst < 1e-8, "{name}: BVH positions differ by {worst}");
     }
 }
+
+/// The root's position is put in the offsets' units (the CMU offsets are the published bone vectors times 70):
+/// in the walking test take the body covers ground at a walker's pace and, at each frame, the stiller foot
+/// (the one on the ground) barely moves in the world. With the rows' root positions as they are, the body
+/// would walk on the spot and the planted foot slide backwards at walking speed.
+#[test]
+fn a_walk_covers_ground_and_its_planted_foot_stays_put() {
+    let path = common::fixtures().join("cmu/test/walking/walking_1.txt.gz");
+    let take = Take::read(&path, None).unwrap();
+    let p = take.positions().unwrap(); // (T, J, 3), +Y up
+    let names = take.layout.joint_names();
+    let joint = |n: &str| names.iter().position(|m| m == n).unwrap();
+    let (head, lfoot, rfoot) = (joint("head"), joint("lfoot"), joint("rfoot"));
+    let t = p.dim().0;
+    let mut height: Vec<f64> =
+        (1..t).map(|f| p[[f, head, 1]] - p[[f, lfoot, 1]].min(p[[f, rfoot, 1]])).collect();
+    height.sort_by(f64::total_cmp);
+    let body = height[height.len() / 2];
+    let horizontal = |a: usize, b: usize, j: usize| {
+        ((p[[b, j, 0]] - p[[a, j, 0]]).powi(2) + (p[[b, j, 2]] - p[[a, j, 2]]).powi(2)).sqrt()
+    };
+    // Frame 0 is a rest pose.
+    let seconds = (t - 2) as f64 / take.fps;
+    let pace = horizontal(1, t - 1, joint("root")) / seconds / body;
+    assert!((0.5..1.2).contains(&pace), "the walker covers {pace:.3} body heights per second");
+    let mut planted: Vec<f64> = (1..t - 1)
+        .map(|f| horizontal(f, f + 1, lfoot).min(horizontal(f, f + 1, rfoot)) * take.fps / body)
+        .collect();
+    planted.sort_by(f64::total_cmp);
+    let median = planted[planted.len() / 2];
+    assert!(median < 0.2 * pace, "the planted foot moves at {median:.3} body heights per second");
+}
