@@ -19,16 +19,27 @@ pub fn folder_checksum(dir: &Path) -> Result<String> {
         }
     }
     files.sort();
-    let mut h = 0xcbf2_9ce4_8422_2325_u64;
-    let mut feed = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = FNV_START;
     for f in &files {
-        feed(f.strip_prefix(dir).unwrap_or(f).to_string_lossy().as_bytes());
-        feed(&std::fs::read(f).map_err(|e| Error::io(f, e))?);
+        h = fnv1a64(h, f.strip_prefix(dir).unwrap_or(f).to_string_lossy().as_bytes());
+        h = fnv1a64(h, &std::fs::read(f).map_err(|e| Error::io(f, e))?);
     }
     Ok(format!("fnv1a64:{h:016x}"))
+}
+
+const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a (64 bit) of `bytes` continuing from the hash `h`.
+fn fnv1a64(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// FNV-1a (64 bit) of `bytes`, as `fnv1a64:<16 hex digits>` (a file's identity: a checkpoint records its
+/// files' so that a state is never resumed with another run's weights).
+pub fn bytes_checksum(bytes: &[u8]) -> String {
+    format!("fnv1a64:{:016x}", fnv1a64(FNV_START, bytes))
 }

@@ -38,7 +38,7 @@ mod text;
 
 pub use atomic::{replace_atomic, write_atomic, write_bytes_atomic};
 pub use bvh::{Bvh, Motion, Precision, parse_bvh, read_bvh, write_bvh};
-pub use checksum::folder_checksum;
+pub use checksum::{bytes_checksum, folder_checksum};
 pub use collection::{Collection, load_collection, split_by_take};
 pub use dataset::{Dataset, DatasetConfig, ModelTake, Split, WindowRef, window_starts};
 pub use error::{Error, Location, ParseError, Result};
@@ -51,6 +51,6 @@ pub use npy::{read_array3, read_matrix, write_array3, write_matrix};
 pub use repr::{Representation, decode, encode, feature_names, feature_width};
 pub use root::{Anchor, Heading, RootFrame, Vertical};
 pub use skeleton::{Channel, Joint, Skeleton};
-pub use table::write_csv;
+pub use table::{read_csv, write_csv};
 pub use take::{Layout, Take};
 pub use text::{read_bytes, read_text, text_from_bytes};
