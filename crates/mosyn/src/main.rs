@@ -2,6 +2,7 @@
 //! evaluate, sample and predict with banded generative models.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
+mod animate;
 mod cmd;
 mod input;
 mod plot;
@@ -44,6 +45,8 @@ enum Command {
     Predict(cmd::predict::Args),
     /// The CMU motion-prediction protocol: Euler-angle errors of the zero-velocity baseline and of a run.
     Benchmark(cmd::benchmark::Args),
+    /// An animated stick figure (GIF) of a take, or of two side by side in step.
+    Render(cmd::render::Args),
     /// The report of an experiment folder (`cargo xtask experiment`): report.md, results.json, figures.
     Report(cmd::report::Args),
 }
@@ -125,6 +128,7 @@ fn main() -> ExitCode {
         Command::Sample(a) => cmd::sample::run(&a),
         Command::Predict(a) => cmd::predict::run(&a),
         Command::Benchmark(a) => cmd::benchmark::run(&a),
+        Command::Render(a) => cmd::render::run(&a),
         Command::Report(a) => cmd::report::run(&a),
     };
     match result {

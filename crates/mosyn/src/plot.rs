@@ -13,7 +13,7 @@ use plotters::style::{FontStyle, register_font};
 /// The bundled font (DejaVu Sans Mono; its licence is in `assets/`), so figures need no system fonts.
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bundled font is a valid TTF; if registration ever failed, text would be missing, not wrong.

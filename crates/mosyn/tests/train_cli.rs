@@ -1,4 +1,5 @@
-//! `mosyn train / eval / sample / predict` end to end on the embedded CMU set with a tiny latent ODE: the run
+//! `mosyn train / eval / sample / predict` end to end on the embedded CMU set with a tiny latent ODE (with their
+//! animations, and `render` of a sample's CSV with its run): the run
 //! folder's files, a resume through the command line that logs what a straight run logs, BVH samples that parse
 //! with the training skeleton, and one-line errors for bad training options.
 #![allow(clippy::print_stdout)] // the skip notice
@@ -41,6 +42,16 @@ fn metrics(run: &Path) -> Vec<serde_json::Value> {
             v
         })
         .collect()
+}
+
+/// Frames in a GIF (decoded with the crate that wrote it).
+fn gif_frames(p: &Path) -> usize {
+    let mut d = gif::DecodeOptions::new().read_info(std::fs::File::open(p).unwrap()).unwrap();
+    let mut n = 0;
+    while d.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    n
 }
 
 const TINY: &str = r#"{"model_config": {"latent": 4, "encoder_hidden": 16, "ode_hidden": 16, "ode_layers": 1,
@@ -158,7 +169,24 @@ fn train_resume_eval_sample_predict() {
     assert!(err.contains("config.json") && err.contains("MOSYN_MAX_PARAMS"), "{err}");
 
     let samples = dir("samples");
-    ok(&mosyn(&["sample", s(&straight), "--n", "2", "--frames", "40", "--out", s(&samples)]));
+    ok(&mosyn(&["sample", s(&straight), "--n", "2", "--frames", "40", "--gif", "--out", s(&samples)]));
+    // The animation of a sample, and the same drawn by `render` from its CSV with the run's skeleton.
+    assert_eq!(gif_frames(&samples.join("sample_001.gif")), 40);
+    let rendered = samples.join("rendered.gif");
+    let title = "latent-ode x 3 bands: sample 0";
+    ok(&mosyn(&[
+        "render",
+        s(&samples.join("sample_000.csv")),
+        "--run",
+        s(&straight),
+        "--labels",
+        "sample 0",
+        "--title",
+        title,
+        "--out",
+        s(&rendered),
+    ]));
+    assert_eq!(std::fs::read(&rendered).unwrap(), std::fs::read(samples.join("sample_000.gif")).unwrap());
     for i in 0..2 {
         let bvh = mosyn_data::read_bvh(&samples.join(format!("sample_{i:03}.bvh"))).unwrap();
         assert_eq!(bvh.motion.frames(), 40);
@@ -219,11 +247,14 @@ fn train_resume_eval_sample_predict() {
         "8",
         "--samples",
         "2",
+        "--gif",
         "--out",
         s(&pred),
     ]));
     let p = mosyn_data::read_bvh(&pred.join("prediction_001.bvh")).unwrap();
     assert_eq!(p.motion.frames(), 24);
+    assert_eq!(gif_frames(&pred.join("prediction_001.gif")), 24);
+    assert_eq!(json(&pred.join("prediction.json"))["context"], 16);
     assert!(pred.join("ground_truth.bvh").exists() && pred.join("predictions.png").exists());
 }
 

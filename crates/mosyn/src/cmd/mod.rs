@@ -6,6 +6,7 @@ pub mod decompose;
 pub mod eval;
 pub mod inspect;
 pub mod predict;
+pub mod render;
 pub mod report;
 pub mod sample;
 pub mod train;

@@ -9,6 +9,7 @@ use mosyn_data::Take;
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use ndarray::{Axis, concatenate, s};
 
+use crate::animate::{Actor, View, animate};
 use crate::cmd::sample::{frames_of, plot_channels, write_motion};
 use crate::plot::{Figure, Panel, plot};
 use crate::run::{DrawArgs, RunConfig};
@@ -34,6 +35,10 @@ pub struct Args {
     /// First context frame (after downsampling).
     #[arg(long, default_value_t = 0)]
     pub start: usize,
+    /// Also write an animated stick figure of every prediction beside the ground truth, in step
+    /// (`prediction_NNN.gif`).
+    #[arg(long)]
+    pub gif: bool,
     /// Output, seed, noise, weights.
     #[command(flatten)]
     pub draw: DrawArgs,
@@ -66,13 +71,46 @@ fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         "ground truth (context + continuation)".to_string(),
         write_motion(&a.draw.out, "ground_truth", &data, fps, &truth)?,
     ));
+    let actor = |x: &ndarray::Array2<f64>, label: String, after: &str| -> Result<Actor> {
+        let take = data.to_skeleton_take(&label, fps, x.view())?;
+        let mut actor = Actor::of_take(&take, label, data.heading)?;
+        actor.after = Some((a.context, after.to_string()));
+        Ok(actor)
+    };
+    let truth_actor = if a.gif { Some(actor(&truth, "ground truth".into(), "what followed")?) } else { None };
     for (i, cont) in frames_of(&g, a.draw.noise, &mut ctx.rng)?.iter().enumerate() {
         let full = concatenate(Axis(0), &[ctx_frames, cont.view()])?;
+        let stem = format!("prediction_{i:03}");
         panels_data.push((
             format!("prediction {i} (context + {} predicted frames)", a.horizon),
-            write_motion(&a.draw.out, &format!("prediction_{i:03}"), &data, fps, &full)?,
+            write_motion(&a.draw.out, &stem, &data, fps, &full)?,
         ));
+        if let Some(truth) = &truth_actor {
+            let title = format!("{}: {} x {} bands, prediction {i}", take.name, c.model, c.bands.bands);
+            let actors = [truth.clone(), actor(&full, format!("prediction {i}"), "predicted")?];
+            animate(
+                &a.draw.out.join(format!("{stem}.gif")),
+                &title,
+                &actors,
+                &[View::Front, View::Side],
+                None,
+            )?;
+        }
     }
+    // What the files are, for the report's animations.
+    let record = serde_json::json!({
+        "input": a.input.display().to_string(),
+        "take": take.name,
+        "context": a.context,
+        "horizon": a.horizon,
+        "samples": a.samples,
+        "start": a.start,
+        "fps": fps,
+    });
+    mosyn_data::write_bytes_atomic(
+        &a.draw.out.join("prediction.json"),
+        serde_json::to_string_pretty(&record)?.as_bytes(),
+    )?;
     let channels = plot_channels(&data);
     let panels = panels_data.iter().map(|(cap, d)| Panel { caption: cap.clone(), data: d.view() }).collect();
     let title = format!("{}: {} context + {} predicted frames", take.name, a.context, a.horizon);

@@ -10,6 +10,7 @@ use mosyn_eval::body::{BodyJoints, BodyScale, BodyStats, FALLEN_DEGREES};
 use mosyn_train::{MotionStats, motion_stats, write_text_atomic};
 use ndarray::{Array2, Array3};
 
+use crate::animate::{Actor, View, animate};
 use crate::plot::{Figure, Panel, plot};
 use crate::run::{DrawArgs, RunConfig};
 use crate::with_model;
@@ -33,6 +34,9 @@ pub struct Args {
     /// (`motion_stats.json`'s `tail`): does the motion drift with time?
     #[arg(long)]
     pub tail: Option<usize>,
+    /// Also write an animated stick figure of every written sample (`sample_NNN.gif`, front and side views).
+    #[arg(long)]
+    pub gif: bool,
     /// Output, seed, noise, weights.
     #[command(flatten)]
     pub draw: DrawArgs,
@@ -96,7 +100,20 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let xs = if a.draw.noise { &draws } else { &means };
     let mut reps = Vec::new();
     for (i, x) in xs.iter().enumerate().take(a.write.unwrap_or(a.n)) {
-        reps.push(write_motion(&a.draw.out, &format!("sample_{i:03}"), &data, fps, x)?);
+        let stem = format!("sample_{i:03}");
+        reps.push(write_motion(&a.draw.out, &stem, &data, fps, x)?);
+        if a.gif {
+            let take = data.to_skeleton_take(&stem, fps, x.view())?;
+            let actor = Actor::of_take(&take, format!("sample {i}"), data.heading)?;
+            let title = format!("{} x {} bands: sample {i}", c.model, c.bands.bands);
+            animate(
+                &a.draw.out.join(format!("{stem}.gif")),
+                &title,
+                &[actor],
+                &[View::Front, View::Side],
+                None,
+            )?;
+        }
     }
     // Does it move like the data? Compare with all test windows of the same length (half-overlapping), or the
     // training windows without test takes.
