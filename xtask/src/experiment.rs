@@ -8,6 +8,7 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
+use crate::progress::{Progress, fmt_secs};
 use crate::{cargo, json_str, root};
 
 /// What a preset fixes.
@@ -169,16 +170,16 @@ fn cost(model: &str, bands: usize) -> f64 {
     m * (0.4 + 0.6 * bands as f64 / 3.0)
 }
 
-fn fmt_secs(s: f64) -> String {
-    let s = s.max(0.0).round() as u64;
-    if s >= 60 { format!("{}m{:02}s", s / 60, s % 60) } else { format!("{s}s") }
+/// The test take `<action>_1` of a CMU-layout data folder (the embedded set by default), for prediction
+/// figures and animations.
+fn test_take(data: Option<&Path>, action: &str) -> Option<PathBuf> {
+    let dir = data.map_or_else(|| root().join("fixtures/cmu"), Path::to_path_buf);
+    ["txt.gz", "txt"].iter().map(|e| dir.join(format!("test/{action}/{action}_1.{e}"))).find(|p| p.is_file())
 }
 
-/// The walking test take of a CMU-layout data folder (the embedded set by default), for prediction figures.
-fn walking_take(data: Option<&Path>) -> Option<PathBuf> {
-    let dir = data.map_or_else(|| root().join("fixtures/cmu"), Path::to_path_buf);
-    ["txt.gz", "txt"].iter().map(|e| dir.join(format!("test/walking/walking_1.{e}"))).find(|p| p.is_file())
-}
+/// The actions whose first test take the first seed's runs predict: walking (into `predict/`), and one more
+/// action for the report's animations (into `predict_<action>/`).
+const PREDICTED_ACTIONS: [(&str, &str); 2] = [("walking", "predict"), ("jumping", "predict_jumping")];
 
 /// The mosyn commands of one run, in order: train, eval, benchmark, sample, and for the first seed a prediction
 /// of a test take (its figure of ground truth and continuations).
@@ -221,7 +222,8 @@ fn commands(
         ("sample-short", sample(p.gen_short_frames, "samples_short")),
         ("sample-long", sample(p.gen_long_frames, "samples_long")),
     ];
-    if let Some(take) = walking_take(o.data.as_deref()).filter(|_| first_seed) {
+    for (action, folder) in PREDICTED_ACTIONS {
+        let Some(take) = test_take(o.data.as_deref(), action).filter(|_| first_seed) else { continue };
         let mut predict = s(&["predict", &d, "--input", &take.display().to_string()]);
         predict.extend(s(&[
             "--context",
@@ -231,9 +233,9 @@ fn commands(
             "--samples",
             "3",
             "--out",
-            &format!("{d}/predict"),
+            &format!("{d}/{folder}"),
         ]));
-        out.push(("predict", predict));
+        out.push((folder, predict));
     }
     out
 }
@@ -405,15 +407,16 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     );
     let start = Instant::now();
     let queue = Arc::new(Mutex::new(runs.clone().into_iter().rev().collect::<Vec<_>>()));
-    let done = Arc::new(Mutex::new((Vec::<Done>::new(), 0.0f64, 0usize)));
-    let n_runs = runs.len();
+    let done = Arc::new(Mutex::new(Vec::<Done>::new()));
+    let progress = Progress::new(runs.len(), total_weight);
     std::thread::scope(|scope| {
-        for _ in 0..jobs.min(n_runs) {
-            let (queue, done, bin, o, seeds) =
-                (Arc::clone(&queue), Arc::clone(&done), bin.clone(), o.clone(), seeds.clone());
+        for _ in 0..jobs.min(runs.len()) {
+            let (queue, done, bin, o, seeds, progress) =
+                (Arc::clone(&queue), Arc::clone(&done), bin.clone(), o.clone(), seeds.clone(), &progress);
             scope.spawn(move || {
                 loop {
                     let Some(r) = queue.lock().map(|mut q| q.pop()).ok().flatten() else { return };
+                    progress.started(&r.id);
                     let _ = std::fs::remove_dir_all(&r.dir);
                     let logs = r.dir.with_extension("logs");
                     let _ = std::fs::create_dir_all(&logs);
@@ -427,38 +430,25 @@ pub fn experiment(o: &Options) -> Result<(), String> {
                         d.run.clone_from(&r.id);
                         failed = !d.ok;
                         if failed {
-                            eprintln!(
+                            // At once, not at the end.
+                            progress.line(&format!(
                                 "  {} {step} FAILED ({}): see {}",
                                 r.id,
                                 d.command,
                                 logs.join(format!("{step}.log")).display()
-                            );
+                            ));
                         }
                         if let Ok(mut g) = done.lock() {
-                            g.0.push(d);
+                            g.push(d);
                         }
                     }
-                    if let Ok(mut g) = done.lock() {
-                        g.1 += r.weight;
-                        g.2 += 1;
-                        let el = start.elapsed().as_secs_f64();
-                        let eta = el / g.1 * (total_weight - g.1);
-                        // One line per finished run, on a terminal and in CI logs alike.
-                        eprintln!(
-                            "  [{}/{}] {} {} after {}; ETA {}",
-                            g.2,
-                            n_runs,
-                            r.id,
-                            if failed { "failed" } else { "done" },
-                            fmt_secs(el),
-                            fmt_secs(eta)
-                        );
-                    }
+                    progress.finished(&r.id, !failed, r.weight);
                 }
             });
         }
     });
-    let (done, _, _) =
+    progress.finish();
+    let done =
         Arc::try_unwrap(done).map_err(|_| "runs still held")?.into_inner().map_err(|e| e.to_string())?;
     // The report reads experiment.json, so it is written before and again after (with the report's own line).
     let report_args = vec!["report".to_string(), out.display().to_string()];

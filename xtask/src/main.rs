@@ -1,4 +1,5 @@
-//! `cargo xtask`: project automation with no dependencies beyond std and clap.
+//! `cargo xtask`: project automation with no dependencies beyond std, clap and indicatif (the experiment's
+//! progress bar).
 //!
 //! - `cargo xtask ci`: what CI runs — format check, clippy with warnings denied, the test suite, the smoke
 //!   experiment.
@@ -16,6 +17,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod epochs;
 mod experiment;
+mod progress;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "mosyn project automation")]

@@ -27,7 +27,7 @@ pub fn run(a: &Args) -> Result<()> {
         .with_context(|| format!("{}: cannot create figures/", a.dir.display()))?;
     let mut figs = figures::error_vs_horizon(&a.dir, &res)?;
     figs.extend(figures::decomposition(&a.dir, &runs, a.data.as_deref())?);
-    figs.extend(figures::filmstrips(&a.dir, &runs)?);
+    figs.extend(figures::stick_figures(&a.dir, &runs)?);
     figs.extend(figures::training_curves(&a.dir, &runs)?);
     write_text_atomic(&a.dir.join("results.json"), &serde_json::to_string_pretty(&res)?)?;
     let md = markdown::report(&res, &figs);

@@ -1,14 +1,15 @@
 //! The experiment's figures: prediction error against horizon, training curves per run, the band decomposition
-//! of one test take, and stick-figure filmstrips of ground truth, predictions and unconditional samples. Each
+//! of one test take, and stick figures (filmstrips and animations) of ground truth, predictions and unconditional samples. Each
 //! returns the figures it wrote as `(caption, path relative to the experiment folder)`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use mosyn_data::{Split, Take};
 use serde_json::Value;
 
 use super::RunFiles;
+use crate::animate::{Actor, View, animate};
 use crate::plot::{Chart, Figure, Series, band_panels, curves, filmstrip, plot};
 use crate::run::RunConfig;
 
@@ -143,9 +144,29 @@ pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Resu
     Ok(vec![("The band decomposition of a test take".into(), rel.into())])
 }
 
-/// Filmstrips of the first seed's runs: the prediction figure's ground truth and first continuation, and the
-/// first unconditional sample.
-pub fn filmstrips(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>> {
+/// The prediction folders of a run the experiment writes (`predict`: the walking test take; `predict_<action>`:
+/// another action's), in that order.
+fn prediction_dirs(run: &Path) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(run)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("predict_"))
+                && p.join("prediction.json").is_file()
+        })
+        .collect();
+    dirs.sort();
+    if run.join("predict").is_dir() {
+        dirs.insert(0, run.join("predict"));
+    }
+    dirs
+}
+
+/// Stick figures of the first seed's runs: a filmstrip of the walking prediction's ground truth and first
+/// continuation and of the first unconditional sample, then animations (GIF) of that sample and of every
+/// prediction folder's first continuation beside its ground truth, in step.
+pub fn stick_figures(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>> {
     let first_seed = runs.iter().map(|r| r.seed).min();
     let mut out = Vec::new();
     for r in runs.iter().filter(|r| Some(r.seed) == first_seed) {
@@ -171,11 +192,61 @@ pub fn filmstrips(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, String)>
         let rel = format!("figures/filmstrip_{}.png", r.id);
         filmstrip(&dir.join(&rel), &format!("{}: poses evenly spaced in time", r.id), &strips, &par, 8)?;
         out.push((format!("Stick figures: {}", r.id), rel));
+        out.extend(animations(dir, r)?);
         let traces = r.dir.join("predict/predictions.png");
         if traces.is_file() {
             let rel = format!("runs/{}/predict/predictions.png", r.id);
             out.push((format!("Joint-angle traces, ground truth and continuations: {}", r.id), rel));
         }
+    }
+    Ok(out)
+}
+
+/// A run's animations: its first unconditional sample, and each prediction folder's first continuation beside
+/// the ground truth (both start with the same context frames; the label turns to "predicted" where the model
+/// takes over).
+fn animations(dir: &Path, r: &RunFiles) -> Result<Vec<(String, String)>> {
+    let views = [View::Front, View::Side];
+    let mut out = Vec::new();
+    let sample = r.dir.join("samples/sample_000.bvh");
+    if sample.is_file() {
+        let take = Take::read(&sample, None)?;
+        let rel = format!("figures/sample_{}.gif", r.id);
+        let actor = Actor::of_take(&take, "sample 1 (means)", None)?;
+        animate(&dir.join(&rel), &format!("{}: an unconditional sample", r.id), &[actor], &views, None)?;
+        out.push((format!("Animated: an unconditional sample of {}", r.id), rel));
+    }
+    for p in prediction_dirs(&r.dir) {
+        let (truth, pred) = (p.join("ground_truth.bvh"), p.join("prediction_000.bvh"));
+        if !(truth.is_file() && pred.is_file()) {
+            continue;
+        }
+        let info = p.join("prediction.json");
+        let record: Option<Value> =
+            std::fs::read_to_string(&info).ok().and_then(|t| serde_json::from_str(&t).ok());
+        let context = record.as_ref().and_then(|v| v["context"].as_u64()).map(|c| c as usize);
+        let name = record
+            .as_ref()
+            .and_then(|v| v["take"].as_str().map(str::to_string))
+            .unwrap_or_else(|| "a test take".into());
+        let mut actors = Vec::new();
+        for (file, label, after) in
+            [(&truth, "ground truth", "what followed"), (&pred, "prediction 1", "predicted")]
+        {
+            let mut a = Actor::of_take(&Take::read(file, None)?, label, None)?;
+            a.after = context.map(|c| (c, after.to_string()));
+            actors.push(a);
+        }
+        let tag = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let rel = format!("figures/{tag}_{}.gif", r.id);
+        animate(
+            &dir.join(&rel),
+            &format!("{}: {name}, prediction 1 and the truth", r.id),
+            &actors,
+            &views,
+            None,
+        )?;
+        out.push((format!("Animated: {name} predicted by {} beside the ground truth", r.id), rel));
     }
     Ok(out)
 }
