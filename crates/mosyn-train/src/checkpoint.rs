@@ -36,6 +36,13 @@ pub struct TrainState {
     pub epoch_loss_count: usize,
     /// The optimiser's step count.
     pub optimizer_steps: u64,
+    /// The checksum of the checkpoint's `model.safetensors` ([`mosyn_data::bytes_checksum`]), checked when it
+    /// is loaded (absent in checkpoints written before it: not checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_checksum: Option<String>,
+    /// The same of `optimizer.safetensors`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimizer_checksum: Option<String>,
 }
 
 impl Default for TrainState {
@@ -52,6 +59,8 @@ impl Default for TrainState {
             epoch_loss_sum: 0.0,
             epoch_loss_count: 0,
             optimizer_steps: 0,
+            weights_checksum: None,
+            optimizer_checksum: None,
         }
     }
 }
@@ -96,7 +105,15 @@ pub fn save_checkpoint(
     let opt_state: HashMap<String, Tensor> = opt.state.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     let moments = tmp.join("optimizer.safetensors");
     candle_core::safetensors::save(&opt_state, &moments).map_err(|e| Error::file(&moments, e))?;
-    let state = TrainState { optimizer_steps: opt.steps, ..state.clone() };
+    let sum = |p: &Path| -> Result<String> {
+        Ok(mosyn_data::bytes_checksum(&std::fs::read(p).map_err(|e| Error::file(p, e))?))
+    };
+    let state = TrainState {
+        optimizer_steps: opt.steps,
+        weights_checksum: Some(sum(&weights)?),
+        optimizer_checksum: Some(sum(&moments)?),
+        ..state.clone()
+    };
     write_json(&tmp.join("state.json"), &state)?;
     write_json(&tmp.join("config.json"), config)?;
     let old = dir.with_extension(format!("old-{pid}"));
@@ -109,26 +126,82 @@ pub fn save_checkpoint(
 }
 
 /// Reads a checkpoint folder into `store` and `opt`; returns the trainer state and the stored configuration.
+///
+/// Nothing is trusted: `state.json` must parse and name the checksums of the two weight files beside it (when
+/// it has them: a checkpoint from another run, or half of one, is refused); the weights must be the model's
+/// names and shapes and finite; every optimiser tensor must be the state of one of the model's parameters
+/// (`m.`, `v.` or `buf.` and its name), of its shape and dtype, and finite. Each failure names the file.
 pub fn load_checkpoint(
     dir: &Path,
     store: &mut ParamStore,
     opt: &mut Optimizer,
     device: &Device,
 ) -> Result<(TrainState, serde_json::Value)> {
-    let weights = dir.join("model.safetensors");
-    store.load(&weights).map_err(|e| Error::file(&weights, e))?;
-    let moments = dir.join("optimizer.safetensors");
-    let tensors = candle_core::safetensors::load(&moments, device).map_err(|e| Error::file(&moments, e))?;
-    opt.state = tensors.into_iter().collect();
     let read = |name: &str| -> Result<String> {
         let path = dir.join(name);
         std::fs::read_to_string(&path).map_err(|e| Error::file(&path, e))
     };
+    let state_path = dir.join("state.json");
     let state: TrainState =
-        serde_json::from_str(&read("state.json")?).map_err(|e| Error::file(&dir.join("state.json"), e))?;
-    opt.steps = state.optimizer_steps;
+        serde_json::from_str(&read("state.json")?).map_err(|e| Error::file(&state_path, e))?;
     let config =
         serde_json::from_str(&read("config.json")?).map_err(|e| Error::file(&dir.join("config.json"), e))?;
+    let check = |path: &Path, want: &Option<String>| -> Result<()> {
+        let Some(want) = want else { return Ok(()) };
+        let got = mosyn_data::bytes_checksum(&std::fs::read(path).map_err(|e| Error::file(path, e))?);
+        if &got != want {
+            return Err(Error::file(
+                path,
+                format!(
+                    "its checksum {got} is not the {want} that {} recorded (a file from another checkpoint?)",
+                    state_path.display()
+                ),
+            ));
+        }
+        Ok(())
+    };
+    let weights = dir.join("model.safetensors");
+    let moments = dir.join("optimizer.safetensors");
+    check(&weights, &state.weights_checksum)?;
+    check(&moments, &state.optimizer_checksum)?;
+    store.load(&weights).map_err(|e| Error::file(&weights, e))?;
+    if let Some(name) = store.first_non_finite()? {
+        return Err(Error::file(&weights, format!("tensor {name} holds non-finite values")));
+    }
+    let tensors = candle_core::safetensors::load(&moments, device).map_err(|e| Error::file(&moments, e))?;
+    for (key, t) in &tensors {
+        let param = ["m.", "v.", "buf."].iter().find_map(|p| key.strip_prefix(p));
+        let Some(var) = param.and_then(|n| store.get(n)) else {
+            return Err(Error::file(
+                &moments,
+                format!("tensor {key} is not the state of a parameter of the model"),
+            ));
+        };
+        let p = var.as_tensor();
+        if t.dims() != p.dims() || t.dtype() != p.dtype() {
+            return Err(Error::file(
+                &moments,
+                format!(
+                    "tensor {key} is {:?} {:?}, its parameter {:?} {:?}",
+                    t.dtype(),
+                    t.dims(),
+                    p.dtype(),
+                    p.dims()
+                ),
+            ));
+        }
+        let finite = t
+            .to_dtype(candle_core::DType::F64)?
+            .flatten_all()?
+            .to_vec1::<f64>()?
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(Error::file(&moments, format!("tensor {key} holds non-finite values")));
+        }
+    }
+    opt.state = tensors.into_iter().collect();
+    opt.steps = state.optimizer_steps;
     Ok((state, config))
 }
 

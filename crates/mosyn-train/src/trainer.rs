@@ -110,6 +110,26 @@ impl<M: BandElbo> Trainer<M> {
         let mut t = Trainer::new(model_config, data, config, Some(run_dir), run_config)?;
         let (state, _) =
             load_checkpoint(&run_dir.join("checkpoint"), &mut t.store, &mut t.optimizer, &t.device)?;
+        // The counters must describe a run of this data and batch size: every batch is one step, every step not
+        // skipped one optimiser step.
+        let nb = t.batches_per_epoch();
+        let consistent = state.batch <= nb
+            && state.epoch.checked_mul(nb).and_then(|e| e.checked_add(state.batch)) == Some(state.step)
+            && state.nonfinite_total <= state.step
+            && state.optimizer_steps == (state.step - state.nonfinite_total) as u64
+            && state.nonfinite_in_row <= state.nonfinite_total
+            && state.lr_scale > 0.0
+            && state.lr_scale <= 1.0;
+        if !consistent {
+            return Err(Error::file(
+                &run_dir.join("checkpoint/state.json"),
+                format!(
+                    "step {}, epoch {}, batch {}, {} optimiser steps and {} skipped steps do not describe a run of \
+                     {nb} batches an epoch",
+                    state.step, state.epoch, state.batch, state.optimizer_steps, state.nonfinite_total
+                ),
+            ));
+        }
         t.state = state;
         let metrics = run_dir.join("metrics.jsonl");
         if let Ok(text) = std::fs::read_to_string(&metrics) {

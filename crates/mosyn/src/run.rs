@@ -142,14 +142,47 @@ pub fn git_revision() -> String {
 /// have a few million).
 pub const DEFAULT_MAX_PARAMS: usize = 50_000_000;
 
+/// The most frames one training step may hold unless `MOSYN_MAX_STEP_FRAMES` says otherwise (the presets hold
+/// 2,048 to 19,200).
+pub const DEFAULT_MAX_STEP_FRAMES: usize = 1_000_000;
+
+/// A limit from the environment variable `name`, or `default`.
+fn env_limit(name: &str, default: usize) -> Result<usize> {
+    match std::env::var(name) {
+        Ok(v) => v.parse().with_context(|| format!("{name}={v}: not a number")),
+        Err(_) => Ok(default),
+    }
+}
+
 impl RunConfig {
     /// Reads `RUN_DIR/config.json`.
     pub fn load(run_dir: &Path) -> Result<RunConfig> {
         let path = run_dir.join("config.json");
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{}: cannot read (is this a run folder?)", path.display()))?;
-        serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a mosyn run configuration", path.display()))
+        let c: RunConfig = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a mosyn run configuration", path.display()))?;
+        c.check(&path.display().to_string())?;
+        Ok(c)
+    }
+
+    /// Checks a configuration before any work (`source` names where it came from, for the message): the
+    /// training settings and the decomposition validate, and one training step holds at most
+    /// `MOSYN_MAX_STEP_FRAMES` frames (default [`DEFAULT_MAX_STEP_FRAMES`]), `batch_size x window`, so that a
+    /// step's memory is bounded as the parameter count is ([`RunConfig::check_size`]).
+    pub fn check(&self, source: &str) -> Result<()> {
+        self.train.validate().map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+        self.bands.validate().map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+        let limit = env_limit("MOSYN_MAX_STEP_FRAMES", DEFAULT_MAX_STEP_FRAMES)?;
+        let (b, w) = (self.train.batch_size, self.dataset.window);
+        match b.checked_mul(w) {
+            Some(f) if f <= limit => Ok(()),
+            f => bail!(
+                "{source}: a training step of batch_size {b} x window {w} = {} frames is over the limit of {limit} \
+                 (raise it with MOSYN_MAX_STEP_FRAMES=N)",
+                f.map_or_else(|| "more than 2^64".to_string(), |f| f.to_string())
+            ),
+        }
     }
 
     /// The dataset (rebuilt from the data folder, or `data` instead).
@@ -173,16 +206,12 @@ impl RunConfig {
     /// Refuses a model configuration that asks for more parameters than `MOSYN_MAX_PARAMS` (default
     /// [`DEFAULT_MAX_PARAMS`]), counted without allocating them; `file` is the configuration's file, for the
     /// message.
-    pub fn check_size<M: BandElbo>(&self, cfg: &M::Config, dims: usize, file: &Path) -> Result<usize> {
-        let limit = match std::env::var("MOSYN_MAX_PARAMS") {
-            Ok(v) => v.parse().with_context(|| format!("MOSYN_MAX_PARAMS={v}: not a number"))?,
-            Err(_) => DEFAULT_MAX_PARAMS,
-        };
+    pub fn check_size<M: BandElbo>(&self, cfg: &M::Config, dims: usize, source: &str) -> Result<usize> {
+        let limit = env_limit("MOSYN_MAX_PARAMS", DEFAULT_MAX_PARAMS)?;
         ParamStore::count_within(limit, self.dtype(), &Device::Cpu, |vb| M::new(cfg, &self.bands, dims, vb))
             .with_context(|| {
                 format!(
-                    "{}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
-                    file.display(),
+                    "{source}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
                     self.model
                 )
             })
@@ -196,8 +225,9 @@ impl RunConfig {
         dims: usize,
         last: bool,
     ) -> Result<(M, ParamStore)> {
-        let cfg = self.model_config::<M>()?;
-        self.check_size::<M>(&cfg, dims, &run_dir.join("config.json"))?;
+        let file = run_dir.join("config.json").display().to_string();
+        let cfg = self.model_config::<M>().context(file.clone())?;
+        self.check_size::<M>(&cfg, dims, &file)?;
         let mut store = ParamStore::new(self.train.seed);
         let model = M::new(&cfg, &self.bands, dims, store.var_builder(self.dtype(), &Device::Cpu))?;
         let weights = if last {

@@ -274,15 +274,16 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     }
     let model_cfg: M::Config = c.model_config::<M>()?;
     c.model_config = serde_json::to_value(&model_cfg)?;
+    let source = if a.resume {
+        a.out.join("config.json").display().to_string()
+    } else {
+        a.config.as_ref().map_or_else(|| "the command line".into(), |p| p.display().to_string())
+    };
     c.train.validate().map_err(anyhow::Error::msg)?;
     c.bands.validate()?;
+    c.check(&source)?;
     let data = c.dataset(None)?;
     let td = train_data(&data, &c.bands)?;
-    let source = if a.resume {
-        a.out.join("config.json")
-    } else {
-        a.config.clone().unwrap_or_else(|| "the command line".into())
-    };
     c.check_size::<M>(&model_cfg, td.dims(), &source)?;
     if let LrSchedule::Cosine { steps: 0, .. } = c.train.schedule {
         let total = c.train.steps.unwrap_or(c.train.epochs * td.train.len().div_ceil(c.train.batch_size));
@@ -290,7 +291,8 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let run_json = serde_json::to_value(&c)?;
-    eprintln!(
+    // Said once the run (and, resuming, its checkpoint) has loaded, so a refused run prints one line.
+    let about = format!(
         "mosyn train: {} x {} bands on {} ({} train / {} valid windows of {} frames, {} dims at {:.1} fps) -> {}",
         c.model,
         c.bands.bands,
@@ -310,6 +312,7 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     };
     // Only once the run (and, resuming, its checkpoint) has loaded: a failed resume leaves config.json as it was.
     write_text_atomic(&a.out.join("config.json"), &text)?;
+    eprintln!("{about}");
     let mut progress = Progress::new();
     let result = trainer.run(&mut progress);
     progress.finish();
