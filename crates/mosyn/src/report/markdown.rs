@@ -598,7 +598,9 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         out,
         "Every run's samples are in `runs/<run>/samples/` (the short ones in `samples_short/`; the first {} of \
          each as files) as BVH (they open in Blender: `scripts/blender_check.py`) and CSV, with `samples.png`; \
-         predictions of the walking test take are in `runs/<run>/predict/` (first seed).\n",
+         predictions of the walking test take are in `runs/<run>/predict/` and of the jumping one in \
+         `runs/<run>/predict_jumping/` (first seed). The figures below animate each first seed's first sample \
+         and its first prediction of both takes beside the ground truth (`mosyn render` draws any of the files).\n",
         s["gen_write"].as_u64().map_or("—".to_string(), |w| w.to_string())
     );
 
