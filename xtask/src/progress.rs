@@ -2,7 +2,7 @@
 //! where stderr is a terminal and as one line per finished run otherwise (CI logs).
 
 use std::io::IsTerminal;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -13,19 +13,33 @@ pub fn fmt_secs(s: f64) -> String {
     if s >= 60 { format!("{}m{:02}s", s / 60, s % 60) } else { format!("{s}s") }
 }
 
+#[derive(Default)]
 struct State {
     running: Vec<String>,
     done: usize,
     failed: usize,
     /// The cost of the finished runs (the estimate's unit).
     weight_done: f64,
+    /// Seconds from the start to the last finished run.
+    finished_at: Option<f64>,
+}
+
+/// The time left: the elapsed time per unit of finished cost times the cost still to run, less the time since
+/// the last run finished.
+fn eta(s: &State, start: Instant, total_weight: f64) -> String {
+    if s.weight_done <= 0.0 {
+        return "estimating".into();
+    }
+    let at = s.finished_at.unwrap_or(0.0);
+    let left = at / s.weight_done * (total_weight - s.weight_done).max(0.0);
+    fmt_secs(left - (start.elapsed().as_secs_f64() - at))
 }
 
 /// Progress over `total` runs whose costs add up to `total_weight`; the time left is the elapsed time per unit
 /// of finished cost times the cost still to run.
 pub struct Progress {
     bar: Option<ProgressBar>,
-    state: Mutex<State>,
+    state: Arc<Mutex<State>>,
     total: usize,
     total_weight: f64,
     start: Instant,
@@ -34,46 +48,57 @@ pub struct Progress {
 impl Progress {
     /// A bar on a terminal, plain lines elsewhere.
     pub fn new(total: usize, total_weight: f64) -> Progress {
+        let state = Arc::new(Mutex::new(State::default()));
+        let start = Instant::now();
         let bar = std::io::stderr().is_terminal().then(|| {
             let b = ProgressBar::new(total as u64);
-            let style = ProgressStyle::with_template("  [{bar:30}] {pos}/{len} runs, {elapsed} {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> ");
+            // The time left, counted down between finished runs (the bar redraws every second).
+            let shared = Arc::clone(&state);
+            let left = move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let text = shared.lock().map_or_else(|_| "?".into(), |s| eta(&s, start, total_weight));
+                let _ = w.write_str(&text);
+            };
+            let style = ProgressStyle::with_template(
+                "  [{bar:30}] {pos}/{len} runs, {elapsed_precise}, ETA {left} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .with_key("left", left)
+            .progress_chars("=> ");
             b.set_style(style);
             b.enable_steady_tick(Duration::from_secs(1));
             b
         });
-        Progress {
-            bar,
-            state: Mutex::new(State { running: Vec::new(), done: 0, failed: 0, weight_done: 0.0 }),
-            total,
-            total_weight,
-            start: Instant::now(),
-        }
+        Progress { bar, state, total, total_weight, start }
     }
 
     fn eta(&self, s: &State) -> String {
-        if s.weight_done <= 0.0 {
-            return "estimating".into();
-        }
-        let el = self.start.elapsed().as_secs_f64();
-        fmt_secs(el / s.weight_done * (self.total_weight - s.weight_done).max(0.0))
+        eta(s, self.start, self.total_weight)
     }
 
-    fn refresh(&self, s: &State) {
+    /// Shows `s` on the bar. Called without the state's lock held: drawing the bar reads it (the time left).
+    fn refresh(&self, (done, message): (usize, String)) {
         if let Some(b) = &self.bar {
-            b.set_position(s.done as u64);
-            let failed = if s.failed > 0 { format!(", {} failed", s.failed) } else { String::new() };
-            b.set_message(format!("ETA {}{failed}; running: {}", self.eta(s), s.running.join(", ")));
+            b.set_position(done as u64);
+            b.set_message(message);
         }
+    }
+
+    /// What the bar shows of `s`.
+    fn view(s: &State) -> (usize, String) {
+        let failed = if s.failed > 0 { format!("{} failed; ", s.failed) } else { String::new() };
+        (s.done, format!("{failed}running: {}", s.running.join(", ")))
     }
 
     /// A run has started.
     pub fn started(&self, id: &str) {
-        if let Ok(mut s) = self.state.lock() {
-            s.running.push(id.to_string());
-            self.refresh(&s);
-        }
+        let view = match self.state.lock() {
+            Ok(mut s) => {
+                s.running.push(id.to_string());
+                Self::view(&s)
+            }
+            Err(_) => return,
+        };
+        self.refresh(view);
     }
 
     /// A line above the bar (or on its own): a failure as it happens.
@@ -91,8 +116,11 @@ impl Progress {
         s.done += 1;
         s.failed += usize::from(!ok);
         s.weight_done += weight;
+        s.finished_at = Some(self.start.elapsed().as_secs_f64());
         if self.bar.is_some() {
-            self.refresh(&s);
+            let view = Self::view(&s);
+            drop(s);
+            self.refresh(view);
         } else {
             eprintln!(
                 "  [{}/{}] {id} {} after {}; ETA {}",
