@@ -162,12 +162,14 @@ struct Done {
 }
 
 fn cost(model: &str, bands: usize) -> f64 {
+    // All of a run's commands in the quick preset at bb1c9a6 (mean seconds per run over 3 seeds): latent ODE 85 / 204
+    // (1 / 3 bands), VRNN 48 / 119, STORN 43 / 115.
     let m = match model {
-        "latent-ode" => 3.0,
-        "vrnn" => 1.3,
+        "latent-ode" => 2.0,
+        "vrnn" => 1.1,
         _ => 1.0,
     };
-    m * (0.4 + 0.6 * bands as f64 / 3.0)
+    m * (0.1 + 0.3 * bands as f64)
 }
 
 /// The test take `<action>_1` of a CMU-layout data folder (the embedded set by default), for prediction
@@ -406,7 +408,11 @@ pub fn experiment(o: &Options) -> Result<(), String> {
         out.display()
     );
     let start = Instant::now();
-    let queue = Arc::new(Mutex::new(runs.clone().into_iter().rev().collect::<Vec<_>>()));
+    // The costliest runs first (longest-processing-time order): the last runs to finish are short, so the
+    // workers end together. With the quick preset's measured run times, 961 s of wall time become 939.
+    let mut order = runs.clone();
+    order.sort_by(|a, b| a.weight.total_cmp(&b.weight)); // popped from the end
+    let queue = Arc::new(Mutex::new(order));
     let done = Arc::new(Mutex::new(Vec::<Done>::new()));
     let progress = Progress::new(runs.len(), total_weight);
     std::thread::scope(|scope| {
