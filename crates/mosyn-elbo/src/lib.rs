@@ -29,7 +29,7 @@ pub use batch::BandBatch;
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };
-pub use params::ParamStore;
+pub use params::{ModelSize, ParamStore};
 pub use rng::SeededRng;
 pub use terms::{ElboTerms, ElboValues};
 pub use {candle_core, candle_nn};

@@ -80,8 +80,19 @@ impl SimpleBackend for Backend {
 /// asking for more than `limit` entries in all fails naming the parameter.
 struct Counter {
     limit: usize,
-    /// Entries counted so far, and the names already counted.
-    seen: std::sync::Arc<std::sync::Mutex<(usize, std::collections::HashSet<String>)>>,
+    /// Entries counted so far, the names already counted, and the activations per frame so far.
+    seen: std::sync::Arc<std::sync::Mutex<(usize, std::collections::HashSet<String>, usize)>>,
+}
+
+/// What a model configuration asks for, counted before it is built ([`ParamStore::size_within`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelSize {
+    /// Parameter entries.
+    pub params: usize,
+    /// An estimate of the values one frame of a batch passes through: per parameter, its entries over its
+    /// input width (a `(K, in, out)` layer's `K x out` outputs, a bias's entries), summed. One training step
+    /// holds about `frames x activations_per_frame` values for its backward pass.
+    pub activations_per_frame: usize,
 }
 
 impl SimpleBackend for Counter {
@@ -98,6 +109,12 @@ impl SimpleBackend for Counter {
                 );
             };
             seen.0 = total;
+            let dims = s.dims();
+            let per_frame = match dims.len() {
+                0 | 1 => n.unwrap_or(usize::MAX),
+                r => n.unwrap_or(usize::MAX) / dims[r - 2].max(1),
+            };
+            seen.2 = seen.2.saturating_add(per_frame);
         }
         Tensor::zeros((), dtype, dev)?.broadcast_as(s)
     }
@@ -122,11 +139,21 @@ impl ParamStore {
         device: &Device,
         build: impl FnOnce(VarBuilder<'static>) -> Result<T>,
     ) -> Result<usize> {
-        let seen = std::sync::Arc::new(std::sync::Mutex::new((0, Default::default())));
+        Ok(Self::size_within(limit, dtype, device, build)?.params)
+    }
+
+    /// [`ParamStore::count_within`], with the activations per frame of a batch as well.
+    pub fn size_within<T>(
+        limit: usize,
+        dtype: DType,
+        device: &Device,
+        build: impl FnOnce(VarBuilder<'static>) -> Result<T>,
+    ) -> Result<ModelSize> {
+        let seen = std::sync::Arc::new(std::sync::Mutex::new((0, Default::default(), 0)));
         let counter = Counter { limit, seen: seen.clone() };
         build(VarBuilder::from_backend(Box::new(counter), dtype, device.clone()))?;
         let seen = seen.lock().map_err(|_| candle_core::Error::Msg("counter poisoned".into()))?;
-        Ok(seen.0)
+        Ok(ModelSize { params: seen.0, activations_per_frame: seen.2 })
     }
 
     /// An empty store; parameters created through [`ParamStore::var_builder`] are drawn from `seed`.
@@ -226,6 +253,9 @@ mod tests {
         let store = ParamStore::new(1);
         build(7)(store.var_builder(DType::F32, &dev))?;
         assert_eq!((counted, store.count()), (3 * (5 * 7 + 7 + 7 * 4 + 4), 3 * (5 * 7 + 7 + 7 * 4 + 4)));
+        // Three bands' outputs of both layers, weights and biases: 3 x (7 + 7 + 4 + 4) values a frame.
+        let size = ParamStore::size_within(10_000, DType::F32, &dev, build(7))?;
+        assert_eq!(size, ModelSize { params: counted, activations_per_frame: 3 * (7 + 7 + 4 + 4) });
         // 10^11 hidden units: 1.5e12 entries in the first layer, refused before any allocation.
         let err = ParamStore::count_within(50_000_000, DType::F32, &dev, build(100_000_000_000)).unwrap_err();
         assert!(err.to_string().contains("l0.weight") && err.to_string().contains("50000000"), "{err}");

@@ -146,6 +146,12 @@ pub const DEFAULT_MAX_PARAMS: usize = 50_000_000;
 /// 2,048 to 19,200).
 pub const DEFAULT_MAX_STEP_FRAMES: usize = 1_000_000;
 
+/// The most bytes one training step's activations may take unless `MOSYN_MAX_STEP_BYTES` says otherwise (the
+/// presets estimate 30 to 400 MiB).
+pub const DEFAULT_MAX_STEP_BYTES: usize = 8 << 30;
+
+const GIB: f64 = (1u64 << 30) as f64;
+
 /// A limit from the environment variable `name`, or `default`.
 fn env_limit(name: &str, default: usize) -> Result<usize> {
     match std::env::var(name) {
@@ -206,15 +212,38 @@ impl RunConfig {
     /// Refuses a model configuration that asks for more parameters than `MOSYN_MAX_PARAMS` (default
     /// [`DEFAULT_MAX_PARAMS`]), counted without allocating them; `file` is the configuration's file, for the
     /// message.
+    ///
+    /// The memory one training step needs is bounded as well: `batch_size x window` frames, each through the
+    /// model's activations per frame ([`mosyn_elbo::ModelSize`]), kept for the backward pass (twice: values
+    /// and gradients), at most `MOSYN_MAX_STEP_BYTES` (default [`DEFAULT_MAX_STEP_BYTES`]).
     pub fn check_size<M: BandElbo>(&self, cfg: &M::Config, dims: usize, source: &str) -> Result<usize> {
         let limit = env_limit("MOSYN_MAX_PARAMS", DEFAULT_MAX_PARAMS)?;
-        ParamStore::count_within(limit, self.dtype(), &Device::Cpu, |vb| M::new(cfg, &self.bands, dims, vb))
-            .with_context(|| {
-                format!(
-                    "{source}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
-                    self.model
-                )
-            })
+        let size = ParamStore::size_within(limit, self.dtype(), &Device::Cpu, |vb| {
+            M::new(cfg, &self.bands, dims, vb)
+        })
+        .with_context(|| {
+            format!(
+                "{source}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
+                self.model
+            )
+        })?;
+        let frames = self.train.batch_size.saturating_mul(self.dataset.window);
+        let bytes = frames
+            .saturating_mul(size.activations_per_frame)
+            .saturating_mul(self.dtype().size_in_bytes())
+            .saturating_mul(2);
+        let max = env_limit("MOSYN_MAX_STEP_BYTES", DEFAULT_MAX_STEP_BYTES)?;
+        if bytes > max {
+            bail!(
+                "{source}: one training step of model_config of {} would hold about {:.1} GiB ({frames} frames x {} \
+                 values a frame), over the limit of {:.1} GiB (raise it with MOSYN_MAX_STEP_BYTES=N)",
+                self.model,
+                bytes as f64 / GIB,
+                size.activations_per_frame,
+                max as f64 / GIB
+            );
+        }
+        Ok(size.params)
     }
 
     /// The run's model with its best validation weights (`model.safetensors`), or with `last`, the last

@@ -209,6 +209,17 @@ fn every_hostile_run_folder_gets_one_line_naming_its_file_and_stays_as_it_was() 
             }),
         ),
         (
+            "config-huge-decoder",
+            Cmd::Eval,
+            "MOSYN_MAX_STEP_BYTES",
+            Box::new(|r| {
+                edit_json(&r.join("config.json"), |v| {
+                    v["model_config"]["decoder_hidden"] = 400_000u64.into();
+                    v["train"]["batch_size"] = 4096u64.into();
+                })
+            }),
+        ),
+        (
             "config-huge-batch",
             Cmd::Resume,
             "MOSYN_MAX_STEP_FRAMES",
