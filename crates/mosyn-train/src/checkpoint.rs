@@ -9,7 +9,7 @@ use candle_core::{Device, Tensor};
 use mosyn_elbo::ParamStore;
 
 use crate::error::{Error, Result};
-use crate::optim::Optimizer;
+use crate::optim::{Optimizer, OptimizerConfig};
 
 /// Where the trainer stands: enough to continue exactly.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -130,7 +130,8 @@ pub fn save_checkpoint(
 /// Nothing is trusted: `state.json` must parse and name the checksums of the two weight files beside it (when
 /// it has them: a checkpoint from another run, or half of one, is refused); the weights must be the model's
 /// names and shapes and finite; every optimiser tensor must be the state of one of the model's parameters
-/// (`m.`, `v.` or `buf.` and its name), of its shape and dtype, and finite. Each failure names the file.
+/// (`m.`, `v.` or `buf.` and its name), of its shape and dtype, and finite, and after a step every parameter
+/// must have the state its optimiser keeps. Each failure names the file.
 pub fn load_checkpoint(
     dir: &Path,
     store: &mut ParamStore,
@@ -198,6 +199,22 @@ pub fn load_checkpoint(
             .all(|v| v.is_finite());
         if !finite {
             return Err(Error::file(&moments, format!("tensor {key} holds non-finite values")));
+        }
+    }
+    // After a step, every parameter has its state: AdamW's two moments, SGD's momentum buffer.
+    let kinds: &[&str] = match opt.config {
+        OptimizerConfig::Adamw { .. } => &["m.", "v."],
+        OptimizerConfig::Sgd { momentum, .. } if momentum > 0.0 => &["buf."],
+        OptimizerConfig::Sgd { .. } => &[],
+    };
+    if state.optimizer_steps > 0 {
+        for name in store.names() {
+            if let Some(kind) = kinds.iter().find(|k| !tensors.contains_key(&format!("{k}{name}"))) {
+                return Err(Error::file(
+                    &moments,
+                    format!("no {kind}{name}: the optimiser state of parameter {name} is missing"),
+                ));
+            }
         }
     }
     opt.state = tensors.into_iter().collect();

@@ -94,6 +94,27 @@ fn edit_header(path: &Path, edit: impl FnOnce(&mut serde_json::Map<String, serde
     std::fs::write(path, join_safetensors(&h, &data)).unwrap();
 }
 
+/// Drops the tensor `name` from the safetensors file at `path` (its bytes stay; the header no longer names them).
+fn drop_tensor(path: &Path, name: &str) {
+    let (mut h, data) = split_safetensors(&std::fs::read(path).unwrap());
+    h.as_object_mut().unwrap().remove(name);
+    // Rebuild the data so the remaining offsets cover it exactly.
+    let mut names: Vec<String> =
+        h.as_object().unwrap().keys().filter(|k| *k != "__metadata__").cloned().collect();
+    names.sort_by_key(|n| h[n]["data_offsets"][0].as_u64());
+    let mut out = Vec::new();
+    for n in &names {
+        let (a, b) = (
+            h[n]["data_offsets"][0].as_u64().unwrap() as usize,
+            h[n]["data_offsets"][1].as_u64().unwrap() as usize,
+        );
+        let start = out.len();
+        out.extend_from_slice(&data[a..b]);
+        h[n]["data_offsets"] = serde_json::json!([start, out.len()]);
+    }
+    std::fs::write(path, join_safetensors(&h, &out)).unwrap();
+}
+
 /// Puts NaN into the first 16 bytes of the first tensor's data.
 fn poison(path: &Path) {
     let (h, mut data) = split_safetensors(&std::fs::read(path).unwrap());
@@ -399,6 +420,15 @@ fn every_hostile_run_folder_gets_one_line_naming_its_file_and_stays_as_it_was() 
                 restamp(r, false);
             })
         }),
+        (
+            "checkpoint-optimizer-incomplete",
+            Cmd::Resume,
+            "is missing",
+            Box::new(|r| {
+                drop_tensor(&r.join("checkpoint/optimizer.safetensors"), "v.decoder.l0.weight");
+                restamp(r, true);
+            }),
+        ),
         (
             "checkpoint-optimizer-nan",
             Cmd::Resume,
