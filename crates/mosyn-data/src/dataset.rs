@@ -21,9 +21,9 @@ pub struct DatasetConfig {
     pub downsample: usize,
     /// Rotation representation.
     pub representation: Representation,
-    /// How the root is presented: [`RootFrame::Heading`] by default (height and tilt absolute, turning and
-    /// horizontal steps per frame); configurations written before it had the choice read as
-    /// [`RootFrame::World`], the stored root they were trained on.
+    /// How the root is presented: [`RootFrame::Ground`] by default (the lowest point's height and the tilt
+    /// absolute, turning and horizontal steps per frame); configurations written before it had the choice read
+    /// as [`RootFrame::World`], the stored root they were trained on.
     #[serde(default = "world_root")]
     pub root: RootFrame,
     /// Window length in frames.
@@ -69,7 +69,7 @@ impl Default for DatasetConfig {
         DatasetConfig {
             downsample: 1,
             representation: Representation::Euler,
-            root: RootFrame::Heading,
+            root: RootFrame::Ground,
             window: 64,
             stride: 16,
             normalize: true,
@@ -194,9 +194,9 @@ impl Dataset {
                 .collect()
         };
         let (train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
-        let heading = match config.root {
-            RootFrame::World => None,
-            RootFrame::Heading => Some(Heading::fit(&layout, &train.iter().collect::<Vec<_>>())?),
+        let heading = match config.root.reference() {
+            None => None,
+            Some(h) => Some(Heading::fit(&layout, &train.iter().collect::<Vec<_>>(), h)?),
         };
         let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
             takes
@@ -349,7 +349,12 @@ impl Dataset {
     /// skeleton can take, for files an animator opens.
     pub fn to_skeleton_take(&self, name: &str, fps: f64, x: ArrayView2<'_, f64>) -> Result<Take> {
         let mut take = self.to_take(name, fps, x)?;
+        let before = take.values.clone();
         self.hinges.project(&mut take.values);
+        if let Some(h) = &self.heading {
+            // Straightened hinges move the lowest point; a modelled lowest point is kept where it was.
+            h.reground(&self.layout, before.view(), &mut take.values)?;
+        }
         Ok(take)
     }
 }

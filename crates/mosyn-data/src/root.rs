@@ -18,6 +18,16 @@
 //! Decoding integrates turn and steps from an [`Anchor`], the heading and position before the first frame; a
 //! take encoded whole decodes exactly with the anchor [`Heading::encode`] returns, and a generated sequence
 //! starts from [`Anchor::origin`].
+//!
+//! The root's height and steps say nothing of where the feet are: a crouched pose at a standing root's height
+//! puts the feet through the floor, and a root that steps on while the legs stand still slides the planted
+//! foot. A model that generates root and pose as separate signals does both whenever they disagree.
+//! [`Reference::Lowest`] (`root.lowest_velocity_a`, `_b`, `root.lowest_u`) puts the body's lowest joint in
+//! the root's place: the height of the joint that is lowest in frame `t` (a foot when the body stands), and
+//! that joint's horizontal step from `t - 1` to `t` (zero while it is planted), turned into the heading as
+//! before. Decoding places the root from the pose's own root-to-joint offsets, which depend on the rotations
+//! alone: whatever pose a model generates, its lowest point stands at the modelled height and a planted foot
+//! stays where the modelled step puts it.
 
 use std::f64::consts::TAU;
 use std::fmt;
@@ -43,8 +53,44 @@ pub const HEADING_FEATURES: usize = 7;
 pub enum RootFrame {
     /// As stored: absolute position and orientation, the orientation in the other joints' representation.
     World,
-    /// Height and tilt absolute, turning and horizontal steps per frame in the heading frame (this module).
+    /// Reference and tilt absolute, turning and horizontal steps per frame in the heading frame (this module).
     Heading,
+    /// As [`RootFrame::Heading`], with the height of the body's lowest point in place of the root's
+    /// ([`Reference::Lowest`]).
+    Ground,
+}
+
+impl RootFrame {
+    /// The point a heading-frame root follows, `None` for the stored root.
+    pub fn reference(self) -> Option<Reference> {
+        match self {
+            RootFrame::World => None,
+            RootFrame::Heading => Some(Reference::Root),
+            RootFrame::Ground => Some(Reference::Lowest),
+        }
+    }
+}
+
+/// The point of the body whose height and horizontal steps a heading-frame root holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reference {
+    /// The root itself (heading frames written before the choice).
+    #[default]
+    Root,
+    /// The lowest joint of each frame (among the root and the joints below it), in stored root-position units.
+    Lowest,
+}
+
+/// Where the lowest joint is against the root in one frame, from the rotations alone (stored root-position
+/// units, world axes).
+#[derive(Debug, Clone, Copy)]
+struct Contact {
+    /// The root's vertical coordinate minus the lowest joint's.
+    lift: f64,
+    /// How far the lowest joint of this frame moves against the root from the previous frame to this one
+    /// (zero in the first frame).
+    shift: Vec3<f64>,
 }
 
 impl fmt::Display for RootFrame {
@@ -52,6 +98,7 @@ impl fmt::Display for RootFrame {
         f.write_str(match self {
             RootFrame::World => "world",
             RootFrame::Heading => "heading",
+            RootFrame::Ground => "ground",
         })
     }
 }
@@ -62,7 +109,8 @@ impl FromStr for RootFrame {
         match s {
             "world" => Ok(RootFrame::World),
             "heading" => Ok(RootFrame::Heading),
-            _ => Err(format!("unknown root frame '{s}': expected world or heading")),
+            "ground" => Ok(RootFrame::Ground),
+            _ => Err(format!("unknown root frame '{s}': expected world, heading or ground")),
         }
     }
 }
@@ -247,13 +295,16 @@ pub struct Heading {
     pub up: Vertical,
     /// The joint whose channels become the root features (0 for expmap rows).
     pub joint: usize,
+    /// The point whose height and steps are modelled.
+    #[serde(default)]
+    pub point: Reference,
 }
 
 impl Heading {
     /// The heading frame of `takes` (all of `layout`): the body root ([`body_root`]) and the vertical, the
     /// signed coordinate axis nearest to the mean direction from it to the head (a joint named `head`, any
     /// case) over their frames; `+Y` when the layout has no head or no joint offsets.
-    pub fn fit(layout: &Layout, takes: &[&Take]) -> Result<Heading> {
+    pub fn fit(layout: &Layout, takes: &[&Take], point: Reference) -> Result<Heading> {
         let joint = body_root(layout, takes);
         root_columns(layout, joint)?;
         let mut sum = [0.0; 3];
@@ -265,7 +316,7 @@ impl Heading {
                 }
             }
         }
-        Ok(Heading { up: Vertical::nearest(sum), joint })
+        Ok(Heading { up: Vertical::nearest(sum), joint, point })
     }
 
     /// Feature names: the other joints' columns of `repr`, with the seven root features in place of the root's.
@@ -277,10 +328,14 @@ impl Heading {
             self.up.horizontal().map(|i| Axis::from_index(i).expect("0..3").letter().to_ascii_lowercase());
         let u = self.up.axis.letter().to_ascii_lowercase();
         let mut out: Vec<String> = names[..at.start].to_vec();
+        let (velocity, height) = match self.point {
+            Reference::Root => ("heading_velocity", "height"),
+            Reference::Lowest => ("lowest_velocity", "lowest"),
+        };
         out.extend([
-            format!("root.heading_velocity_{a}"),
-            format!("root.heading_velocity_{b}"),
-            format!("root.height_{u}"),
+            format!("root.{velocity}_{a}"),
+            format!("root.{velocity}_{b}"),
+            format!("root.{height}_{u}"),
             "root.tilt_x".into(),
             "root.tilt_y".into(),
             "root.tilt_z".into(),
@@ -318,12 +373,15 @@ impl Heading {
             },
         };
         let (u, [ha, hb]) = (self.up.axis.index(), self.up.horizontal());
+        let contact = self.contact(layout, values)?;
         let (mut prev_psi, mut prev_pos) = (anchor.heading, anchor.position);
         for t in 0..frames {
             let back = self.up.rotation(-psi[t]);
-            let step = mat_vec(&back, &[0, 1, 2].map(|c| pos[t][c] - prev_pos[c]));
+            let shift = contact.as_ref().map_or([0.0; 3], |c| c[t].shift);
+            let step = mat_vec(&back, &[0, 1, 2].map(|c| pos[t][c] - prev_pos[c] + shift[c]));
             let tilt = matrix_to_expmap(&mat_mul(&back, &rots[t]));
-            let row = [step[ha], step[hb], pos[t][u], tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
+            let h = pos[t][u] - contact.as_ref().map_or(0.0, |c| c[t].lift);
+            let row = [step[ha], step[hb], h, tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
             for (k, v) in row.into_iter().enumerate() {
                 out[[t, r0 + k]] = v;
             }
@@ -362,22 +420,16 @@ impl Heading {
         }
         let mut out = crate::repr::decode(layout, full.view(), repr)?;
         let (u, [ha, hb]) = (self.up.axis.index(), self.up.horizontal());
-        let (mut psi, mut pos) = (anchor.heading, anchor.position);
+        // The rotations first: the lowest point's offsets from the root depend on them alone.
+        let mut psi = anchor.heading;
+        let mut turns = Vec::with_capacity(frames);
         let mut eulers = Vec::with_capacity(frames);
         for t in 0..frames {
             let f = features.slice(s![t, r0..r0 + HEADING_FEATURES]);
             psi += f[6];
             let turn = self.up.rotation(psi);
-            let mut step = [0.0; 3];
-            (step[ha], step[hb]) = (f[0], f[1]);
-            let world = mat_vec(&turn, &step);
-            pos[ha] += world[ha];
-            pos[hb] += world[hb];
-            pos[u] = f[2];
             let m = mat_mul(&turn, &expmap_to_matrix([f[3], f[4], f[5]]));
-            for k in 0..3 {
-                out[[t, rc.position[k]]] = pos[k];
-            }
+            turns.push(turn);
             match rc.kind {
                 RootRotation::Expmap => {
                     let r = matrix_to_expmap(&transpose(&m));
@@ -396,7 +448,81 @@ impl Heading {
                 }
             }
         }
+        let contact = self.contact(layout, out.view())?;
+        let mut pos = anchor.position;
+        for t in 0..frames {
+            let f = features.slice(s![t, r0..r0 + 3]);
+            let mut step = [0.0; 3];
+            (step[ha], step[hb]) = (f[0], f[1]);
+            let world = mat_vec(&turns[t], &step);
+            let c = contact.as_ref().map(|c| c[t]);
+            let shift = c.map_or([0.0; 3], |c| c.shift);
+            pos[ha] += world[ha] - shift[ha];
+            pos[hb] += world[hb] - shift[hb];
+            pos[u] = f[2] + c.map_or(0.0, |c| c.lift);
+            for k in 0..3 {
+                out[[t, rc.position[k]]] = pos[k];
+            }
+        }
         Ok(out)
+    }
+
+    /// For [`Reference::Lowest`], moves the root of `after` (stored values: `before` with some rotations
+    /// changed) so that each frame's lowest point is as high as in `before` and steps as it does there; nothing
+    /// for [`Reference::Root`].
+    pub fn reground(
+        &self,
+        layout: &Layout,
+        before: ArrayView2<'_, f64>,
+        after: &mut Array2<f64>,
+    ) -> Result<()> {
+        let (Some(was), Some(now)) = (self.contact(layout, before)?, self.contact(layout, after.view())?)
+        else {
+            return Ok(());
+        };
+        let rc = root_columns(layout, self.joint)?;
+        let (u, h) = (self.up.axis.index(), self.up.horizontal());
+        let mut drift = [0.0; 3];
+        for (t, (w, n)) in was.into_iter().zip(now).enumerate() {
+            after[[t, rc.position[u]]] += n.lift - w.lift;
+            for c in h {
+                drift[c] += w.shift[c] - n.shift[c];
+                after[[t, rc.position[c]]] += drift[c];
+            }
+        }
+        Ok(())
+    }
+
+    /// For [`Reference::Lowest`], per frame of stored `values`, where the lowest joint at or below the root
+    /// is against the root ([`Contact`]). Translating the root moves all of those joints alike, so this
+    /// depends on the rotations alone. `None` for [`Reference::Root`].
+    fn contact(&self, layout: &Layout, values: ArrayView2<'_, f64>) -> Result<Option<Vec<Contact>>> {
+        if self.point == Reference::Root {
+            return Ok(None);
+        }
+        let parents = layout.parents().ok_or_else(|| Error::usage("a plain matrix has no skeleton"))?;
+        let mut below = vec![false; parents.len()];
+        for j in 0..parents.len() {
+            below[j] = j == self.joint || parents[j].is_some_and(|p| below[p]);
+        }
+        let p = layout.positions(values)?;
+        let (u, scale) = (self.up.axis.index(), layout.position_scale());
+        let sign = if self.up.positive { 1.0 } else { -1.0 };
+        // Joint `j`'s offset from the root in frame `f`, in stored units.
+        let rel = |f: usize, j: usize| [0, 1, 2].map(|c| (p[[f, j, c]] - p[[f, self.joint, c]]) / scale);
+        Ok(Some(
+            (0..p.dim().0)
+                .map(|f| {
+                    let low = (0..parents.len())
+                        .filter(|&j| below[j])
+                        .min_by(|&a, &b| (sign * p[[f, a, u]]).total_cmp(&(sign * p[[f, b, u]])))
+                        .unwrap_or(self.joint);
+                    let now = rel(f, low);
+                    let before = if f == 0 { now } else { rel(f - 1, low) };
+                    Contact { lift: -now[u], shift: [0, 1, 2].map(|c| now[c] - before[c]) }
+                })
+                .collect(),
+        ))
     }
 }
 

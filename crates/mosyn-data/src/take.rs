@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use ndarray::{Array2, Array3, s};
+use ndarray::{Array2, Array3, ArrayView2, s};
 
 use crate::bvh::{Bvh, Motion, read_bvh};
 use crate::error::{Error, Result};
@@ -70,6 +70,25 @@ impl Layout {
             Layout::Bvh(s) => Some(s.parents()),
             Layout::Expmap(s) => Some(s.parents.clone()),
             Layout::Plain { .. } => None,
+        }
+    }
+
+    /// World joint positions `(frames, joints, 3)` of stored `values` (forward kinematics, in the skeleton's
+    /// offset units); an error for a plain matrix.
+    pub fn positions(&self, values: ArrayView2<'_, f64>) -> Result<Array3<f64>> {
+        match self {
+            Layout::Bvh(s) => Ok(bvh_positions(s, values)),
+            Layout::Expmap(s) => expmap_positions(s, values),
+            Layout::Plain { .. } => Err(Error::usage("a plain matrix has no skeleton")),
+        }
+    }
+
+    /// How many of the skeleton's position units one stored root-position unit is: the expmap skeleton's
+    /// `position_scale`, 1 for BVH (its position channels are in the offsets' units) and plain matrices.
+    pub fn position_scale(&self) -> f64 {
+        match self {
+            Layout::Expmap(s) => s.position_scale,
+            _ => 1.0,
         }
     }
 
@@ -193,11 +212,10 @@ impl Take {
     /// World joint positions `(frames, joints, 3)` by forward kinematics.
     pub fn positions(&self) -> Result<Array3<f64>> {
         match &self.layout {
-            Layout::Bvh(s) => Ok(bvh_positions(s, self.values.view())),
-            Layout::Expmap(s) => expmap_positions(s, self.values.view()),
             Layout::Plain { .. } => {
                 Err(Error::usage(format!("{}: a plain matrix has no skeleton", self.name)))
             }
+            l => l.positions(self.values.view()),
         }
     }
 

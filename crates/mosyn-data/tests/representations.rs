@@ -5,7 +5,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use mosyn_data::{Heading, Layout, Representation, Take, decode, encode, feature_names};
+use mosyn_data::{Heading, Layout, Reference, Representation, Take, decode, encode, feature_names};
 use ndarray::Array2;
 
 fn takes() -> Vec<Take> {
@@ -138,8 +138,10 @@ fn root_error(a: &Take, b: &Array2<f64>) -> (f64, f64) {
 
 #[test]
 fn the_heading_frame_decodes_real_takes_exactly() {
-    for take in takes() {
-        let heading = Heading::fit(&take.layout, &[&take]).unwrap();
+    for (take, height) in
+        takes().into_iter().flat_map(|t| [(t.clone(), Reference::Root), (t, Reference::Lowest)])
+    {
+        let heading = Heading::fit(&take.layout, &[&take], height).unwrap();
         for repr in [
             Representation::Euler,
             Representation::Expmap,
@@ -163,14 +165,88 @@ fn the_heading_frame_decodes_real_takes_exactly() {
             assert!(rel < 1e-9 * scale.max(1.0), "{} {repr}: the pose moved by {rel}", take.name);
             // Height, tilt and turn are bounded; the tilt has no part along the vertical.
             let u = heading.up.axis.index();
-            let r0 = names.iter().position(|n| n.starts_with("root.heading_velocity")).unwrap();
+            let r0 = names.iter().position(|n| n.starts_with("root.")).unwrap();
             let tilt_u = x.column(r0 + 3 + u).iter().fold(0.0f64, |m, v| m.max(v.abs()));
             assert!(tilt_u < 1e-9, "{}: tilt along up {tilt_u}", take.name);
-            let r0 = names
-                .iter()
-                .position(|n| n == "root.heading_velocity_x" || n.starts_with("root.heading_velocity"))
-                .unwrap();
+            let r0 = names.iter().position(|n| n.starts_with("root.")).unwrap();
             assert!(x.column(r0 + 6).iter().all(|t| t.abs() <= std::f64::consts::PI));
         }
+    }
+}
+
+/// Per frame, the lowest joint at or below `root` (the takes here are Y-up): its vertical coordinate, and its
+/// horizontal step from the frame before (x, z; zero in the first frame), from stored values through forward
+/// kinematics.
+fn lowest(take: &Take, values: &Array2<f64>, root: usize) -> Vec<[f64; 3]> {
+    let parents = take.layout.parents().unwrap();
+    let mut below = vec![false; parents.len()];
+    for j in 0..parents.len() {
+        below[j] = j == root || parents[j].is_some_and(|p| below[p]);
+    }
+    let p = Take { values: values.clone(), ..take.clone() }.positions().unwrap();
+    (0..p.dim().0)
+        .map(|f| {
+            let j =
+                (0..p.dim().1).filter(|&j| below[j]).min_by(|&a, &b| p[[f, a, 1]].total_cmp(&p[[f, b, 1]]));
+            let j = j.unwrap();
+            let g = f.saturating_sub(1);
+            [p[[f, j, 1]], p[[f, j, 0]] - p[[g, j, 0]], p[[f, j, 2]] - p[[g, j, 2]]]
+        })
+        .collect()
+}
+
+/// Every frame's features with the pose (joint rotations and the root's tilt) of the frame half the take away;
+/// the root's height, steps and turn kept.
+fn swap_poses(x: &Array2<f64>, r0: usize) -> Array2<f64> {
+    let frames = x.nrows();
+    let mut out = x.clone();
+    for t in 0..frames {
+        let other = (t + frames / 2) % frames;
+        for c in (0..x.ncols()).filter(|&c| c < r0 || c >= r0 + 7 || (r0 + 3..r0 + 6).contains(&c)) {
+            out[[t, c]] = x[[other, c]];
+        }
+    }
+    out
+}
+
+/// The largest difference between two takes' lowest points: (height, horizontal step).
+fn lowest_error(a: &[[f64; 3]], b: &[[f64; 3]]) -> (f64, f64) {
+    a.iter().zip(b).skip(1).fold((0.0f64, 0.0f64), |(h, s), (p, q)| {
+        (h.max((p[0] - q[0]).abs()), s.max((p[1] - q[1]).abs()).max((p[2] - q[2]).abs()))
+    })
+}
+
+#[test]
+fn with_the_lowest_point_modelled_any_pose_stands_on_the_same_floor_and_keeps_its_planted_foot() {
+    for take in takes() {
+        let repr = Representation::Euler;
+        let scale = take.positions().unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut moved = Vec::new();
+        for point in [Reference::Lowest, Reference::Root] {
+            let heading = Heading::fit(&take.layout, &[&take], point).unwrap();
+            let (x, anchor) = heading.encode(&take.layout, take.values.view(), repr).unwrap();
+            let names = heading.feature_names(&take.layout, repr).unwrap();
+            let r0 = names.iter().position(|n| n.starts_with("root.")).unwrap();
+            let expect = if point == Reference::Lowest { "root.lowest" } else { "root.heading_velocity" };
+            assert!(names[r0].starts_with(expect), "{}", names[r0]);
+            // Every frame gets another frame's pose: the body crouches, stretches or lifts a foot.
+            let back = heading.decode(&take.layout, swap_poses(&x, r0).view(), repr, &anchor).unwrap();
+            let (was, now) =
+                (lowest(&take, &take.values, heading.joint), lowest(&take, &back, heading.joint));
+            moved.push(lowest_error(&was, &now));
+        }
+        // The modelled lowest point keeps its height and steps whatever the pose; the root's own does not.
+        let ((h, s), (root_h, root_s)) = (moved[0], moved[1]);
+        assert!(h < 1e-9 * scale && s < 1e-9 * scale, "{}: the lowest point moved by {h} / {s}", take.name);
+        assert!(
+            root_h > 1e-3 * scale,
+            "{}: the root's height kept the lowest point within {root_h}",
+            take.name
+        );
+        assert!(
+            root_s > 1e-4 * scale,
+            "{}: the root's steps kept the lowest point's within {root_s}",
+            take.name
+        );
     }
 }

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::str::FromStr;
 
 use anyhow::{Context, Result, bail};
-use mosyn_data::{Heading, Take, Vertical};
+use mosyn_data::{Heading, Reference, Take, Vertical};
 use ndarray::{Array3, ArrayView3};
 use plotters::prelude::*;
 use rayon::prelude::*;
@@ -98,8 +98,8 @@ impl Actor {
         heading: Option<Heading>,
     ) -> Actor {
         let heading = heading
-            .or_else(|| Heading::fit(&take.layout, &[take]).ok())
-            .unwrap_or(Heading { up: Vertical::Y_UP, joint: 0 });
+            .or_else(|| Heading::fit(&take.layout, &[take], Reference::Root).ok())
+            .unwrap_or(Heading { up: Vertical::Y_UP, joint: 0, point: Reference::Root });
         Actor {
             label: label.into(),
             positions,

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use mosyn_data::{Heading, Layout, Take, read_csv, read_matrix};
+use mosyn_data::{Heading, Layout, Reference, Take, read_csv, read_matrix};
 use ndarray::{Array2, s};
 
 use crate::animate::{Actor, animate, parse_views};
@@ -73,7 +73,7 @@ impl Skeleton {
             if matches!(take.layout, Layout::Plain { .. }) {
                 bail!("{}: a plain matrix has no skeleton", file.display());
             }
-            let heading = Heading::fit(&take.layout, &[&take]).ok();
+            let heading = Heading::fit(&take.layout, &[&take], Reference::Root).ok();
             return Ok(Some(Skeleton { layout: take.layout, fps: take.fps, heading }));
         }
         Ok(None)

@@ -4,7 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use mosyn_data::{Dataset, Heading, Precision, Split, Take, write_bvh, write_bytes_atomic, write_csv};
+use mosyn_data::{
+    Dataset, Heading, Precision, Reference, Split, Take, write_bvh, write_bytes_atomic, write_csv,
+};
 use mosyn_elbo::{BandElbo, BandGaussians, ElboCtx, SeededRng};
 use mosyn_eval::body::{BodyJoints, BodyScale, BodyStats, FALLEN_DEGREES};
 use mosyn_train::{MotionStats, motion_stats, write_text_atomic};
@@ -236,8 +238,8 @@ fn measure(
         Some(ref_pos) if !ref_pos.is_empty() => {
             let heading = match &data.heading {
                 Some(h) => *h,
-                None => Heading::fit(&data.layout, &ref_takes.iter().collect::<Vec<_>>())
-                    .unwrap_or(Heading { up: mosyn_data::Vertical::Y_UP, joint: 0 }),
+                None => Heading::fit(&data.layout, &ref_takes.iter().collect::<Vec<_>>(), Reference::Root)
+                    .unwrap_or(Heading { up: mosyn_data::Vertical::Y_UP, joint: 0, point: Reference::Root }),
             };
             let names = data.layout.joint_names();
             let parents = data.layout.parents().unwrap_or_default();

@@ -34,8 +34,9 @@ pub struct Args {
     /// Rotation representation: euler (unwrapped), expmap, quat, stored.
     #[arg(long)]
     pub repr: Option<Representation>,
-    /// The root: heading (height and tilt absolute, turning and horizontal steps per frame in the body's
-    /// heading; the default) or world (the stored absolute root, as runs made before the choice).
+    /// The root: ground (the default: the height of the body's lowest point and the tilt absolute, turning and
+    /// horizontal steps per frame in the body's heading), heading (the same with the root's own height, as runs
+    /// made before ground) or world (the stored absolute root, as runs made before the heading frame).
     #[arg(long)]
     pub root: Option<RootFrame>,
     /// Keep every n-th frame.
