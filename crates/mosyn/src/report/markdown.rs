@@ -194,8 +194,9 @@ fn observations(res: &Value) -> Vec<String> {
         }
         if !like.is_empty() {
             obs.push(format!(
-                "Like the data ({what}: upright, limbs within the training data's bends, and speed, variance and \
-                 every band's energy within 2x of the test windows): {}.",
+                "Like the data ({what}: upright, limbs within the training data's bends, feet on the floor and \
+                 planted feet still, and speed, variance and every band's energy within 2x of the test windows): \
+                 {}.",
                 like.join("; ")
             ));
         }
@@ -213,8 +214,10 @@ fn sample_key(row: &Value, prefix: &str) -> String {
 }
 
 /// Whether generation statistics `g` are like the data's, and the figures that say so: the lean within 2x of
-/// the test windows' mean lean; at most 2x their share of frames past 45 degrees and of frames with a limb bent
-/// past the training data's range (or under 5% of frames); speed, variance and every band's energy within 2x.
+/// the test windows' mean lean; at most 2x their share of frames past 45 degrees, of frames with a limb bent
+/// past the training data's range, of frames with a foot through the floor and of still frames (or under 5% of
+/// frames); planted feet sliding at most 2x as fast as theirs; speed, variance and every band's energy within
+/// 2x.
 fn verdict(g: &Value) -> Option<(bool, String)> {
     let (sp, va) = (stat(&g["speed_ratio"])?, stat(&g["variance_ratio"])?);
     let e: Vec<f64> = g["band_energy_ratio"]
@@ -244,14 +247,40 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
         }
         _ => None,
     };
-    let body_ok = [&lean, &bends].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
+    // Feet: through the floor in at most twice the data's share of frames (or under 5%), planted feet sliding
+    // at most twice as fast as the data's; frozen poses in at most twice its share of frames (or under 5%).
+    let feet = match (
+        mean("below_floor_share"),
+        mean("below_floor_share_ref"),
+        mean("foot_slide"),
+        mean("foot_slide_ref"),
+        mean("still_share"),
+        mean("still_share_ref"),
+    ) {
+        (Some(f), Some(fr), Some(sl), Some(slr), Some(st), Some(st_ref)) => Some((
+            share_ok(f, fr) && sl <= 2.0 * slr && share_ok(st, st_ref),
+            format!(
+                "{:.0}% of frames below the floor against {:.0}%, planted feet sliding {:.2} against {:.2} body \
+                 heights/s, {:.0}% still against {:.0}%, ",
+                100.0 * f,
+                100.0 * fr,
+                sl,
+                slr,
+                100.0 * st,
+                100.0 * st_ref
+            ),
+        )),
+        _ => None,
+    };
+    let body_ok = [&lean, &bends, &feet].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
     let ok = body_ok && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
     Some((
         ok,
         format!(
-            "{}{}speed {:.2}x, variance {:.2}x, band energy {}",
+            "{}{}{}speed {:.2}x, variance {:.2}x, band energy {}",
             lean.map_or(String::new(), |l| l.1),
             bends.map_or(String::new(), |b| b.1),
+            feet.map_or(String::new(), |f| f.1),
             sp.mean,
             va.mean,
             e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
@@ -325,7 +354,7 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     let rows = res["rows"].as_array().cloned().unwrap_or_default();
     let _ = writeln!(
         out,
-        "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}); git revision `{}`; {} at a time; \
+        "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}); git revision `{}`; {}; \
          wall time {:.0} s. Likelihoods are in nats per frame-dimension of the normalised model space (higher is \
          better); prediction errors are the CMU protocol's Euler-angle error (lower is better). `k=1` is the \
          model without decomposition. Values are mean ± sample standard deviation over seeds.\n",
@@ -340,7 +369,10 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
             .collect::<Vec<_>>()
             .join(", ")),
         exp["git_revision"].as_str().unwrap_or("?"),
-        exp["jobs"],
+        match exp["slurm"]["job_id"].as_str() {
+            Some(job) => format!("as Slurm job array {job}"),
+            None => format!("{} at a time", exp["jobs"]),
+        },
         exp["wall_seconds"].as_f64().unwrap_or(0.0),
     );
     let _ = writeln!(out, "## Observations\n");
@@ -350,6 +382,16 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     out.push('\n');
 
     let _ = writeln!(out, "## Likelihood on the test takes\n");
+    let spaces: Vec<&str> =
+        res["model_spaces"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+    if !spaces.is_empty() {
+        let _ = writeln!(
+            out,
+            "Model space: {}. Likelihoods are comparable only within one model space: another representation or \
+             root frame models other numbers (docs/data.md, \"The root\").\n",
+            spaces.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+        );
+    }
     let _ = writeln!(
         out,
         "| model | sequence ELBO (Eq. 4) | IWAE({}) | band ELBO | KL per band (nats/window) | active units per band | Gaussian baseline |",

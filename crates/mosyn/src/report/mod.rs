@@ -386,6 +386,12 @@ pub fn results(exp: &Value, runs: &[RunFiles]) -> Result<Value> {
     let v = json!({
         "experiment": exp,
         "data_checksums": runs.iter().filter_map(|r| r.config.as_ref()?.get("data_checksum")?.as_str().map(str::to_string)).collect::<std::collections::BTreeSet<_>>(),
+        // What the models model: the rotation representation and the root frame of each run's dataset (a
+        // config from before the root frame was recorded modelled the stored root).
+        "model_spaces": runs.iter().filter_map(|r| {
+            let d = r.config.as_ref()?.get("dataset")?;
+            Some(format!("{}, root frame {}", d.get("representation")?.as_str()?, d.get("root").and_then(Value::as_str).unwrap_or("world")))
+        }).collect::<std::collections::BTreeSet<_>>(),
         "reported_frames": first.map(|b| b["reported_frames"].clone()),
         "reported_ms": first.map(|b| b["reported_ms"].clone()),
         "protocol": first.map(|b| b["protocol"].clone()),
