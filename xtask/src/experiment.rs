@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::progress::{Progress, fmt_secs};
+use crate::slurm::{self, RunJob, SlurmOptions};
 use crate::{cargo, json_str, root};
 
 /// What a preset fixes.
@@ -137,6 +138,10 @@ pub struct Options {
     pub out: Option<PathBuf>,
     pub jobs: Option<usize>,
     pub steps: Option<usize>,
+    /// The Slurm launcher's choices; `None`: the runs go on this machine.
+    pub slurm: Option<SlurmOptions>,
+    /// The command line's arguments after `experiment` (written to `launch.args` for `--report DIR`).
+    pub args: Vec<String>,
 }
 
 /// One run of the grid.
@@ -278,17 +283,21 @@ fn git_revision() -> String {
 
 /// Writes `experiment.json`: the choices, every command with its wall time and status, the revision.
 fn write_record(
-    out: &Path,
-    p: &Preset,
+    g: &Grid,
     o: &Options,
-    runs: &[Run],
     done: &[Done],
     wall: f64,
     jobs: usize,
+    slurm: Option<&str>,
 ) -> Result<(), String> {
+    let (out, p, runs) = (&g.out, &g.p, &g.runs);
     let list = |v: Vec<String>| format!("[{}]", v.join(", "));
     let mut s = String::from("{\n");
     let _ = writeln!(s, "  \"preset\": {},", json_str(p.name));
+    let _ = writeln!(s, "  \"launcher\": {},", json_str(if slurm.is_some() { "slurm" } else { "local" }));
+    if let Some(record) = slurm {
+        let _ = writeln!(s, "  \"slurm\": {record},");
+    }
     let _ = writeln!(
         s,
         "  \"data\": {},",
@@ -348,8 +357,18 @@ fn write_record(
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Runs the experiment.
-pub fn experiment(o: &Options) -> Result<(), String> {
+/// What every launcher needs: the preset, the steps, the seeds, the experiment folder, the built binary and
+/// the runs.
+struct Grid {
+    p: Preset,
+    steps: usize,
+    seeds: Vec<u64>,
+    out: PathBuf,
+    bin: PathBuf,
+    runs: Vec<Run>,
+}
+
+fn grid(o: &Options) -> Result<Grid, String> {
     let p = *PRESETS
         .iter()
         .find(|p| p.name == o.preset)
@@ -396,6 +415,164 @@ pub fn experiment(o: &Options) -> Result<(), String> {
             }
         }
     }
+    Ok(Grid { p, steps, seeds, out, bin, runs })
+}
+
+/// The runs with their commands, for the Slurm launcher.
+fn jobs_of(g: &Grid, o: &Options) -> Vec<RunJob> {
+    g.runs
+        .iter()
+        .map(|r| RunJob {
+            id: r.id.clone(),
+            dir: r.dir.clone(),
+            commands: commands(&g.p, o, r, g.steps, g.seeds.first() == Some(&r.seed)),
+        })
+        .collect()
+}
+
+/// The commands each task ran, as `experiment.json` lists them.
+fn done_of(jobs: &[RunJob], infos: &[slurm::TaskInfo]) -> Vec<Done> {
+    let mut done = Vec::new();
+    for (j, t) in jobs.iter().zip(infos) {
+        for (step, seconds, rc) in &t.commands {
+            let Some((name, args)) = j.commands.iter().find(|c| c.0 == step) else { continue };
+            done.push(Done {
+                run: j.id.clone(),
+                step: name,
+                command: format!("mosyn {}", args.join(" ")),
+                seconds: *seconds,
+                ok: *rc == 0,
+            });
+        }
+    }
+    done
+}
+
+/// The grid on Slurm: submits the runs that are not complete, waits (unless `--no-wait`), then the report.
+fn experiment_slurm(g: &Grid, o: &Options, s: &SlurmOptions) -> Result<(), String> {
+    let jobs = jobs_of(g, o);
+    let start = Instant::now();
+    let Some((job, n)) = slurm::submit(&g.out, g.p.name, &g.bin, &jobs, s)? else {
+        eprintln!("every run in {} is complete: nothing to submit; writing the report", g.out.display());
+        return finish_slurm(g, o, &jobs, start);
+    };
+    eprintln!(
+        "experiment '{}': submitted job {job} ({n} of {} runs, {} steps each; {}) -> {}",
+        g.p.name,
+        jobs.len(),
+        g.steps,
+        g.out.join("experiment.sbatch").display(),
+        g.out.display()
+    );
+    if s.no_wait {
+        eprintln!(
+            "not waiting: `cargo xtask experiment --report {}` writes the report once it is done",
+            g.out.display()
+        );
+        return Ok(());
+    }
+    slurm::wait(&g.out, &g.bin, &jobs, &job)?;
+    finish_slurm(g, o, &jobs, start)
+}
+
+/// The record and the report of a Slurm grid, from what its tasks left; an error naming each task that failed.
+fn finish_slurm(g: &Grid, o: &Options, jobs: &[RunJob], start: Instant) -> Result<(), String> {
+    let infos = slurm::collect(&g.out, &g.bin, jobs)?;
+    let record = slurm::record(slurm::last_job_id(&g.out).as_deref(), &infos);
+    let failures = slurm::failures(&g.out, jobs, &infos);
+    for f in &failures {
+        eprintln!("  FAILED {f}");
+    }
+    let pending = infos
+        .iter()
+        .filter(|t| matches!(t.state.as_str(), "PENDING" | "RUNNING" | "CONFIGURING" | "COMPLETING"))
+        .count();
+    if pending > 0 {
+        return Err(format!(
+            "{pending} task(s) still queued or running: write the report once they are done"
+        ));
+    }
+    finish(g, o, done_of(jobs, &infos), start.elapsed().as_secs_f64(), jobs.len(), Some(&record))?;
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{} run(s) did not complete; the same command resubmits only those (training resumes from its checkpoint)",
+            failures.len()
+        ))
+    }
+}
+
+/// `cargo xtask experiment --report DIR`: the record (for a Slurm grid) and the report from what is there.
+pub fn report_later(o: &Options) -> Result<(), String> {
+    let g = grid(o)?;
+    if o.slurm.is_some() {
+        return finish_slurm(&g, o, &jobs_of(&g, o), Instant::now());
+    }
+    let mut d = run_one(
+        &g.bin,
+        "report",
+        &["report".to_string(), g.out.display().to_string()],
+        &g.out.join("report.log"),
+    );
+    d.run = "all".into();
+    if d.ok {
+        eprintln!("report -> {}", g.out.join("report.md").display());
+        Ok(())
+    } else {
+        Err(format!(
+            "mosyn report failed: {}",
+            std::fs::read_to_string(g.out.join("report.log")).unwrap_or_default().trim()
+        ))
+    }
+}
+
+/// Writes `experiment.json`, runs the report, writes `experiment.json` again with the report's line, and says
+/// how it went.
+fn finish(
+    g: &Grid,
+    o: &Options,
+    done: Vec<Done>,
+    wall: f64,
+    jobs: usize,
+    slurm: Option<&str>,
+) -> Result<(), String> {
+    let (p, out) = (&g.p, &g.out);
+    // The report reads experiment.json, so it is written before and again after (with the report's own line).
+    let report_args = vec!["report".to_string(), out.display().to_string()];
+    let mut all = done;
+    write_record(g, o, &all, wall, jobs, slurm)?;
+    let mut d = run_one(&g.bin, "report", &report_args, &out.join("report.log"));
+    d.run = "all".into();
+    let report_ok = d.ok;
+    all.push(d);
+    write_record(g, o, &all, wall, jobs, slurm)?;
+    let failed: Vec<String> = all.iter().filter(|d| !d.ok).map(|d| format!("{} {}", d.run, d.step)).collect();
+    eprintln!(
+        "experiment '{}' finished in {}: {} -> {}",
+        p.name,
+        fmt_secs(wall),
+        if failed.is_empty() { "all runs ok".to_string() } else { format!("FAILED: {}", failed.join(", ")) },
+        out.join("report.md").display()
+    );
+    if !report_ok {
+        let log = std::fs::read_to_string(out.join("report.log")).unwrap_or_default();
+        return Err(format!("mosyn report failed: {}", log.trim()));
+    }
+    if failed.is_empty() { Ok(()) } else { Err(format!("{} command(s) failed", failed.len())) }
+}
+
+/// Runs the experiment.
+pub fn experiment(o: &Options) -> Result<(), String> {
+    let g = grid(o)?;
+    let args_path = g.out.join("launch.args");
+    let text: String = o.args.iter().map(|a| format!("{a}\n")).collect();
+    std::fs::write(&args_path, text).map_err(|e| format!("{}: {e}", args_path.display()))?;
+    if let Some(s) = &o.slurm {
+        return experiment_slurm(&g, o, s);
+    }
+    let Grid { p, steps, seeds, bin, runs, out } = &g;
+    let (p, steps) = (*p, *steps);
     let total_weight: f64 = runs.iter().map(|r| r.weight).sum();
     let jobs = o.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())).max(1);
     eprintln!(
@@ -456,26 +633,5 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     progress.finish();
     let done =
         Arc::try_unwrap(done).map_err(|_| "runs still held")?.into_inner().map_err(|e| e.to_string())?;
-    // The report reads experiment.json, so it is written before and again after (with the report's own line).
-    let report_args = vec!["report".to_string(), out.display().to_string()];
-    let mut all = done;
-    write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;
-    let mut d = run_one(&bin, "report", &report_args, &out.join("report.log"));
-    d.run = "all".into();
-    let report_ok = d.ok;
-    all.push(d);
-    write_record(&out, &p, o, &runs, &all, start.elapsed().as_secs_f64(), jobs)?;
-    let failed: Vec<String> = all.iter().filter(|d| !d.ok).map(|d| format!("{} {}", d.run, d.step)).collect();
-    eprintln!(
-        "experiment '{}' finished in {}: {} -> {}",
-        p.name,
-        fmt_secs(start.elapsed().as_secs_f64()),
-        if failed.is_empty() { "all runs ok".to_string() } else { format!("FAILED: {}", failed.join(", ")) },
-        out.join("report.md").display()
-    );
-    if !report_ok {
-        let log = std::fs::read_to_string(out.join("report.log")).unwrap_or_default();
-        return Err(format!("mosyn report failed: {}", log.trim()));
-    }
-    if failed.is_empty() { Ok(()) } else { Err(format!("{} command(s) failed", failed.len())) }
+    finish(&g, o, done, start.elapsed().as_secs_f64(), jobs, None)
 }

@@ -18,6 +18,7 @@ mod bench;
 mod epochs;
 mod experiment;
 mod progress;
+mod slurm;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "mosyn project automation")]
@@ -26,6 +27,8 @@ struct Cli {
     task: Task,
 }
 
+// Parsed once per process: the experiment's many options need no box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Task {
     /// Format check, clippy (warnings are errors), `cargo test --workspace`, then the smoke experiment: what CI
@@ -78,6 +81,35 @@ enum Task {
         /// Output folder.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Where the runs go: local (this machine, --jobs at a time) or slurm (one job array, submitted with
+        /// sbatch; docs/cluster.md).
+        #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
+        launcher: String,
+        /// Slurm: the partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// Slurm: each task's time limit (sbatch's --time, e.g. 2:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// Slurm: CPUs per task (each run's RAYON_NUM_THREADS); 1 by default.
+        #[arg(long)]
+        cpus_per_task: Option<usize>,
+        /// Slurm: memory per task (sbatch's --mem, e.g. 4G).
+        #[arg(long)]
+        mem: Option<String>,
+        /// Slurm: the account to charge.
+        #[arg(long)]
+        account: Option<String>,
+        /// Slurm: one more sbatch option, as an #SBATCH line (repeatable: --sbatch-arg=--qos=short).
+        #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
+        sbatch_args: Vec<String>,
+        /// Slurm: submit and return; `--report DIR` writes the report once the tasks are done.
+        #[arg(long)]
+        no_wait: bool,
+        /// Write the report of the experiment folder DIR from what its runs left (after --no-wait), with the
+        /// choices it was launched with.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["preset", "out", "launcher"])]
+        report: Option<PathBuf>,
     },
 }
 
@@ -152,9 +184,76 @@ fn ci(tests_only: bool) -> Result<(), String> {
         out: None,
         jobs: None,
         steps: None,
+        slurm: None,
+        args: Vec::new(),
     })?;
     eprintln!("    experiment: ok in {:.1} s", t.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The choices of `cargo xtask experiment`; `None` for another task or with `--report`.
+fn experiment_options(t: Task) -> Option<experiment::Options> {
+    let Task::Experiment {
+        preset,
+        data,
+        models,
+        bands,
+        seeds,
+        steps,
+        jobs,
+        out,
+        launcher,
+        partition,
+        time,
+        cpus_per_task,
+        mem,
+        account,
+        sbatch_args,
+        no_wait,
+        report: None,
+    } = t
+    else {
+        return None;
+    };
+    Some(experiment::Options {
+        preset,
+        data,
+        models,
+        bands,
+        seeds,
+        out,
+        jobs,
+        steps,
+        slurm: (launcher == "slurm").then_some(slurm::SlurmOptions {
+            partition,
+            time,
+            cpus_per_task,
+            mem,
+            account,
+            sbatch_args,
+            no_wait,
+        }),
+        args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),
+    })
+}
+
+/// `--report DIR`: the experiment folder's own choices (`launch.args`, the arguments it was launched with),
+/// its runs' results as they are, and the report.
+fn report_later(dir: &std::path::Path) -> Result<(), String> {
+    let path = dir.join("launch.args");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        format!("{}: {e} (a folder launched by cargo xtask experiment has it)", path.display())
+    })?;
+    let args = std::iter::once("cargo xtask".to_string())
+        .chain(std::iter::once("experiment".to_string()))
+        .chain(text.lines().map(str::to_string));
+    let cli =
+        Cli::try_parse_from(args).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim()))?;
+    let mut o =
+        experiment_options(cli.task).ok_or_else(|| format!("{}: not an experiment", path.display()))?;
+    o.out = Some(dir.to_path_buf());
+    o.args = text.lines().map(str::to_string).collect();
+    experiment::report_later(&o)
 }
 
 fn main() -> ExitCode {
@@ -162,18 +261,11 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::Ci { tests_only } => ci(tests_only),
         Task::Bench { quick, peer, rounds, epochs_only } => bench::bench(quick, peer, rounds, epochs_only),
-        Task::Experiment { preset, data, models, bands, seeds, steps, jobs, out } => {
-            experiment::experiment(&experiment::Options {
-                preset,
-                data,
-                models,
-                bands,
-                seeds,
-                out,
-                jobs,
-                steps,
-            })
-        }
+        Task::Experiment { report: Some(dir), .. } => report_later(&dir),
+        t @ Task::Experiment { .. } => match experiment_options(t) {
+            Some(o) => experiment::experiment(&o),
+            None => Err("not an experiment".into()),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -313,7 +313,11 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     };
     // Only once the run (and, resuming, its checkpoint) has loaded: a failed resume leaves config.json as it was.
     write_text_atomic(&a.out.join("config.json"), &text)?;
-    eprintln!("{about}");
+    if a.resume {
+        eprintln!("{about}, resuming at step {}", trainer.state().step);
+    } else {
+        eprintln!("{about}");
+    }
     let mut progress = Progress::new();
     let result = trainer.run(&mut progress);
     progress.finish();
