@@ -452,6 +452,12 @@ fn done_of(jobs: &[RunJob], infos: &[slurm::TaskInfo]) -> Vec<Done> {
 fn experiment_slurm(g: &Grid, o: &Options, s: &SlurmOptions) -> Result<(), String> {
     let jobs = jobs_of(g, o);
     let start = Instant::now();
+    if ["/tmp", "/var/tmp", "/dev/shm"].iter().any(|t| g.out.starts_with(t)) {
+        eprintln!(
+            "warning: {} is on a machine-local path, which compute nodes usually do not share (docs/cluster.md)",
+            g.out.display()
+        );
+    }
     let Some((job, n)) = slurm::submit(&g.out, g.p.name, &g.bin, &jobs, s)? else {
         eprintln!("every run in {} is complete: nothing to submit; writing the report", g.out.display());
         return finish_slurm(g, o, &jobs, start);
