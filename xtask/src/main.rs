@@ -57,7 +57,8 @@ enum Task {
     /// Trains and evaluates every model x band count x seed with the `mosyn` binary and writes report.md,
     /// results.json and figures to --out (default target/experiments/<preset>/).
     Experiment {
-        /// smoke (CI, minutes), quick (under 20 minutes on 2 cores), full (paper-sized models, hours).
+        /// smoke (CI, about a minute), quick (README's main command, about 17 minutes on 2 cores), standard (under
+        /// an hour), full (the paper-sized models, hours).
         #[arg(long, default_value = "quick")]
         preset: String,
         /// Data folder in the CMU layout (default: the embedded set).
@@ -85,27 +86,9 @@ enum Task {
         /// sbatch; docs/cluster.md).
         #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
         launcher: String,
-        /// Slurm: the partition.
-        #[arg(long)]
-        partition: Option<String>,
-        /// Slurm: each task's time limit (sbatch's --time, e.g. 2:00:00).
-        #[arg(long)]
-        time: Option<String>,
-        /// Slurm: CPUs per task (each run's RAYON_NUM_THREADS); 1 by default.
-        #[arg(long)]
-        cpus_per_task: Option<usize>,
-        /// Slurm: memory per task (sbatch's --mem, e.g. 4G).
-        #[arg(long)]
-        mem: Option<String>,
-        /// Slurm: the account to charge.
-        #[arg(long)]
-        account: Option<String>,
-        /// Slurm: one more sbatch option, as an #SBATCH line (repeatable: --sbatch-arg=--qos=short).
-        #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
-        sbatch_args: Vec<String>,
-        /// Slurm: submit and return; `--report DIR` writes the report once the tasks are done.
-        #[arg(long)]
-        no_wait: bool,
+        /// The cluster's choices (with --launcher slurm).
+        #[command(flatten)]
+        slurm: slurm::SlurmOptions,
         /// Write the report of the experiment folder DIR from what its runs left (after --no-wait), with the
         /// choices it was launched with.
         #[arg(long, value_name = "DIR", conflicts_with_all = ["preset", "out", "launcher"])]
@@ -203,13 +186,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         jobs,
         out,
         launcher,
-        partition,
-        time,
-        cpus_per_task,
-        mem,
-        account,
-        sbatch_args,
-        no_wait,
+        slurm,
         report: None,
     } = t
     else {
@@ -224,15 +201,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         out,
         jobs,
         steps,
-        slurm: (launcher == "slurm").then_some(slurm::SlurmOptions {
-            partition,
-            time,
-            cpus_per_task,
-            mem,
-            account,
-            sbatch_args,
-            no_wait,
-        }),
+        slurm: (launcher == "slurm").then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),
     })
 }

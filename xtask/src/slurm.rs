@@ -21,17 +21,29 @@ use std::time::{Duration, Instant};
 use crate::json_str;
 use crate::progress::fmt_secs;
 
-/// The cluster's choices, passed through to `sbatch`.
-#[derive(Debug, Clone, Default)]
+/// The cluster's choices, passed through to `sbatch` (`cargo xtask experiment --launcher slurm`).
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct SlurmOptions {
+    /// Slurm: the partition.
+    #[arg(long)]
     pub partition: Option<String>,
+    /// Slurm: each task's time limit (sbatch's --time, e.g. 2:00:00).
+    #[arg(long)]
     pub time: Option<String>,
+    /// Slurm: CPUs per task (each run's RAYON_NUM_THREADS); 1 by default.
+    #[arg(long)]
     pub cpus_per_task: Option<usize>,
+    /// Slurm: memory per task (sbatch's --mem, e.g. 4G).
+    #[arg(long)]
     pub mem: Option<String>,
+    /// Slurm: the account to charge.
+    #[arg(long)]
     pub account: Option<String>,
-    /// More `#SBATCH` lines, as given (`--sbatch-arg=--qos=short`).
+    /// Slurm: one more sbatch option, as an #SBATCH line (repeatable: --sbatch-arg=--qos=short).
+    #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
     pub sbatch_args: Vec<String>,
-    /// Submit and return.
+    /// Slurm: submit and return; `--report DIR` writes the report once the tasks are done.
+    #[arg(long)]
     pub no_wait: bool,
 }
 
