@@ -4,7 +4,8 @@
 //! - [`rotation`]: Euler (six orders), matrices, quaternions, exponential maps, the benchmark's conventions.
 //! - [`continuity`]: unwrapping angle, quaternion and expmap sequences over time.
 //! - [`fk`]: world joint positions.
-//! - [`root`]: the root in its heading frame (height and tilt absolute, turning and steps per frame).
+//! - [`root`]: the root in its heading frame (height and tilt absolute, turning and steps per frame), following the
+//!   root itself or the body's lowest joint.
 //! - [`hinge`]: the one-axis joints of an expmap skeleton, and written poses kept to their axes.
 //! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
 //!   [`embedded`]: windows of the embedded CMU set.

@@ -3,7 +3,7 @@
 
 use candle_core::{Result, Tensor};
 use candle_nn::{Init, VarBuilder};
-use mosyn_elbo::layers::{BandLinear, fast_tanh};
+use mosyn_elbo::layers::{BandLinear, dense_broadcast, fast_tanh};
 
 /// Per band, the energy `H(z) = sum_u a_u log cosh(v_u)` of an MLP's last pre-activations `v`, inner layers
 /// `tanh`; its field is `J ∇H` with `J` the canonical rotation on the latent's pairs `(z_2p, z_2p+1)`
@@ -60,7 +60,8 @@ impl Hamiltonian {
         }
         // d H / d v_last = a tanh(v_last); back through the inner tanh layers.
         let n = self.layers.len();
-        let mut d = acts[n - 1].broadcast_mul(&self.energy)?;
+        let last = &acts[n - 1];
+        let mut d = last.mul(&dense_broadcast(&self.energy, last.dims())?)?;
         for i in (1..n).rev() {
             let back = d.matmul(&self.layers[i].weight.transpose(1, 2)?)?;
             d = (back * (1.0 - acts[i - 1].sqr()?)?)?;

@@ -66,6 +66,15 @@ impl BandLinear {
 
     /// `(K, B, in) -> (K, B, out)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        x.matmul(&self.weight)?.broadcast_add(&self.bias)
+        let y = x.matmul(&self.weight)?;
+        y.add(&dense_broadcast(&self.bias, y.dims())?)
     }
+}
+
+/// `t` broadcast to `dims` as a contiguous tensor. Candle adds or multiplies a `(K, 1, n)` tensor broadcast
+/// along a middle axis element by element through strided indices; a contiguous pair goes in one vectorised
+/// pass. The values, and the gradient (the broadcast's sum over the repeated axis), are the same as
+/// `broadcast_add` / `broadcast_mul` give.
+pub fn dense_broadcast(t: &Tensor, dims: &[usize]) -> Result<Tensor> {
+    t.broadcast_as(dims)?.contiguous()
 }

@@ -21,7 +21,7 @@ pub use gaussian_carry::gaussian_head_log_density_carry;
 pub use gaussian_nll::gaussian_head_log_density;
 pub use gru::{BandGruCell, GruCell, gru_update};
 pub use gru_scan::{band_gru_scan, band_gru_scan_gates};
-pub use linear::{BandLinear, Linear};
+pub use linear::{BandLinear, Linear, dense_broadcast};
 pub use mlp::{BandMlp, Mlp};
 pub use prior::BandPrior;
 
