@@ -57,7 +57,7 @@ enum Task {
     /// Trains and evaluates every model x band count x seed with the `mosyn` binary and writes report.md,
     /// results.json and figures to --out (default target/experiments/<preset>/).
     Experiment {
-        /// smoke (CI, about a minute), quick (README's main command, about 17 minutes on 2 cores), standard (under
+        /// smoke (CI, about a minute), quick (README's main command, about 14 minutes on 2 cores), standard (under
         /// an hour), full (the paper-sized models, hours).
         #[arg(long, default_value = "quick")]
         preset: String,
