@@ -167,10 +167,10 @@ struct Done {
 }
 
 fn cost(model: &str, bands: usize) -> f64 {
-    // All of a run's commands in the quick preset at bb1c9a6 (mean seconds per run over 3 seeds): latent ODE 85 / 204
-    // (1 / 3 bands), VRNN 48 / 119, STORN 43 / 115.
+    // All of a run's commands in the quick preset at 37510af (mean seconds per run over 3 seeds): latent ODE 72 / 171
+    // (1 / 3 bands), VRNN 48 / 114, STORN 47 / 107.
     let m = match model {
-        "latent-ode" => 2.0,
+        "latent-ode" => 1.6,
         "vrnn" => 1.1,
         _ => 1.0,
     };
@@ -592,7 +592,7 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     );
     let start = Instant::now();
     // The costliest runs first (longest-processing-time order): the last runs to finish are short, so the
-    // workers end together. With the quick preset's measured run times, 961 s of wall time become 939.
+    // workers end together.
     let mut order = runs.clone();
     order.sort_by(|a, b| a.weight.total_cmp(&b.weight)); // popped from the end
     let queue = Arc::new(Mutex::new(order));
