@@ -515,13 +515,12 @@ pub fn report_later(o: &Options) -> Result<(), String> {
     if o.slurm.is_some() {
         return finish_slurm(&g, o, &jobs_of(&g, o), Instant::now());
     }
-    let mut d = run_one(
+    let d = run_one(
         &g.bin,
         "report",
         &["report".to_string(), g.out.display().to_string()],
         &g.out.join("report.log"),
     );
-    d.run = "all".into();
     if d.ok {
         eprintln!("report -> {}", g.out.join("report.md").display());
         Ok(())

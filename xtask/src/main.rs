@@ -221,7 +221,6 @@ fn report_later(dir: &std::path::Path) -> Result<(), String> {
     let mut o =
         experiment_options(cli.task).ok_or_else(|| format!("{}: not an experiment", path.display()))?;
     o.out = Some(dir.to_path_buf());
-    o.args = text.lines().map(str::to_string).collect();
     experiment::report_later(&o)
 }
 

@@ -204,11 +204,10 @@ fn queued(job: &str) -> Result<BTreeMap<usize, (String, String)>, String> {
     Ok(out)
 }
 
-/// The states of `job`'s tasks from accounting (index -> (state, node, seconds)), or `None` where the cluster
-/// keeps none.
-fn accounted(job: &str) -> Option<BTreeMap<usize, (String, String, f64)>> {
+/// The states of `job`'s tasks from accounting (index -> (state, node)), or `None` where the cluster keeps none.
+fn accounted(job: &str) -> Option<BTreeMap<usize, (String, String)>> {
     let text = output(
-        Command::new("sacct").args(["-n", "-P", "-X", "-j", job, "-o", "JobID,State,NodeList,ElapsedRaw"]),
+        Command::new("sacct").args(["-n", "-P", "-X", "-j", job, "-o", "JobID,State,NodeList"]),
         "sacct",
     )
     .ok()?;
@@ -219,8 +218,7 @@ fn accounted(job: &str) -> Option<BTreeMap<usize, (String, String, f64)>> {
             continue;
         };
         let state = f.get(1).and_then(|s| s.split_whitespace().next()).unwrap_or("UNKNOWN").to_string();
-        let secs = f.get(3).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-        out.insert(i, (state, f.get(2).unwrap_or(&"").to_string(), secs));
+        out.insert(i, (state, f.get(2).unwrap_or(&"").to_string()));
     }
     (!out.is_empty()).then_some(out)
 }
@@ -361,7 +359,7 @@ pub fn collect(out: &Path, bin: &Path, runs: &[RunJob]) -> Result<Vec<TaskInfo>,
                 info.node = node.clone();
             }
             info.task = format!("{}_{i}", job.as_deref().unwrap_or(""));
-        } else if let (true, Some((state, node, _))) = (in_job, acct.as_ref().and_then(|a| a.get(&i))) {
+        } else if let (true, Some((state, node))) = (in_job, acct.as_ref().and_then(|a| a.get(&i))) {
             info.state = if complete(bin, r) { "COMPLETED".into() } else { state.clone() };
             if info.node.is_empty() {
                 info.node = node.clone();
