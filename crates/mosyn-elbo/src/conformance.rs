@@ -178,8 +178,7 @@ pub fn check_gradient<M: BandElbo>(
 ) -> Result<usize> {
     let ctx0 = ElboCtx::eval(11);
     let loss = || -> Result<f64> { model.elbo(batch, &mut ctx0.clone())?.loss(1.0)?.to_scalar::<f64>() };
-    let mut grads = model.elbo(batch, &mut ctx0.clone())?.loss(1.0)?.backward()?;
-    model.complete_grads(&mut grads)?;
+    let grads = model.elbo(batch, &mut ctx0.clone())?.loss(1.0)?.backward()?;
     let mut checked = 0;
     for (name, var) in store.vars() {
         let g = grads.get(var.as_tensor()).map(|g| g.flatten_all()?.to_vec1::<f64>()).transpose()?;

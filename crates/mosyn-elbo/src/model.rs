@@ -149,13 +149,6 @@ pub trait BandElbo: Sized {
     fn last_nfe(&self) -> usize {
         0
     }
-
-    /// After `loss.backward()` of the last [`Self::elbo`]: adds the gradients candle's graph cannot carry into
-    /// `grads` (the latent ODE's parameter gradients under the adjoint method, found by its backward solve). A
-    /// trainer calls it before clipping and the optimiser step. The default adds nothing.
-    fn complete_grads(&self, _grads: &mut candle_core::backprop::GradStore) -> Result<()> {
-        Ok(())
-    }
 }
 
 /// Per band, the latent units whose posterior mean varies across the data (variance over `means`'s rows above

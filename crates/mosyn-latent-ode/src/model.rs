@@ -4,7 +4,7 @@
 //!
 //! Latents are kept as `(K, N, L)` throughout, so every per-band map is one batched matmul over the bands.
 
-use std::cell::{Cell, RefCell};
+use std::cell::Cell;
 use std::sync::Arc;
 
 use candle_core::{DType, Device, Result, Tensor};
@@ -13,9 +13,7 @@ use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, log_density};
 use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
-use mosyn_ode::{
-    AdjointOdeFunc, AdjointOptions, AdjointSolution, OdeFunc, SolveOptions, odeint, odeint_adjoint,
-};
+use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 use crate::config::{LatentOdeConfig, OdeMethod};
 use crate::hamiltonian::Hamiltonian;
@@ -130,8 +128,6 @@ pub struct LatentOde {
     /// `(K, 1, D)` raw variances when they do not depend on the state.
     raw_var: Option<Tensor>,
     nfe: Cell<usize>,
-    /// The last adjoint solve, whose parameter gradients [`BandElbo::complete_grads`] adds after the backward pass.
-    adjoint: RefCell<Option<AdjointSolution>>,
 }
 
 /// Repeats dimension `dim` of `x` `s` times in place (`a, a, b, b` for `s = 2`): windows stay contiguous.
@@ -202,9 +198,7 @@ impl LatentOde {
         if self.cfg.adjoint {
             let sol = odeint_adjoint(self.dynamics.clone(), z0, &ts, &opts, &AdjointOptions::default())?;
             self.nfe.set(sol.stats.nfe);
-            let ys = sol.ys.clone();
-            self.adjoint.replace(Some(sol));
-            return Ok(ys);
+            return Ok(sol.ys);
         }
         let sol = if let Learned::Free { mlp, norm_preserving } = &self.dynamics.learned {
             // The free field as one op per evaluation (parameters packed once per solve).
@@ -316,7 +310,6 @@ impl BandElbo for LatentOde {
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
             raw_var,
             nfe: Cell::new(0),
-            adjoint: RefCell::new(None),
         })
     }
 
@@ -400,14 +393,6 @@ impl BandElbo for LatentOde {
     fn last_nfe(&self) -> usize {
         self.nfe.get()
     }
-
-    /// Under the adjoint method, the dynamics' parameter gradients of the last solve.
-    fn complete_grads(&self, grads: &mut candle_core::backprop::GradStore) -> Result<()> {
-        if let Some(sol) = self.adjoint.borrow().as_ref() {
-            sol.accumulate_param_grads(grads)?;
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]
@@ -479,8 +464,9 @@ mod tests {
         Ok(())
     }
 
-    /// Under the adjoint method the field's parameters get their gradients through `complete_grads` (none from
-    /// the backward pass alone), and they match backpropagation through the solver, for both fields.
+    /// Under the adjoint method the field's parameters get their gradients from `loss.backward()` alone, equal in
+    /// f64 to those of backpropagation through the solver (to 1e-6 of their scale), for both fields; and every
+    /// other parameter's gradient is the same under both methods.
     #[test]
     fn adjoint_gradients_reach_the_field() -> Result<()> {
         let dev = Device::Cpu;
@@ -490,33 +476,43 @@ mod tests {
         let y = ndarray::Array2::from_shape_fn((t, d), |(i, j)| (0.3 * i as f64 - j as f64).cos());
         let batch = BandBatch::from_windows(&[x.view(), y.view()], &spec, 30.0, DType::F64, &dev)?;
         for hamiltonian in [true, false] {
-            let grads = |adjoint: bool| -> Result<Vec<Tensor>> {
+            type Named = Vec<(String, Tensor)>;
+            let grads = |adjoint: bool| -> Result<(Vec<Tensor>, Named)> {
                 let cfg = LatentOdeConfig {
                     adjoint,
                     hamiltonian,
                     norm_preserving: false,
                     method: OdeMethod::Dopri5,
-                    rtol: 1e-9,
-                    atol: 1e-11,
+                    rtol: 1e-10,
+                    atol: 1e-12,
                     latent: 4,
                     ode_hidden: 6,
                     ..LatentOdeConfig::default()
                 };
-                let model = LatentOde::new(&cfg, &spec, d, ParamStore::new(4).var_builder(DType::F64, &dev))?;
+                let store = ParamStore::new(4);
+                let model = LatentOde::new(&cfg, &spec, d, store.var_builder(DType::F64, &dev))?;
                 let mut ctx = ElboCtx { train: true, ..ElboCtx::eval(3) };
-                let mut g = model.elbo(&batch, &mut ctx)?.loss(1.0)?.backward()?;
-                let params = model.dynamics.params();
-                if adjoint {
-                    assert!(params.iter().all(|p| g.get(p).is_none()), "the graph cannot carry these");
-                }
-                model.complete_grads(&mut g)?;
-                params.iter().map(|p| Ok(g.get(p).expect("a gradient").clone())).collect()
+                let g = model.elbo(&batch, &mut ctx)?.loss(1.0)?.backward()?;
+                let get = |p: &Tensor| {
+                    g.get(p).cloned().ok_or_else(|| candle_core::Error::Msg("no gradient".into()))
+                };
+                let field = model.dynamics.params().iter().map(get).collect::<Result<Vec<_>>>()?;
+                let all = store
+                    .vars()
+                    .into_iter()
+                    .filter_map(|(n, v)| g.get(v.as_tensor()).map(|t| (n, t.clone())));
+                Ok((field, all.collect()))
             };
-            let (direct, adjoint) = (grads(false)?, grads(true)?);
-            for (a, b) in direct.iter().zip(&adjoint) {
+            let ((direct_field, direct), (adjoint_field, adjoint)) = (grads(false)?, grads(true)?);
+            assert!(!direct_field.is_empty() && direct_field.len() == adjoint_field.len());
+            let names = |v: &[(String, Tensor)]| v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+            assert_eq!(names(&direct), names(&adjoint), "the same parameters get gradients");
+            let (direct, adjoint): (Vec<_>, Vec<_>) =
+                (direct.into_iter().map(|p| p.1).collect(), adjoint.into_iter().map(|p| p.1).collect());
+            for (a, b) in direct_field.iter().chain(&direct).zip(adjoint_field.iter().chain(&adjoint)) {
                 let scale = a.abs()?.max_all()?.to_scalar::<f64>()?;
                 let diff = (a - b)?.abs()?.max_all()?.to_scalar::<f64>()?;
-                assert!(scale > 1e-4 && diff < 1e-5 * scale, "hamiltonian {hamiltonian}: {diff} of {scale}");
+                assert!(scale > 1e-4 && diff < 1e-6 * scale, "hamiltonian {hamiltonian}: {diff} of {scale}");
             }
         }
         Ok(())

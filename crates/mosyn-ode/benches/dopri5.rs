@@ -86,14 +86,13 @@ fn adjoint_forward_backward(bencher: divan::Bencher<'_, '_>) {
     {
         let sol =
             odeint_adjoint(f.clone(), y.as_tensor(), &s.ts, &s.opts, &AdjointOptions::default()).unwrap();
-        let mut grads = (&sol.ys * &g).unwrap().sum_all().unwrap().backward().unwrap();
-        let back = sol.accumulate_param_grads(&mut grads).unwrap();
+        (&sol.ys * &g).unwrap().sum_all().unwrap().backward().unwrap();
+        let back = sol.backward_stats().unwrap();
         eprintln!("adjoint: forward nfe {}, backward nfe {}", sol.stats.nfe, back.nfe);
     }
     bencher.bench_local(|| {
         let sol =
             odeint_adjoint(f.clone(), y.as_tensor(), &s.ts, &s.opts, &AdjointOptions::default()).unwrap();
-        let mut grads = (&sol.ys * &g).unwrap().sum_all().unwrap().backward().unwrap();
-        sol.accumulate_param_grads(&mut grads).unwrap()
+        (&sol.ys * &g).unwrap().sum_all().unwrap().backward().unwrap()
     });
 }

@@ -25,8 +25,8 @@ fn main() -> candle_core::Result<()> {
     let opts = SolveOptions::dopri5(1e-5, 1e-7);
     let (nfe, gnorm) = if mode == "adjoint" {
         let sol = odeint_adjoint(Arc::new(f.clone()), y.as_tensor(), &ts, &opts, &AdjointOptions::default())?;
-        let mut grads = sol.ys.sqr()?.sum_all()?.backward()?;
-        let back = sol.accumulate_param_grads(&mut grads)?;
+        let grads = sol.ys.sqr()?.sum_all()?.backward()?;
+        let back = sol.backward_stats().expect("the backward pass ran the adjoint solve");
         (sol.stats.nfe + back.nfe, grads.get(y.as_tensor()).unwrap().sqr()?.sum_all()?.to_scalar::<f32>()?)
     } else {
         let sol = odeint(&f, y.as_tensor(), &ts, &opts)?;

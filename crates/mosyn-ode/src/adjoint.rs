@@ -5,7 +5,6 @@
 
 use std::sync::{Arc, Mutex};
 
-use candle_core::backprop::GradStore;
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Storage, Tensor, Var};
 
 use crate::error::OdeError;
@@ -136,12 +135,12 @@ pub fn adjoint_backward(
 
 /// The result of [`odeint_adjoint`].
 pub struct AdjointSolution {
-    /// `(ts.len(), ..y0.dims())`, connected to `y0` in candle's graph: `loss.backward()` runs the adjoint solve.
+    /// `(ts.len(), ..y0.dims())`, connected in candle's graph to `y0` and to every parameter of the field:
+    /// `loss.backward()` runs the adjoint solve and delivers `dL/dy0` and `dL/dθ` like any other op.
     pub ys: Tensor,
     /// Work done by the forward solve.
     pub stats: SolveStats,
-    params: Vec<Tensor>,
-    found: Arc<Mutex<Option<AdjointGrads>>>,
+    found: Arc<Mutex<Option<SolveStats>>>,
 }
 
 impl std::fmt::Debug for AdjointSolution {
@@ -154,36 +153,21 @@ impl std::fmt::Debug for AdjointSolution {
 }
 
 impl AdjointSolution {
-    /// After `loss.backward()`: adds the parameter gradients the adjoint solve found into `grads` (they cannot
-    /// travel through candle's graph, which knows the solve only as one op on `y0`) and returns the backward
-    /// solve's work. Fails if no backward pass has reached this solution yet.
-    pub fn accumulate_param_grads(&self, grads: &mut GradStore) -> Result<SolveStats> {
-        let found = self
-            .found
-            .lock()
-            .map_err(|_| candle_core::Error::Msg("adjoint gradient slot poisoned".into()))?;
-        let g = found.as_ref().ok_or_else(|| {
-            candle_core::Error::Msg("no backward pass has reached this adjoint solution yet".into())
-        })?;
-        for (p, dp) in self.params.iter().zip(&g.params) {
-            let sum = match grads.remove(p) {
-                Some(old) => (old + dp)?,
-                None => dp.clone(),
-            };
-            grads.insert(p, sum);
-        }
-        Ok(g.stats)
+    /// The work of the backward (adjoint) solve, once a backward pass has reached this solution; `None` before.
+    pub fn backward_stats(&self) -> Option<SolveStats> {
+        self.found.lock().ok().and_then(|g| *g)
     }
 }
 
-/// The custom op that stands for the solve in candle's graph.
+/// The custom op that stands for the solve in candle's graph: its input is `y0` and every parameter, flattened
+/// and joined; its output the forward solution.
 struct AdjointOp<F> {
     f: Arc<F>,
     ys: Tensor,
     ts: Vec<f64>,
     opts: SolveOptions,
     adjoint: AdjointOptions,
-    found: Arc<Mutex<Option<AdjointGrads>>>,
+    found: Arc<Mutex<Option<SolveStats>>>,
 }
 
 impl<F: AdjointOdeFunc + Send + Sync + 'static> CustomOp1 for AdjointOp<F> {
@@ -200,12 +184,17 @@ impl<F: AdjointOdeFunc + Send + Sync + 'static> CustomOp1 for AdjointOp<F> {
         }
     }
 
-    fn bwd(&self, _arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
         let g = adjoint_backward(self.f.as_ref(), &self.ys, &self.ts, grad_res, &self.opts, &self.adjoint)?;
-        let dy0 = g.y0.clone();
-        *self.found.lock().map_err(|_| candle_core::Error::Msg("adjoint gradient slot poisoned".into()))? =
-            Some(g);
-        Ok(Some(dy0))
+        if let Ok(mut slot) = self.found.lock() {
+            *slot = Some(g.stats);
+        }
+        // The gradient of the op's input: `dL/dy0`, then each parameter's, in the order they were packed.
+        let mut parts = vec![g.y0.flatten_all()?];
+        parts.extend(g.params.iter().map(Tensor::flatten_all).collect::<Result<Vec<_>>>()?);
+        let packed = Tensor::cat(&parts, 0)?;
+        debug_assert_eq!(packed.elem_count(), arg.elem_count());
+        Ok(Some(packed))
     }
 }
 
@@ -220,8 +209,8 @@ impl<F: OdeFunc> OdeFunc for Detached<'_, F> {
 
 /// Like [`crate::odeint`], with gradients by the adjoint method: the forward solve keeps no graph (memory does
 /// not grow with the number of steps), and `loss.backward()` solves the adjoint system backwards, giving `dL/dy0`
-/// to whatever computed `y0`. The parameter gradients of `f` come from
-/// [`AdjointSolution::accumulate_param_grads`] after `backward()`.
+/// to whatever computed `y0` and `dL/dθ` to each of `f.params()`: the op's input is `y0` and the parameters,
+/// flattened and joined, so candle routes both as it routes any op's input gradients.
 pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
     f: Arc<F>,
     y0: &Tensor,
@@ -233,6 +222,17 @@ pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
     let ys = Tensor::stack(&ys, 0)?;
     let found = Arc::new(Mutex::new(None));
     let params = f.params();
+    if let Some(p) = params.iter().find(|p| p.dtype() != y0.dtype()) {
+        return Err(OdeError::InvalidOptions(format!(
+            "adjoint: a parameter is {:?}, the state {:?}",
+            p.dtype(),
+            y0.dtype()
+        ))
+        .into_candle());
+    }
+    let mut parts = vec![y0.flatten_all()?];
+    parts.extend(params.iter().map(Tensor::flatten_all).collect::<Result<Vec<_>>>()?);
+    let packed = Tensor::cat(&parts, 0)?;
     let op = AdjointOp {
         f,
         ys,
@@ -241,8 +241,9 @@ pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
         adjoint: adjoint.clone(),
         found: found.clone(),
     };
-    // The op must be tracked even when y0 is a constant, or backward would never reach it.
-    let anchor = if y0.track_op() { y0.clone() } else { Var::from_tensor(y0)?.as_tensor().clone() };
+    // The op must be tracked even when nothing it reads is (a constant y0, a field without parameters), or
+    // backward would never reach it.
+    let anchor = if packed.track_op() { packed } else { Var::from_tensor(&packed)?.as_tensor().clone() };
     let ys = anchor.apply_op1(op)?;
-    Ok(AdjointSolution { ys, stats, params, found })
+    Ok(AdjointSolution { ys, stats, found })
 }

@@ -60,8 +60,8 @@ fn adjoint_grads(
 ) -> (Grads, usize, usize) {
     let y = Var::from_tensor(y0).unwrap();
     let sol = odeint_adjoint(Arc::new(f.clone()), y.as_tensor(), ts, opts, a).unwrap();
-    let mut grads = (&sol.ys * g).unwrap().sum_all().unwrap().backward().unwrap();
-    let back = sol.accumulate_param_grads(&mut grads).unwrap();
+    let grads = (&sol.ys * g).unwrap().sum_all().unwrap().backward().unwrap();
+    let back = sol.backward_stats().expect("the backward pass ran the adjoint solve");
     let out = collect(&grads, &y, f);
     (out, sol.stats.nfe, back.nfe)
 }

@@ -204,7 +204,6 @@ impl<M: BandElbo> Trainer<M> {
         let (mut gn, mut skipped) = (f64::NAN, !loss_v.is_finite());
         if !skipped {
             let mut grads = loss.backward()?;
-            self.model.complete_grads(&mut grads)?;
             gn = grad_norm(&params, &grads)?;
             skipped = !gn.is_finite();
             if !skipped {

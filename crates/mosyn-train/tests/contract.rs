@@ -72,7 +72,7 @@ fn tiny_latent_ode(learned_prior: bool) -> LatentOdeConfig {
 }
 
 /// Both priors: N(0, I), and the learned one (whose parameters are checked too); the free field beside the
-/// Hamiltonian default; gradients by the adjoint method (added by `complete_grads`); the solver reports its work.
+/// Hamiltonian default; gradients by the adjoint method (from `backward()` alone); the solver reports its work.
 #[test]
 fn the_latent_ode_conforms() -> Result<()> {
     conforms::<LatentOde>(&tiny_latent_ode(false), 30)?;

@@ -105,6 +105,29 @@ fn lowers_loss_and_beats_the_gaussian<M: BandElbo>(steps: usize, held_out: bool)
     assert_eq!(s.nonfinite_steps, 0);
 }
 
+/// With `adjoint: true` the trainer's `loss.backward()` alone reaches the ODE field: a few steps change every
+/// parameter of it (and every other parameter), as they do with gradients through the solver.
+#[test]
+fn a_latent_ode_trained_by_the_adjoint_method_changes_its_field() {
+    let d = data(16, 32);
+    let tc = TrainConfig { steps: Some(3), batch_size: 8, lr: 3e-3, ..TrainConfig::default() };
+    for adjoint in [false, true] {
+        let cfg = LatentOdeConfig { adjoint, ..model() };
+        let mut t =
+            Trainer::<LatentOde>::new(&cfg, d.clone(), tc.clone(), None, serde_json::json!({})).unwrap();
+        let before: Vec<(String, Tensor)> =
+            t.store.vars().into_iter().map(|(n, v)| (n, v.as_tensor().copy().unwrap())).collect();
+        assert!(before.iter().any(|(n, _)| n.starts_with("dynamics")), "no field parameters");
+        t.run(&mut Quiet).unwrap();
+        for (name, old) in &before {
+            let now = t.store.get(name).unwrap();
+            let moved = (now.as_tensor() - old).unwrap().abs().unwrap().max_all().unwrap();
+            let moved = moved.to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap();
+            assert!(moved > 0.0, "adjoint {adjoint}: {name} did not change");
+        }
+    }
+}
+
 /// The latent ODE learns its training windows beyond a per-dimension Gaussian. With every window converted on
 /// its own (`DatasetConfig::encode_windows`) its validation score barely moves within these 300 steps
 /// (-1.629 -> -1.617; docs/training.md), so its training windows are what it is held to here.
