@@ -25,7 +25,7 @@ pub mod recurrent;
 mod rng;
 mod terms;
 
-pub use batch::BandBatch;
+pub use batch::{BandBatch, BandedWindows};
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };

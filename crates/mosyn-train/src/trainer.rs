@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ModelConfig, ParamStore, SeededRng};
+use mosyn_elbo::{BandElbo, BandedWindows, ElboCtx, ModelConfig, ParamStore, SeededRng};
 use ndarray::Array2;
 
 use crate::baseline::gaussian_baseline;
@@ -54,6 +54,8 @@ pub struct Trainer<M: BandElbo> {
     optimizer: Optimizer,
     config: TrainConfig,
     data: TrainData,
+    /// The training windows' bands, decomposed once (the windows and the bands never change during training).
+    banded: BandedWindows,
     state: TrainState,
     run_dir: Option<PathBuf>,
     run_config: serde_json::Value,
@@ -81,6 +83,8 @@ impl<M: BandElbo> Trainer<M> {
         let store = ParamStore::new(config.seed);
         let dtype = if config.f64 { DType::F64 } else { DType::F32 };
         let model = M::new(model_config, &data.spec, data.dims(), store.var_builder(dtype, &device))?;
+        let views: Vec<_> = data.train.iter().map(|w| w.view()).collect();
+        let banded = BandedWindows::new(&views, &data.spec, data.fps, dtype, &device)?;
         if let Some(dir) = run_dir {
             std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
         }
@@ -90,6 +94,7 @@ impl<M: BandElbo> Trainer<M> {
             optimizer: Optimizer::new(config.optimizer.clone()),
             config,
             data,
+            banded,
             state: TrainState::default(),
             run_dir: run_dir.map(Path::to_path_buf),
             run_config,
@@ -183,9 +188,7 @@ impl<M: BandElbo> Trainer<M> {
     /// One training step on the training windows `idx`; returns the record (skipped when non-finite).
     fn step(&mut self, idx: &[usize], started: &Instant) -> Result<StepRecord> {
         let cfg = &self.config;
-        let views: Vec<_> = idx.iter().map(|&i| self.data.train[i].view()).collect();
-        let batch =
-            BandBatch::from_windows(&views, &self.data.spec, self.data.fps, self.dtype(), &self.device)?;
+        let batch = self.banded.batch(idx)?;
         let klw = kl_weight(self.state.step, cfg.kl_warmup_steps, cfg.kl_start);
         let lr = cfg.schedule.rate(cfg.lr, self.state.step, self.state.epoch) * self.state.lr_scale;
         let mut ctx = ElboCtx {
@@ -326,11 +329,8 @@ impl<M: BandElbo> Trainer<M> {
             // Data-dependent initialisation from the first batch of epoch 0 (the same batch a resume would see).
             let mut order: Vec<usize> = (0..self.data.train.len()).collect();
             SeededRng::derive(self.config.seed, "batches/0").shuffle(&mut order);
-            let views: Vec<_> =
-                order.iter().take(self.config.batch_size).map(|&i| self.data.train[i].view()).collect();
-            let batch =
-                BandBatch::from_windows(&views, &self.data.spec, self.data.fps, self.dtype(), &self.device)?;
-            self.model.init_from_data(&batch, &self.store)?;
+            let first: Vec<usize> = order.into_iter().take(self.config.batch_size).collect();
+            self.model.init_from_data(&self.banded.batch(&first)?, &self.store)?;
         }
         let total = self.total_steps();
         observer.on_start(self.state.step, total);
