@@ -383,7 +383,7 @@ pub fn bench(quick: bool, peer: bool, rounds: usize, epochs_only: bool) -> Resul
     let dir = root().join("target/bench");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let path = dir.join("results.json");
-    std::fs::write(&path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+    crate::write_file(&path, json)?;
     println!("{table}\n(one thread; written to {})", path.display());
     Ok(())
 }

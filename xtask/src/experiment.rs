@@ -351,10 +351,7 @@ fn write_record(
     let _ = writeln!(s, "  \"commands\": {}", list(cmds));
     s.push_str("}\n");
     let path = out.join("experiment.json");
-    let tmp = out.join(".experiment.json.tmp");
-    std::fs::write(&tmp, s)
-        .and_then(|()| std::fs::rename(&tmp, &path))
-        .map_err(|e| format!("{}: {e}", path.display()))
+    crate::write_file(&path, s)
 }
 
 /// What every launcher needs: the preset, the steps, the seeds, the experiment folder, the built binary and
@@ -572,7 +569,7 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     let g = grid(o)?;
     let args_path = g.out.join("launch.args");
     let text: String = o.args.iter().map(|a| format!("{a}\n")).collect();
-    std::fs::write(&args_path, text).map_err(|e| format!("{}: {e}", args_path.display()))?;
+    crate::write_file(&args_path, text)?;
     if let Some(s) = &o.slurm {
         return experiment_slurm(&g, o, s);
     }

@@ -119,6 +119,12 @@ pub(crate) fn root() -> PathBuf {
     r.canonicalize().unwrap_or(r)
 }
 
+/// Writes a file the way every file of the workspace is written (`mosyn_data::write_bytes_atomic`: a synced
+/// temporary file beside it, renamed over it, removed on failure, the old file kept); the error names the file.
+pub(crate) fn write_file(path: &std::path::Path, text: impl AsRef<[u8]>) -> Result<(), String> {
+    mosyn_data::write_bytes_atomic(path, text.as_ref()).map_err(|e| e.to_string())
+}
+
 pub(crate) fn cargo() -> Command {
     let mut c = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
     c.current_dir(root());

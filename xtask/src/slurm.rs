@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::json_str;
 use crate::progress::fmt_secs;
+use crate::{json_str, write_file};
 
 /// The cluster's choices, passed through to `sbatch` (`cargo xtask experiment --launcher slurm`).
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -255,7 +255,7 @@ pub fn submit(
     for r in runs {
         std::fs::create_dir_all(r.logs()).map_err(|e| format!("{}: {e}", r.logs().display()))?;
         let path = r.logs().join("run.sh");
-        std::fs::write(&path, run_script(bin, r)).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_file(&path, run_script(bin, r))?;
     }
     let mut b = String::from("#!/usr/bin/env bash\n");
     let _ = writeln!(
@@ -284,7 +284,7 @@ pub fn submit(
         sh(&out.display().to_string())
     );
     let script = out.join("experiment.sbatch");
-    std::fs::write(&script, b).map_err(|e| format!("{}: {e}", script.display()))?;
+    write_file(&script, b)?;
     let array: Vec<String> = todo.iter().map(|r| index_of(runs, &r.id).to_string()).collect();
     let text = output(
         Command::new("sbatch").arg("--parsable").arg(format!("--array={}", array.join(","))).arg(&script),
@@ -296,8 +296,7 @@ pub fn submit(
         return Err(format!("sbatch printed no job id for {}", script.display()));
     }
     let path = out.join("slurm.job");
-    std::fs::write(&path, format!("{job}\n{}\n", array.join(",")))
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    write_file(&path, format!("{job}\n{}\n", array.join(",")))?;
     Ok(Some((job, todo.len())))
 }
 

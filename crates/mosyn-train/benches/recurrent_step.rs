@@ -30,8 +30,8 @@ static FLOPS: Mutex<BTreeMap<String, f64>> = Mutex::new(BTreeMap::new());
 fn main() {
     divan::main();
     let json: Vec<String> = FLOPS.lock().unwrap().iter().map(|(k, v)| format!("  \"{k}\": {v}")).collect();
-    std::fs::write(out_dir().join("recurrent_flops.json"), format!("{{\n{}\n}}\n", json.join(",\n")))
-        .unwrap();
+    let text = format!("{{\n{}\n}}\n", json.join(",\n"));
+    mosyn_data::write_bytes_atomic(&out_dir().join("recurrent_flops.json"), text.as_bytes()).unwrap();
 }
 
 const BATCH: usize = 32;

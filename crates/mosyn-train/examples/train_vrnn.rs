@@ -55,7 +55,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let x = Array2::from_shape_vec((x.len(), data.space.dims()), x.concat())?;
         let take = data.to_skeleton_take(&format!("sample_{i}"), fps, x.view())?;
         let path = out.join(format!("sample_{i}.bvh"));
-        std::fs::write(&path, write_bvh(&take.to_bvh()?, Precision::Decimals(6)))?;
+        mosyn_data::write_bytes_atomic(&path, write_bvh(&take.to_bvh()?, Precision::Decimals(6)).as_bytes())?;
         println!("wrote {}", path.display());
     }
     Ok(())

@@ -82,7 +82,7 @@ pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
 
 fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(v).map_err(|e| Error::file(path, e))?;
-    std::fs::write(path, text).map_err(|e| Error::file(path, e))
+    write_text_atomic(path, &text)
 }
 
 /// Writes a checkpoint folder `dir` (replacing an older one).
@@ -100,11 +100,16 @@ pub fn save_checkpoint(
     let tmp: PathBuf = dir.with_extension(format!("tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|e| Error::file(&tmp, e))?;
+    // Every file is synced before the folder is renamed into place (a crash after the rename cannot leave it
+    // half written).
     let weights = tmp.join("model.safetensors");
-    store.save(&weights).map_err(|e| Error::file(&weights, e))?;
+    save_weights_atomic(store, &weights)?;
     let opt_state: HashMap<String, Tensor> = opt.state.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     let moments = tmp.join("optimizer.safetensors");
-    candle_core::safetensors::save(&opt_state, &moments).map_err(|e| Error::file(&moments, e))?;
+    mosyn_data::replace_atomic(&moments, |t| {
+        candle_core::safetensors::save(&opt_state, t).map_err(|e| std::io::Error::other(e.to_string()))
+    })
+    .map_err(|e| Error::file(&moments, e))?;
     let sum = |p: &Path| -> Result<String> {
         Ok(mosyn_data::bytes_checksum(&std::fs::read(p).map_err(|e| Error::file(p, e))?))
     };

@@ -407,14 +407,8 @@ pub fn animate(
         let rgb = draw_frame((w, h), title, i as f64 / gif_fps, &actors, &projected, views, body)?;
         Ok(rgb.chunks_exact(3).map(|c| index_of(c[0], c[1], c[2])).collect())
     };
-    let tmp = path.with_file_name(format!(
-        ".{}.tmp-{}.gif",
-        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-        std::process::id()
-    ));
-    let write = || -> Result<()> {
-        let file =
-            std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", path.display()))?;
+    let write = |tmp: &Path| -> Result<()> {
+        let file = std::fs::File::create(tmp)?;
         let mut enc = gif::Encoder::new(BufWriter::new(file), gw, gh, &palette())?;
         enc.set_repeat(gif::Repeat::Infinite)?;
         let mut last: Option<Vec<u8>> = None;
@@ -438,18 +432,13 @@ pub fn animate(
             }
             last = pictures.into_iter().last();
         }
-        let file = enc.into_inner()?.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)?;
+        enc.into_inner()?.into_inner().map_err(|e| e.into_error())?;
         Ok(())
     };
-    match write() {
-        Ok(()) => Ok(Animation { frames, fps: gif_fps, size: (w, h) }),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e.context(format!("{}: cannot write", path.display())))
-        }
-    }
+    // The one atomic writer (synced, renamed over `path`, the temporary file removed on failure).
+    mosyn_data::replace_atomic(path, |tmp| write(tmp).map_err(|e| std::io::Error::other(format!("{e:#}"))))
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(Animation { frames, fps: gif_fps, size: (w, h) })
 }
 
 /// One frame as RGB bytes.
