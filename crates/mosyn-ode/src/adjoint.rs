@@ -80,15 +80,14 @@ pub fn adjoint_backward(
     grad_ys: &Tensor,
     opts: &SolveOptions,
     adjoint: &AdjointOptions,
-) -> Result<AdjointGrads> {
+) -> std::result::Result<AdjointGrads, OdeError> {
     if ys.dims() != grad_ys.dims() || ys.dim(0)? != ts.len() || ts.is_empty() {
         return Err(OdeError::InvalidOptions(format!(
             "adjoint: ys {:?}, grad_ys {:?} and {} times do not match",
             ys.dims(),
             grad_ys.dims(),
             ts.len()
-        ))
-        .into_candle());
+        )));
     }
     let params = f.params();
     let shape = Shape::from_dims(&ys.dims()[1..]);
@@ -217,7 +216,7 @@ pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
     ts: &[f64],
     opts: &SolveOptions,
     adjoint: &AdjointOptions,
-) -> Result<AdjointSolution> {
+) -> std::result::Result<AdjointSolution, OdeError> {
     let (ys, stats) = solve_states(&Detached(f.as_ref()), &y0.detach(), ts, opts, &Norm::Rms)?;
     let ys = Tensor::stack(&ys, 0)?;
     let found = Arc::new(Mutex::new(None));
@@ -227,8 +226,7 @@ pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
             "adjoint: a parameter is {:?}, the state {:?}",
             p.dtype(),
             y0.dtype()
-        ))
-        .into_candle());
+        )));
     }
     let mut parts = vec![y0.flatten_all()?];
     parts.extend(params.iter().map(Tensor::flatten_all).collect::<Result<Vec<_>>>()?);

@@ -1,8 +1,10 @@
-//! Solver failures as structured variants, carried inside `candle_core::Error` so the public API keeps candle's
-//! `Result` (downstream code composes solver calls with tensor code) and callers can still match on them.
+//! Solver failures as structured variants: the public solvers return them directly, and they convert into
+//! `candle_core::Error` (and back) so solver calls compose with tensor code through `?`.
+
+use std::sync::Arc;
 
 /// Why a solve stopped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum OdeError {
     /// The step-size controller asked for a step below `min_step` (or one that no longer moves `t`).
     #[error("step size too small at t = {t}: dt = {dt:e}")]
@@ -32,11 +34,37 @@ pub enum OdeError {
     /// An option that cannot be used (the message says which and why).
     #[error("invalid solver options: {0}")]
     InvalidOptions(String),
+    /// A tensor operation failed: the field's evaluation, or the solver's own arithmetic on the state (shapes,
+    /// dtypes, devices).
+    #[error("tensor operation: {0}")]
+    Tensor(Arc<candle_core::Error>),
+}
+
+impl From<candle_core::Error> for OdeError {
+    /// The solver failure inside `e` when there is one (see [`OdeError::find`]), else [`OdeError::Tensor`].
+    fn from(e: candle_core::Error) -> OdeError {
+        match OdeError::find(&e) {
+            Some(inner) => inner.clone(),
+            None => OdeError::Tensor(Arc::new(e)),
+        }
+    }
+}
+
+impl From<OdeError> for candle_core::Error {
+    /// A tensor failure as the candle error it was; a solver failure wrapped so that [`OdeError::find`] finds it.
+    fn from(e: OdeError) -> candle_core::Error {
+        match e {
+            OdeError::Tensor(inner) => {
+                Arc::try_unwrap(inner).unwrap_or_else(|a| candle_core::Error::Msg(a.to_string()))
+            }
+            other => other.into_candle(),
+        }
+    }
 }
 
 impl OdeError {
-    /// Into the `candle_core::Error` the public functions return (its `WrappedContext` variant, which keeps the
-    /// error downcastable; the context is this error's message).
+    /// Into a `candle_core::Error` (its `WrappedContext` variant, which keeps the error downcastable; the context
+    /// is this error's message).
     pub fn into_candle(self) -> candle_core::Error {
         let context = self.to_string();
         candle_core::Error::WrappedContext { wrapped: Box::new(self), context }

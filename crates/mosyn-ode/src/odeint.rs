@@ -71,9 +71,14 @@ pub(crate) fn solve_states(
 /// dtype f32 or f64 (kept). Every operation on the state is a candle op, so `loss.backward()` reaches `y0` and
 /// every `Var` that `f` uses (discretise-then-optimise); see [`crate::odeint_adjoint`] for O(1)-memory gradients.
 ///
-/// Errors (inside the candle error; see [`OdeError::find`]): `InvalidTimes`, `InvalidOptions`,
-/// `StepSizeTooSmall { t, dt }`, `MaxStepsExceeded { t, steps }`, `NonFinite { t }`.
-pub fn odeint(f: &dyn OdeFunc, y0: &Tensor, ts: &[f64], opts: &SolveOptions) -> Result<Solution> {
+/// Errors: `InvalidTimes`, `InvalidOptions`, `StepSizeTooSmall { t, dt }`, `MaxStepsExceeded { t, steps }`,
+/// `NonFinite { t }`, and `Tensor` for a failure of the field or of the state's arithmetic.
+pub fn odeint(
+    f: &dyn OdeFunc,
+    y0: &Tensor,
+    ts: &[f64],
+    opts: &SolveOptions,
+) -> std::result::Result<Solution, OdeError> {
     let (ys, stats) = solve_states(f, y0, ts, opts, &Norm::Rms)?;
     Ok(Solution { ys: Tensor::stack(&ys, 0)?, stats })
 }

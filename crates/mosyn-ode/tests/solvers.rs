@@ -152,9 +152,8 @@ fn batched_higher_rank_and_f32_states() -> Result<()> {
     Ok(())
 }
 
-fn ode_error(r: Result<mosyn_ode::Solution>) -> OdeError {
-    let e = r.expect_err("the solve must fail");
-    OdeError::find(&e).unwrap_or_else(|| panic!("not an OdeError: {e}")).clone()
+fn ode_error(r: std::result::Result<mosyn_ode::Solution, OdeError>) -> OdeError {
+    r.expect_err("the solve must fail")
 }
 
 #[test]
@@ -224,6 +223,17 @@ fn failures_are_variants() {
         ode_error(odeint(&blow, &ints, &[0.0, 1.0], &SolveOptions::default())),
         OdeError::InvalidOptions(_)
     ));
+    // A field whose own tensor code fails: the candle error, as `Tensor`.
+    let failing = |_t: f64, y: &Tensor| y.matmul(y);
+    match ode_error(odeint(&failing, &y0, &[0.0, 1.0], &SolveOptions::default())) {
+        OdeError::Tensor(e) => {
+            assert!(e.to_string().contains("matmul") || e.to_string().contains("rank"), "{e}")
+        }
+        e => panic!("{e:?}"),
+    }
+    // Through candle's error and back (tensor code calling the solver with `?`), a variant stays itself.
+    let through: candle_core::Error = OdeError::NonFinite { t: 0.25 }.into();
+    assert!(matches!(OdeError::from(through), OdeError::NonFinite { t } if t == 0.25));
     // A single output time returns y0 untouched.
     let one = odeint(&blow, &y0, &[3.0], &SolveOptions::default()).unwrap();
     assert_eq!((one.ys.dims(), one.stats.nfe), (&[1usize, 1][..], 0));
