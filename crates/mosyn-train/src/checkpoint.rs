@@ -68,16 +68,17 @@ impl Default for TrainState {
 /// Writes `text` to `path` atomically ([`mosyn_data::write_bytes_atomic`]: a synced temporary file beside it,
 /// renamed over it; on failure the temporary file is removed and `path` is left as it was).
 pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    mosyn_data::write_bytes_atomic(path, text.as_bytes()).map_err(|e| Error::file(path, e))
+    Ok(mosyn_data::write_bytes_atomic(path, text.as_bytes())?)
 }
 
 /// Saves the parameters to `path` atomically ([`mosyn_data::replace_atomic`]); refuses non-finite weights.
 pub fn save_weights_atomic(store: &ParamStore, path: &Path) -> Result<()> {
     if !store.all_finite()? {
-        return Err(Error::Run(format!("refusing to write non-finite weights to {}", path.display())));
+        return Err(Error::NonFinite(format!("refusing to write non-finite weights to {}", path.display())));
     }
-    mosyn_data::replace_atomic(path, |tmp| store.save(tmp).map_err(|e| std::io::Error::other(e.to_string())))
-        .map_err(|e| Error::file(path, e))
+    Ok(mosyn_data::replace_atomic(path, |tmp| {
+        store.save(tmp).map_err(|e| std::io::Error::other(e.to_string()))
+    })?)
 }
 
 fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<()> {
@@ -94,12 +95,12 @@ pub fn save_checkpoint(
     config: &serde_json::Value,
 ) -> Result<()> {
     if !store.all_finite()? {
-        return Err(Error::Run("refusing to checkpoint non-finite weights".into()));
+        return Err(Error::NonFinite("refusing to checkpoint non-finite weights".into()));
     }
     let pid = std::process::id();
     let tmp: PathBuf = dir.with_extension(format!("tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| Error::file(&tmp, e))?;
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
     // Every file is synced before the folder is renamed into place (a crash after the rename cannot leave it
     // half written).
     let weights = tmp.join("model.safetensors");
@@ -108,10 +109,9 @@ pub fn save_checkpoint(
     let moments = tmp.join("optimizer.safetensors");
     mosyn_data::replace_atomic(&moments, |t| {
         candle_core::safetensors::save(&opt_state, t).map_err(|e| std::io::Error::other(e.to_string()))
-    })
-    .map_err(|e| Error::file(&moments, e))?;
+    })?;
     let sum = |p: &Path| -> Result<String> {
-        Ok(mosyn_data::bytes_checksum(&std::fs::read(p).map_err(|e| Error::file(p, e))?))
+        Ok(mosyn_data::bytes_checksum(&std::fs::read(p).map_err(|e| Error::io(p, e))?))
     };
     let state = TrainState {
         optimizer_steps: opt.steps,
@@ -123,9 +123,9 @@ pub fn save_checkpoint(
     write_json(&tmp.join("config.json"), config)?;
     let old = dir.with_extension(format!("old-{pid}"));
     if dir.exists() {
-        std::fs::rename(dir, &old).map_err(|e| Error::file(dir, e))?;
+        std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
     }
-    std::fs::rename(&tmp, dir).map_err(|e| Error::file(dir, e))?;
+    std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
     let _ = std::fs::remove_dir_all(&old);
     Ok(())
 }
@@ -145,7 +145,7 @@ pub fn load_checkpoint(
 ) -> Result<(TrainState, serde_json::Value)> {
     let read = |name: &str| -> Result<String> {
         let path = dir.join(name);
-        std::fs::read_to_string(&path).map_err(|e| Error::file(&path, e))
+        std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))
     };
     let state_path = dir.join("state.json");
     let state: TrainState =
@@ -154,9 +154,9 @@ pub fn load_checkpoint(
         serde_json::from_str(&read("config.json")?).map_err(|e| Error::file(&dir.join("config.json"), e))?;
     let check = |path: &Path, want: &Option<String>| -> Result<()> {
         let Some(want) = want else { return Ok(()) };
-        let got = mosyn_data::bytes_checksum(&std::fs::read(path).map_err(|e| Error::file(path, e))?);
+        let got = mosyn_data::bytes_checksum(&std::fs::read(path).map_err(|e| Error::io(path, e))?);
         if &got != want {
-            return Err(Error::file(
+            return Err(Error::checkpoint(
                 path,
                 format!(
                     "its checksum {got} is not the {want} that {} recorded (a file from another checkpoint?)",
@@ -170,22 +170,25 @@ pub fn load_checkpoint(
     let moments = dir.join("optimizer.safetensors");
     check(&weights, &state.weights_checksum)?;
     check(&moments, &state.optimizer_checksum)?;
-    store.load(&weights).map_err(|e| Error::file(&weights, e))?;
+    store.load(&weights).map_err(|e| Error::checkpoint(&weights, e))?;
     if let Some(name) = store.first_non_finite()? {
-        return Err(Error::file(&weights, format!("tensor {name} holds non-finite values")));
+        return Err(Error::NonFinite(format!(
+            "{}: tensor {name} holds non-finite values",
+            weights.display()
+        )));
     }
     let tensors = candle_core::safetensors::load(&moments, device).map_err(|e| Error::file(&moments, e))?;
     for (key, t) in &tensors {
         let param = ["m.", "v.", "buf."].iter().find_map(|p| key.strip_prefix(p));
         let Some(var) = param.and_then(|n| store.get(n)) else {
-            return Err(Error::file(
+            return Err(Error::checkpoint(
                 &moments,
                 format!("tensor {key} is not the state of a parameter of the model"),
             ));
         };
         let p = var.as_tensor();
         if t.dims() != p.dims() || t.dtype() != p.dtype() {
-            return Err(Error::file(
+            return Err(Error::checkpoint(
                 &moments,
                 format!(
                     "tensor {key} is {:?} {:?}, its parameter {:?} {:?}",
@@ -203,7 +206,10 @@ pub fn load_checkpoint(
             .iter()
             .all(|v| v.is_finite());
         if !finite {
-            return Err(Error::file(&moments, format!("tensor {key} holds non-finite values")));
+            return Err(Error::NonFinite(format!(
+                "{}: tensor {key} holds non-finite values",
+                moments.display()
+            )));
         }
     }
     // After a step, every parameter has its state: AdamW's two moments, SGD's momentum buffer.
@@ -215,7 +221,7 @@ pub fn load_checkpoint(
     if state.optimizer_steps > 0 {
         for name in store.names() {
             if let Some(kind) = kinds.iter().find(|k| !tensors.contains_key(&format!("{k}{name}"))) {
-                return Err(Error::file(
+                return Err(Error::checkpoint(
                     &moments,
                     format!("no {kind}{name}: the optimiser state of parameter {name} is missing"),
                 ));
@@ -238,9 +244,10 @@ mod tests {
     fn failed_writes_leave_the_folder_as_it_was() -> Result<()> {
         let dir = std::env::temp_dir().join(format!("mosyn-checkpoint-atomic-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("taken")).map_err(|e| Error::file(&dir, e))?;
-        let err = write_text_atomic(&dir.join("taken"), "text").unwrap_err().to_string();
-        assert!(err.contains("taken"), "{err}");
+        std::fs::create_dir_all(dir.join("taken")).map_err(|e| Error::io(&dir, e))?;
+        let err = write_text_atomic(&dir.join("taken"), "text").unwrap_err();
+        assert!(matches!(&err, Error::Io { path, .. } if path.ends_with("taken")), "{err:?}");
+        assert_eq!(err.to_string().matches("taken").count(), 1, "the file is named once: {err}");
         let store = ParamStore::new(0);
         store.var_builder(DType::F32, &Device::Cpu).get_with_hints(2, "w", candle_nn::Init::Const(1.0))?;
         assert!(save_weights_atomic(&store, &dir.join("taken")).is_err());
@@ -257,8 +264,39 @@ mod tests {
         let file = dir.join("a.json");
         write_text_atomic(&file, "old")?;
         write_text_atomic(&file, "new")?;
-        assert_eq!(std::fs::read_to_string(&file).map_err(|e| Error::file(&file, e))?, "new");
+        assert_eq!(std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?, "new");
         assert_eq!(names(&dir), ["a.json", "taken"]);
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(())
+    }
+
+    /// A checkpoint whose weights are not the ones its state recorded is a `Checkpoint` error naming that file;
+    /// non-finite weights are refused as `NonFinite`, on the way out and on the way in.
+    #[test]
+    fn a_mismatched_or_non_finite_checkpoint_is_its_own_error() -> Result<()> {
+        let dir = std::env::temp_dir().join(format!("mosyn-checkpoint-kinds-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = ParamStore::new(0);
+        store.var_builder(DType::F32, &Device::Cpu).get_with_hints(3, "w", candle_nn::Init::Const(1.0))?;
+        let opt = Optimizer::new(OptimizerConfig::default());
+        let ck = dir.join("checkpoint");
+        save_checkpoint(&ck, &store, &opt, &TrainState::default(), &serde_json::json!({}))?;
+        let (mut store2, mut opt2) = (store.clone(), Optimizer::new(OptimizerConfig::default()));
+        load_checkpoint(&ck, &mut store2, &mut opt2, &Device::Cpu)?;
+        // Other weights in place of the recorded ones.
+        let other = ParamStore::new(0);
+        other.var_builder(DType::F32, &Device::Cpu).get_with_hints(3, "w", candle_nn::Init::Const(2.0))?;
+        other.save(&ck.join("model.safetensors"))?;
+        let err = load_checkpoint(&ck, &mut store2, &mut opt2, &Device::Cpu).unwrap_err();
+        assert!(
+            matches!(&err, Error::Checkpoint { path, .. } if path.ends_with("model.safetensors")),
+            "{err:?}"
+        );
+        // Non-finite weights: not written.
+        store.get("w").unwrap().set(&Tensor::new(&[f32::NAN, 0.0, 0.0], &Device::Cpu)?)?;
+        let err =
+            save_checkpoint(&ck, &store, &opt, &TrainState::default(), &serde_json::json!({})).unwrap_err();
+        assert!(matches!(err, Error::NonFinite(_)), "{err:?}");
         let _ = std::fs::remove_dir_all(&dir);
         Ok(())
     }

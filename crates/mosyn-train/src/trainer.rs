@@ -86,7 +86,7 @@ impl<M: BandElbo> Trainer<M> {
         let views: Vec<_> = data.train.iter().map(|w| w.view()).collect();
         let banded = BandedWindows::new(&views, &data.spec, data.fps, dtype, &device)?;
         if let Some(dir) = run_dir {
-            std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
         Ok(Trainer {
             model,
@@ -126,7 +126,7 @@ impl<M: BandElbo> Trainer<M> {
             && state.lr_scale > 0.0
             && state.lr_scale <= 1.0;
         if !consistent {
-            return Err(Error::file(
+            return Err(Error::checkpoint(
                 &run_dir.join("checkpoint/state.json"),
                 format!(
                     "step {}, epoch {}, batch {}, {} optimiser steps and {} skipped steps do not describe a run of \
@@ -180,9 +180,9 @@ impl<M: BandElbo> Trainer<M> {
             .create(true)
             .append(true)
             .open(&path)
-            .map_err(|e| Error::file(&path, e))?;
+            .map_err(|e| Error::io(&path, e))?;
         let text = serde_json::to_string(line).map_err(|e| Error::file(&path, e))?;
-        writeln!(f, "{text}").map_err(|e| Error::file(&path, e))
+        writeln!(f, "{text}").map_err(|e| Error::io(&path, e))
     }
 
     /// One training step on the training windows `idx`; returns the record (skipped when non-finite).
@@ -232,7 +232,7 @@ impl<M: BandElbo> Trainer<M> {
             if self.state.nonfinite_in_row >= self.config.max_nonfinite {
                 // Skipped steps never touch the weights, so these are the last good step's: keep them.
                 self.checkpoint()?;
-                return Err(Error::Run(format!(
+                return Err(Error::NonFinite(format!(
                     "training stopped: {} non-finite steps in a row (last at step {}); the weights of the last good step are in the last checkpoint",
                     self.state.nonfinite_in_row, self.state.step
                 )));
