@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = args.next().map_or(Ok(300), |s| s.parse())?;
     std::fs::create_dir_all(&out)?;
 
-    // The data: takes converted to the model space (unwrapped Euler angles, the root in its heading frame,
+    // The data: takes converted to the model space (unwrapped Euler angles, the root in its ground frame,
     // normalised with training statistics), cut into 32-frame windows at 30 frames/s, as `mosyn train` does.
     let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
     let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
