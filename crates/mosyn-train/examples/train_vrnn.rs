@@ -35,8 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // The model and the run: the small VRNN preset, 3 bands (the paper's decomposition), AdamW.
     let config = TrainConfig { steps: Some(steps), ..TrainConfig::default() };
-    let mut trainer =
-        Trainer::<Vrnn>::new(&VrnnConfig::default(), train, config, None, serde_json::Value::Null)?;
+    let mut trainer = Trainer::<Vrnn>::new(&VrnnConfig::default(), train, config, None, ())?;
     let summary = trainer.run(&mut Quiet)?;
     if let (Some(valid), Some(gauss)) = (&summary.valid, summary.valid_baseline) {
         println!(

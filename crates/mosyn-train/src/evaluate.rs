@@ -9,19 +9,38 @@ use ndarray::Array2;
 use crate::error::{Error, Result};
 use crate::records::EvalReport;
 
-/// Evaluates `model` on `windows` in batches of `batch`; `iwae_samples > 0` adds the IWAE bound.
-#[allow(clippy::too_many_arguments)]
+/// How [`evaluate`] runs.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Windows per batch.
+    pub batch: usize,
+    /// Importance samples of the IWAE bound (0: none).
+    pub iwae_samples: usize,
+    /// The seed of the fixed noise stream.
+    pub seed: u64,
+    /// The model's dtype.
+    pub dtype: DType,
+    /// The model's device.
+    pub device: Device,
+}
+
+impl Default for EvalOptions {
+    /// Batches of 32, no IWAE bound, seed 0, f32 on the CPU.
+    fn default() -> Self {
+        EvalOptions { batch: 32, iwae_samples: 0, seed: 0, dtype: DType::F32, device: Device::Cpu }
+    }
+}
+
+/// Evaluates `model` on `windows` (decomposed with `spec`, at `fps`) as `opts` says; `opts.iwae_samples > 0` adds
+/// the IWAE bound.
 pub fn evaluate<M: BandElbo>(
     model: &M,
     windows: &[Array2<f64>],
     spec: &BandSpec,
     fps: f64,
-    batch: usize,
-    iwae_samples: usize,
-    seed: u64,
-    dtype: DType,
-    device: &Device,
+    opts: &EvalOptions,
 ) -> Result<EvalReport> {
+    let EvalOptions { batch, iwae_samples, seed, dtype, ref device } = *opts;
     if windows.is_empty() {
         return Err(Error::Run("no windows to evaluate".into()));
     }

@@ -23,7 +23,7 @@ pub use baseline::gaussian_baseline;
 pub use checkpoint::{TrainState, load_checkpoint, save_checkpoint, save_weights_atomic, write_text_atomic};
 pub use config::TrainConfig;
 pub use error::{Error, Result};
-pub use evaluate::evaluate;
+pub use evaluate::{EvalOptions, evaluate};
 pub use motion::{MotionStats, motion_stats};
 pub use optim::{Optimizer, OptimizerConfig, grad_norm, scale_grads};
 pub use records::{EpochRecord, EvalReport, Observer, Quiet, StepRecord, TrainSummary};

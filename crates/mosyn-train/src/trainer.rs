@@ -17,7 +17,7 @@ use crate::checkpoint::{
 };
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::evaluate::evaluate;
+use crate::evaluate::{EvalOptions, evaluate};
 use crate::optim::{Optimizer, grad_norm, scale_grads};
 use crate::records::{EpochRecord, EvalReport, Observer, StepRecord, TrainSummary};
 use crate::schedule::kl_weight;
@@ -66,14 +66,17 @@ pub struct Trainer<M: BandElbo> {
 
 impl<M: BandElbo> Trainer<M> {
     /// A fresh run. With `run_dir`, metrics, checkpoints and the best model are written there; `run_config`
-    /// (the whole run's configuration) is stored with every checkpoint.
+    /// (the whole run's configuration, anything serde serialises; `()` when there is none) is stored with every
+    /// checkpoint.
     pub fn new(
         model_config: &M::Config,
         data: TrainData,
         config: TrainConfig,
         run_dir: Option<&Path>,
-        run_config: serde_json::Value,
+        run_config: impl serde::Serialize,
     ) -> Result<Self> {
+        let run_config =
+            serde_json::to_value(run_config).map_err(|e| Error::Config(format!("run configuration: {e}")))?;
         config.validate().map_err(Error::Config)?;
         model_config.validate().map_err(Error::Config)?;
         if data.train.is_empty() {
@@ -110,7 +113,7 @@ impl<M: BandElbo> Trainer<M> {
         data: TrainData,
         config: TrainConfig,
         run_dir: &Path,
-        run_config: serde_json::Value,
+        run_config: impl serde::Serialize,
     ) -> Result<Self> {
         let mut t = Trainer::new(model_config, data, config, Some(run_dir), run_config)?;
         let (state, _) =
@@ -273,17 +276,14 @@ impl<M: BandElbo> Trainer<M> {
 
     /// Band and sequence ELBO of `windows` with the current weights (fixed noise from the run's seed).
     fn evaluate(&self, windows: &[Array2<f64>]) -> Result<EvalReport> {
-        evaluate(
-            &self.model,
-            windows,
-            &self.data.spec,
-            self.data.fps,
-            self.config.batch_size,
-            0,
-            self.config.seed,
-            self.dtype(),
-            &self.device,
-        )
+        let opts = EvalOptions {
+            batch: self.config.batch_size,
+            iwae_samples: 0,
+            seed: self.config.seed,
+            dtype: self.dtype(),
+            device: self.device.clone(),
+        };
+        evaluate(&self.model, windows, &self.data.spec, self.data.fps, &opts)
     }
 
     fn end_epoch(&mut self, started: &Instant, observer: &mut dyn Observer) -> Result<bool> {

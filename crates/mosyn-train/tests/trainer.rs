@@ -14,7 +14,7 @@ use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
 use mosyn_storn::{Storn, StornConfig};
-use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer, evaluate, gaussian_baseline};
+use mosyn_train::{EvalOptions, Quiet, TrainConfig, TrainData, Trainer, evaluate, gaussian_baseline};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
 use ndarray::Array2;
 
@@ -88,9 +88,8 @@ fn lowers_loss_and_beats_the_gaussian<M: BandElbo>(steps: usize, held_out: bool)
     };
     // The default model (what `mosyn train --model NAME` trains).
     let mut t = Trainer::<M>::new(&M::Config::default(), d.clone(), tc, None, serde_json::json!({})).unwrap();
-    let before = evaluate(&t.model, &d.valid, &d.spec, d.fps, 32, 0, 1, DType::F32, &Device::Cpu)
-        .unwrap()
-        .sequence_elbo;
+    let opts = EvalOptions { seed: 1, ..EvalOptions::default() };
+    let before = evaluate(&t.model, &d.valid, &d.spec, d.fps, &opts).unwrap().sequence_elbo;
     let s = t.run(&mut Quiet).unwrap();
     let after = s.valid.as_ref().unwrap().sequence_elbo;
     let base = gaussian_baseline(&d.train, &d.valid, 1e-6).unwrap();

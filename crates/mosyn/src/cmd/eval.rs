@@ -6,7 +6,7 @@ use anyhow::Result;
 use candle_core::Device;
 use mosyn_data::Split;
 use mosyn_elbo::BandElbo;
-use mosyn_train::{evaluate, gaussian_baseline, write_text_atomic};
+use mosyn_train::{EvalOptions, evaluate, gaussian_baseline, write_text_atomic};
 
 use crate::run::{RunConfig, windows};
 use crate::with_model;
@@ -36,17 +36,14 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     let test = windows(&data, Split::Test)?;
     anyhow::ensure!(!test.is_empty(), "no test windows of {} frames", data.config.window);
     let fps = data.test.first().map_or(1.0, |t| t.fps);
-    let report = evaluate(
-        &model,
-        &test,
-        &c.bands,
-        fps,
-        c.train.batch_size,
-        a.iwae,
-        c.train.seed,
-        c.dtype(),
-        &Device::Cpu,
-    )?;
+    let opts = EvalOptions {
+        batch: c.train.batch_size,
+        iwae_samples: a.iwae,
+        seed: c.train.seed,
+        dtype: c.dtype(),
+        device: Device::Cpu,
+    };
+    let report = evaluate(&model, &test, &c.bands, fps, &opts)?;
     // The per-dimension Gaussian of the training frames, scored on the same test windows: the floor every model
     // should clear.
     let baseline = gaussian_baseline(&windows(&data, Split::Train)?, &test, 1e-6);
