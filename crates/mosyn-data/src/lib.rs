@@ -11,6 +11,22 @@
 //!   [`embedded`]: windows of the embedded CMU set.
 //!
 //! This crate knows files and motion; it knows nothing of tensors or models.
+//!
+//! A take of the embedded CMU set as unwrapped Euler angles and back, exactly; and its joints' world positions:
+//!
+//! ```
+//! use mosyn_data::{Representation, Take, decode, encode};
+//!
+//! let Some(root) = mosyn_data::paths::embedded_cmu() else { return Ok(()) }; // no fixtures: nothing to read
+//! let take = Take::read(&root.join("test/walking/walking_1.txt.gz"), None)?;
+//! let euler = encode(&take.layout, take.values.view(), Representation::Euler)?;
+//! let back = decode(&take.layout, euler.view(), Representation::Euler)?;
+//! let err = (&back - &take.values).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+//! assert!(err < 1e-9, "{err}");
+//! let positions = take.positions()?; // (frames, joints, 3) by forward kinematics
+//! assert_eq!(positions.dim().0, take.frames());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod atomic;
 pub mod bvh;

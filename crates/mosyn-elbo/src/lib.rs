@@ -10,6 +10,22 @@
 //! - [`conformance`]: the contract checks every model's tests run.
 //! - [`recurrent`]: band-major layouts, Gaussian heads and ELBO terms of the recurrent models.
 //!
+//! Windows become a banded batch; its bands add back to the windows (the decomposition is exact):
+//!
+//! ```
+//! use mosyn_bands::BandSpec;
+//! use mosyn_elbo::BandBatch;
+//! use mosyn_elbo::candle_core::{DType, Device};
+//!
+//! let w = |phase: f64| ndarray::Array2::from_shape_fn((20, 5), |(t, d)| (0.25 * t as f64 + phase * d as f64).sin());
+//! let (a, b) = (w(0.5), w(1.5));
+//! let batch = BandBatch::from_windows(&[a.view(), b.view()], &BandSpec::with_bands(3), 30.0, DType::F64, &Device::Cpu)?;
+//! assert_eq!(batch.bands.dims(), &[2, 3, 20, 5]); // (windows, bands, frames, dims)
+//! let gap = (batch.bands.sum(1)? - &batch.x)?.abs()?.max_all()?.to_scalar::<f64>()?;
+//! assert!(gap < 1e-12);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! This crate knows tensors and the ELBO; it knows no concrete model, trainer or file.
 //!
 //! It re-exports the candle it is built on ([`candle_core`], [`candle_nn`]): a crate that builds tensors or

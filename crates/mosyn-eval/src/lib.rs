@@ -11,6 +11,25 @@
 //! - [`stochastic`]: APD, ADE and FDE over sampled continuations.
 //!
 //! This crate knows motion rows and numbers; it knows nothing of tensors or models.
+//!
+//! The zero-velocity baseline on a window of the embedded CMU walking test take, scored as the published protocol
+//! scores it (every second frame of the file, 50 context and 25 predicted frames, the Euler-angle error over the
+//! dimensions that move):
+//!
+//! ```
+//! use mosyn_eval::baseline::zero_velocity;
+//! use mosyn_eval::protocol::{Protocol, euler_error};
+//!
+//! let Some(root) = mosyn_data::paths::embedded_cmu() else { return Ok(()) }; // no fixtures: nothing to score
+//! let p = Protocol::default();
+//! let take = mosyn_data::Take::read(&root.join("test/walking/walking_1.txt.gz"), None)?.downsample(p.downsample)?;
+//! let window = take.values.slice(ndarray::s![..p.length(), ..]);
+//! let prediction = zero_velocity(window.slice(ndarray::s![..p.context, ..]), p.horizon);
+//! let errors = euler_error(prediction.view(), window, p.context)?; // one per predicted frame
+//! assert_eq!(errors.len(), p.horizon);
+//! assert!(errors[0] > 0.0 && errors[0] < errors[p.horizon - 1]); // a frozen pose falls behind
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod baseline;
 pub mod body;
