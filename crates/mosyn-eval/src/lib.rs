@@ -12,8 +12,8 @@
 //!
 //! This crate knows motion rows and numbers; it knows nothing of tensors or models.
 //!
-//! The zero-velocity baseline on a window of the embedded CMU walking test take, scored as the published protocol
-//! scores it (every second frame of the file, 50 context and 25 predicted frames, the Euler-angle error over the
+//! The zero-velocity baseline on a window of the embedded CMU walking test take, scored with the protocol's window
+//! and error (every second frame of the file, 50 context and 25 predicted frames, the Euler-angle error over the
 //! dimensions that move):
 //!
 //! ```
