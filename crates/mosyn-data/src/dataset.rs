@@ -42,10 +42,8 @@ pub struct DatasetConfig {
     pub test_fraction: f64,
     /// Seed of the take-level splits.
     pub split_seed: u64,
-    /// Frames dropped from the start of every take (before downsampling). The CMU benchmark files begin with a
-    /// rest pose: frame 0 differs from frame 1 by 1.4 rad in the median file, frame 1 from frame 2 by 0.05. Off
-    /// by default: dropping it (1) made every validation score worse, the per-dimension Gaussian's included
-    /// (-1.59 -> -1.75), because the rest poses widen the training statistics; see docs/training.md.
+    /// Frames dropped from the start of every take (before downsampling), e.g. 1 for the rest pose the CMU
+    /// benchmark files begin with (frame 0 differs from frame 1 by 1.4 rad in the median file). 0 by default.
     #[serde(default)]
     pub skip_frames: usize,
     /// Convert every window to the representation on its own, from its own first frame, as the benchmark and

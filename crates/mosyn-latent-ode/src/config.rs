@@ -73,13 +73,11 @@ pub struct LatentOdeConfig {
     pub norm_preserving: bool,
     /// A Hamiltonian field (`f_j = J ∇H_j` with a learned energy `H_j`, [`crate::Hamiltonian`]) instead of a free
     /// MLP: the flow keeps every band's energy and the volume of latent sets, so it has no attractor for prior
-    /// draws to settle into (a free field, norm-preserving or not, learns sinks: 512-frame sample means slow to
-    /// a still pose). Excludes `norm_preserving`. Configurations written before the field read `false`.
+    /// draws to settle into. Excludes `norm_preserving`. Configurations written before the field read `false`.
     #[serde(default)]
     pub hamiltonian: bool,
     /// A learned per-band diagonal Gaussian prior on `z0` instead of N(0, I): it moves to the moments of each
-    /// band's aggregate posterior. Off by default: measured in docs/training.md, it turns the texture overshoot
-    /// of N(0, I) (2-4x the data's energy for 2 of 3 seeds) into an undershoot (0.15-0.21x for all three).
+    /// band's aggregate posterior. Off by default.
     pub learned_prior: bool,
     /// Gradients of the dynamics by the adjoint method (O(1) memory in the steps) instead of through the solver.
     pub adjoint: bool,
@@ -114,8 +112,8 @@ impl Default for LatentOdeConfig {
             encoder_hidden: 64,
             ode_hidden: 64,
             // One hidden layer of the energy, RK4 at one step per frame of 30 frames/s: a Hamiltonian field keeps
-            // its latents moving, which costs dopri5 2.5x the evaluations a free field needs (measured in
-            // docs/training.md).
+            // its latents moving, which costs dopri5 2.5x the evaluations a free field needs
+            // (docs/notes/2026-12-21-model-defaults.md).
             ode_layers: 1,
             decoder_hidden: 64,
             activation: Activation::Tanh,

@@ -33,20 +33,18 @@ pub struct StornConfig {
     /// plus Gaussian noise of this many times each band's frame-to-frame RMS change (per band and dimension, over
     /// the batch); the inference network and the scored frames stay the data. Generation feeds back the model's
     /// own draws, which teacher forcing never shows it; with this the recurrence learns to pull a perturbed
-    /// state back instead of integrating it. 0.5 in every preset (docs/training.md, "Fed-back noise"); 0
-    /// (configs without the field): teacher forcing on the data.
+    /// state back instead of integrating it. 0.5 in every preset; 0 (configs without the field): teacher forcing
+    /// on the data.
     #[serde(default)]
     pub input_noise: f64,
     /// Training only: the texture bands' scale of that noise (`None`, every preset: `input_noise`, as for the
-    /// base band; docs/training.md, "Fed-back noise by band").
+    /// base band).
     #[serde(default)]
     pub texture_input_noise: Option<f64>,
 }
 
 impl Default for StornConfig {
-    /// Small sizes that train in minutes on two cores. The latent is 8: measured with 128 draws, nine seeds'
-    /// 128-frame draws were all within 2x of the data's base-band energy with 8, six of nine with 16 (a choice of
-    /// 16 made from 32 draws was undone; docs/training.md, "Fed-back noise by band").
+    /// Small sizes that train in minutes on two cores (latent 8: docs/notes/2026-12-21-model-defaults.md).
     fn default() -> Self {
         StornConfig {
             hidden: 64,

@@ -129,7 +129,7 @@ fn a_latent_ode_trained_by_the_adjoint_method_changes_its_field() {
 
 /// The latent ODE learns its training windows beyond a per-dimension Gaussian. With every window converted on
 /// its own (`DatasetConfig::encode_windows`) its validation score barely moves within these 300 steps
-/// (-1.629 -> -1.617; docs/training.md), so its training windows are what it is held to here.
+/// (-1.629 -> -1.617), so its training windows are what it is held to here.
 #[test]
 fn the_latent_ode_lowers_training_loss_and_beats_a_per_dimension_gaussian() {
     lowers_loss_and_beats_the_gaussian::<LatentOde>(300, false);

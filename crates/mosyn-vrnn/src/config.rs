@@ -30,24 +30,20 @@ pub struct VrnnConfig {
     #[serde(default)]
     pub carry: bool,
     /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
-    /// each band's frame-to-frame RMS change (`mosyn_elbo::recurrent::noisy_frames`); the recurrence, the
-    /// encoder and the scored frames stay the data (`φ^x(x_t)` feeds both the encoder and the GRU). Generation
-    /// carries the model's own draws over, which teacher forcing never shows it. 0.5 in every preset
-    /// (docs/training.md, "Fed-back noise"); 0 (configs without the field): the data.
+    /// each band's frame-to-frame RMS change (`mosyn_elbo::recurrent::noisy_frames`), as generation carries the
+    /// model's own draws over; the encoder and the scored frames stay the data (the GRU too, unless
+    /// `noisy_recurrence`). 0.5 in every preset; 0 (configs without the field): the data.
     #[serde(default)]
     pub input_noise: f64,
     /// Training only: the texture bands' scale of that noise (`None`: `input_noise`, as for the base band). 0 in
-    /// every preset: noise on the textures' carry damped them, so that draws carried 0.4-0.6x of the data's
-    /// texture energy; without it 0.6-1.0x, at a validation sequence ELBO about 0.03 lower (docs/training.md,
-    /// "Fed-back noise by band"). Configs without the field read as `None`, as they were trained.
+    /// every preset (docs/notes/2026-12-21-model-defaults.md). Configs without the field read as `None`, as they
+    /// were trained.
     #[serde(default)]
     pub texture_input_noise: Option<f64>,
     /// Training only, with `input_noise`: the GRU reads the fed frames too (`φ^x` of the noisy frames into its
     /// input gates), as generation feeds it the model's own draws; the encoder still reads the data it infers
-    /// `z_t` from. Without it the recurrence only ever sees clean data and the carry alone learns to pull a
-    /// perturbed frame back: 512-frame draws drifted out of the data's range (the last 128 frames' base-band
-    /// energy 14x the test windows', a joint bent past the training takes in 53% of frames, 3 seeds, one band;
-    /// docs/training.md, "What the recurrence reads"). On in every preset; off for configs without the field.
+    /// `z_t` from. Off, the recurrence only ever sees clean data. On in every preset; off for configs without the
+    /// field.
     #[serde(default)]
     pub noisy_recurrence: bool,
 }

@@ -113,7 +113,7 @@ pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Resu
     else {
         return Ok(vec![]);
     };
-    // Frame 0 of every CMU file is a rest pose (docs/training.md): the figure starts after it.
+    // Frame 0 of every CMU file is a rest pose (`DatasetConfig::skip_frames`): the figure starts after it.
     let x = take.x.slice(ndarray::s![1.min(take.x.nrows() - 1).., ..]);
     let bands = c.bands.decompose(x)?;
     // The channels that show a decomposition best: moving (variance over the take) and smooth (little of that
