@@ -59,13 +59,18 @@ enum Task {
     Experiment {
         /// smoke (CI, about a minute), quick (README's main command, about 14 minutes on 2 cores), standard (under
         /// an hour), full (the paper-sized models, hours).
-        #[arg(long, default_value = "quick")]
+        #[arg(long, default_value = "quick", value_parser = ["smoke", "quick", "standard", "full"])]
         preset: String,
         /// Data folder in the CMU layout (default: the embedded set).
         #[arg(long)]
         data: Option<PathBuf>,
         /// Models, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "latent-ode,vrnn,storn")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "latent-ode,vrnn,storn",
+            value_parser = ["latent-ode", "vrnn", "storn"]
+        )]
         models: Vec<String>,
         /// Band counts, comma-separated (1 = no decomposition).
         #[arg(long, value_delimiter = ',', default_value = "1,3")]

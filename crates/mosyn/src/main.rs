@@ -5,6 +5,7 @@
 mod animate;
 mod cmd;
 mod input;
+mod model_kind;
 mod plot;
 mod progress;
 mod report;
@@ -109,12 +110,14 @@ fn main() -> ExitCode {
             ) {
                 e.exit();
             }
-            // One line: clap's first line names the option and the value.
+            // One line: clap's first line names the option and the value, and its list of the values an option
+            // takes (where it has one) follows it.
             let text = e.render().to_string();
-            eprintln!(
-                "mosyn: {}",
-                text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ")
-            );
+            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            match text.lines().map(str::trim).find(|l| l.starts_with("[possible values:")) {
+                Some(values) => eprintln!("mosyn: {first} {values}"),
+                None => eprintln!("mosyn: {first}"),
+            }
             return ExitCode::from(2);
         }
     };

@@ -7,18 +7,18 @@ use anyhow::{Context, Result, bail};
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
 use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
-use mosyn_elbo::{BandElbo, ParamStore};
+use mosyn_elbo::ParamStore;
 use mosyn_train::{TrainConfig, TrainData};
 use ndarray::Array2;
 
+use crate::model_kind::{ModelConfig, ModelKind, Registered};
+
 /// Everything that defines a run; written to `RUN_DIR/config.json`.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "RunConfigFile", into = "RunConfigFile")]
 pub struct RunConfig {
-    /// Model name (`latent-ode`, `vrnn`, `storn`).
-    pub model: String,
-    /// The model's own configuration.
-    pub model_config: serde_json::Value,
+    /// The model and its configuration (in the file: `model`, its name, and `model_config`).
+    pub model_config: ModelConfig,
     /// The decomposition.
     pub bands: BandSpec,
     /// How the data became windows.
@@ -37,13 +37,81 @@ pub struct RunConfig {
     pub version: String,
 }
 
+/// `config.json` as it is written: the model's name beside its configuration's JSON object, which is read by
+/// that model's type ([`ModelConfig::from_json`]). Fields a file leaves out take [`RunConfig::default`]'s.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfigFile {
+    /// The model's name.
+    pub model: ModelKind,
+    /// The model's own configuration (an empty object: the model's default).
+    pub model_config: serde_json::Value,
+    /// See [`RunConfig::bands`].
+    pub bands: BandSpec,
+    /// See [`RunConfig::dataset`].
+    pub dataset: DatasetConfig,
+    /// See [`RunConfig::data`].
+    pub data: Option<PathBuf>,
+    /// See [`RunConfig::train`].
+    pub train: TrainConfig,
+    /// See [`RunConfig::command`].
+    pub command: Vec<String>,
+    /// See [`RunConfig::git_revision`].
+    pub git_revision: String,
+    /// See [`RunConfig::data_checksum`].
+    pub data_checksum: String,
+    /// See [`RunConfig::version`].
+    pub version: String,
+}
+
+impl Default for RunConfigFile {
+    fn default() -> Self {
+        RunConfig::default().into()
+    }
+}
+
+impl TryFrom<RunConfigFile> for RunConfig {
+    type Error = String;
+    fn try_from(f: RunConfigFile) -> std::result::Result<Self, String> {
+        let model_config = ModelConfig::from_json(f.model, f.model_config)
+            .map_err(|e| format!("model_config of {}: {e}", f.model))?;
+        Ok(RunConfig {
+            model_config,
+            bands: f.bands,
+            dataset: f.dataset,
+            data: f.data,
+            train: f.train,
+            command: f.command,
+            git_revision: f.git_revision,
+            data_checksum: f.data_checksum,
+            version: f.version,
+        })
+    }
+}
+
+impl From<RunConfig> for RunConfigFile {
+    fn from(c: RunConfig) -> Self {
+        RunConfigFile {
+            model: c.model_config.kind(),
+            model_config: c.model_config.to_json(),
+            bands: c.bands,
+            dataset: c.dataset,
+            data: c.data,
+            train: c.train,
+            command: c.command,
+            git_revision: c.git_revision,
+            data_checksum: c.data_checksum,
+            version: c.version,
+        }
+    }
+}
+
 impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
-            model: "latent-ode".into(),
-            model_config: serde_json::Value::Object(serde_json::Map::new()),
+            model_config: ModelConfig::default(),
             bands: BandSpec::default(),
-            // 30 frames/s, windows of ~1 s every 0.27 s; the settings the motion checks in docs/training.md used.
+            // 30 frames/s, windows of ~1 s every 0.27 s.
             dataset: DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() },
             data: None,
             train: TrainConfig { lr: 3e-3, kl_warmup_steps: 300, ..TrainConfig::default() },
@@ -203,10 +271,15 @@ impl RunConfig {
         if self.train.f64 { DType::F64 } else { DType::F32 }
     }
 
-    /// The model's configuration, typed.
-    pub fn model_config<M: BandElbo>(&self) -> Result<M::Config> {
-        serde_json::from_value(self.model_config.clone())
-            .with_context(|| format!("model_config for {}", self.model))
+    /// The run's model.
+    pub fn model(&self) -> ModelKind {
+        self.model_config.kind()
+    }
+
+    /// The model's configuration as `M`'s type (a run of another model is refused).
+    pub fn model_config<M: Registered>(&self) -> Result<&M::Config> {
+        M::config(&self.model_config)
+            .with_context(|| format!("the run is of {}, not {}", self.model(), M::KIND))
     }
 
     /// Refuses a model configuration that asks for more parameters than `MOSYN_MAX_PARAMS` (default
@@ -216,7 +289,7 @@ impl RunConfig {
     /// The memory one training step needs is bounded as well: `batch_size x window` frames, each through the
     /// model's activations per frame ([`mosyn_elbo::ModelSize`]), kept for the backward pass (twice: values
     /// and gradients), at most `MOSYN_MAX_STEP_BYTES` (default [`DEFAULT_MAX_STEP_BYTES`]).
-    pub fn check_size<M: BandElbo>(&self, cfg: &M::Config, dims: usize, source: &str) -> Result<usize> {
+    pub fn check_size<M: Registered>(&self, cfg: &M::Config, dims: usize, source: &str) -> Result<usize> {
         let limit = env_limit("MOSYN_MAX_PARAMS", DEFAULT_MAX_PARAMS)?;
         let size = ParamStore::size_within(limit, self.dtype(), &Device::Cpu, |vb| {
             M::new(cfg, &self.bands, dims, vb)
@@ -224,7 +297,7 @@ impl RunConfig {
         .with_context(|| {
             format!(
                 "{source}: model_config of {} is too large (raise the limit with MOSYN_MAX_PARAMS=N)",
-                self.model
+                self.model()
             )
         })?;
         let frames = self.train.batch_size.saturating_mul(self.dataset.window);
@@ -237,7 +310,7 @@ impl RunConfig {
             bail!(
                 "{source}: one training step of model_config of {} would hold about {:.1} GiB ({frames} frames x {} \
                  values a frame), over the limit of {:.1} GiB (raise it with MOSYN_MAX_STEP_BYTES=N)",
-                self.model,
+                self.model(),
                 bytes as f64 / GIB,
                 size.activations_per_frame,
                 max as f64 / GIB
@@ -248,7 +321,7 @@ impl RunConfig {
 
     /// The run's model with its best validation weights (`model.safetensors`), or with `last`, the last
     /// checkpoint's (`checkpoint/model.safetensors`).
-    pub fn load_model<M: BandElbo>(
+    pub fn load_model<M: Registered>(
         &self,
         run_dir: &Path,
         dims: usize,
@@ -256,9 +329,9 @@ impl RunConfig {
     ) -> Result<(M, ParamStore)> {
         let file = run_dir.join("config.json").display().to_string();
         let cfg = self.model_config::<M>().context(file.clone())?;
-        self.check_size::<M>(&cfg, dims, &file)?;
+        self.check_size::<M>(cfg, dims, &file)?;
         let mut store = ParamStore::new(self.train.seed);
-        let model = M::new(&cfg, &self.bands, dims, store.var_builder(self.dtype(), &Device::Cpu))?;
+        let model = M::new(cfg, &self.bands, dims, store.var_builder(self.dtype(), &Device::Cpu))?;
         let weights = if last {
             run_dir.join("checkpoint/model.safetensors")
         } else {
@@ -287,24 +360,40 @@ pub fn train_data(d: &Dataset, spec: &BandSpec) -> Result<TrainData> {
     Ok(TrainData { train, valid: windows(d, Split::Valid)?, fps, spec: *spec })
 }
 
-/// Runs `$body` with `$M` bound to the model type named `$name`.
-#[macro_export]
-macro_rules! with_model {
-    ($name:expr, $M:ident => $body:expr) => {
-        match $name {
-            "latent-ode" => {
-                type $M = mosyn_latent_ode::LatentOde;
-                $body
-            }
-            "vrnn" => {
-                type $M = mosyn_vrnn::Vrnn;
-                $body
-            }
-            "storn" => {
-                type $M = mosyn_storn::Storn;
-                $body
-            }
-            other => anyhow::bail!("unknown model '{other}': expected latent-ode, vrnn or storn"),
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Configurations written by earlier revisions (`fixtures/runs`) load as their model's typed configuration
+    /// and are written back as they were, field for field; one written before a model's later fields reads them
+    /// as off, as it was trained; an unknown model or field is refused by name.
+    #[test]
+    fn configs_written_before_keep_loading() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs");
+        let cases = [
+            ("latent-ode-d6ad511.json", ModelKind::LatentOde),
+            ("vrnn-37510af.json", ModelKind::Vrnn),
+            ("storn-37510af.json", ModelKind::Storn),
+            ("vrnn-bb1c9a6.json", ModelKind::Vrnn),
+        ];
+        for (file, kind) in cases {
+            let text = std::fs::read_to_string(dir.join(file)).unwrap();
+            let c: RunConfig = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
+            assert_eq!(c.model(), kind, "{file}");
+            let written: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(serde_json::to_value(&c).unwrap(), written, "{file}");
         }
-    };
+        let old = r#"{"model": "vrnn", "model_config": {"hidden": 8, "latent": 2}}"#;
+        let c: RunConfig = serde_json::from_str(old).unwrap();
+        match &c.model_config {
+            ModelConfig::Vrnn(v) => assert!(v.hidden == 8 && !v.residual && !v.noisy_recurrence),
+            other => panic!("{other:?}"),
+        }
+        let e = serde_json::from_str::<RunConfig>(r#"{"model": "gan"}"#).unwrap_err().to_string();
+        assert!(e.contains("unknown variant `gan`"), "{e}");
+        let e = serde_json::from_str::<RunConfig>(r#"{"model": "storn", "model_config": {"features": 3}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("model_config of storn") && e.contains("features"), "{e}");
+    }
 }

@@ -262,8 +262,15 @@ fn train_resume_eval_sample_predict() {
 fn bad_training_options_are_one_line_errors() {
     let out = dir("bad");
     for (extra, want) in [
-        (vec!["--optimizer", "rmsprop"], "unknown optimizer 'rmsprop'"),
-        (vec!["--model", "gan"], "gan"),
+        (
+            vec!["--optimizer", "rmsprop"],
+            "invalid value 'rmsprop' for '--optimizer <OPTIMIZER>' [possible values: adamw, sgd]",
+        ),
+        (vec!["--model", "gan"], "[possible values: latent-ode, vrnn, storn]"),
+        (
+            vec!["--model", "vrnn", "--preset", "paper"],
+            "vrnn has no preset 'paper': expected small, dvae, large",
+        ),
         (vec!["--window", "4000"], "window"),
         (vec!["--batch", "0"], "batch_size"),
     ] {

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, ensure};
 use candle_core::Device;
 use mosyn_data::{Manifest, Take};
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
+use mosyn_elbo::{BandBatch, ElboCtx};
 use mosyn_eval::baseline::zero_velocity;
 use mosyn_eval::mpjpe::{mpjpe, root_relative_positions};
 use mosyn_eval::npss::Npss;
@@ -25,8 +25,8 @@ use mosyn_eval::rate::{coarse_horizon, interpolate, subsample_context};
 use mosyn_eval::stochastic::{Stochastic, apd, best_of, frame_distances, multimodal, pseudo_ground_truths};
 use ndarray::{Array2, s};
 
+use crate::model_kind::{Registered, with_model};
 use crate::run::{RunConfig, data_dir};
-use crate::with_model;
 
 /// Arguments of `benchmark`.
 #[derive(clap::Args, Debug)]
@@ -187,7 +187,7 @@ fn protocol(a: &Args, dir: &std::path::Path) -> Result<Protocol> {
 /// The run's mean and best-of-N continuation errors for one action's windows. A run at `q` times fewer frames
 /// per second than the protocol sees every `q`-th context frame and its continuations are interpolated back to
 /// the protocol's rate (`mosyn_eval::rate`).
-fn model_errors<M: BandElbo>(
+fn model_errors<M: Registered>(
     a: &Args,
     c: &RunConfig,
     (p, q): (&Protocol, usize),
@@ -268,7 +268,7 @@ fn model_errors<M: BandElbo>(
     Ok((avg, best, (st, mm), extras))
 }
 
-fn with_run<M: BandElbo>(
+fn with_run<M: Registered>(
     (stoch, multi): (&mut BTreeMap<String, Stochastic>, &mut BTreeMap<String, Multimodal>),
     extras: &mut BTreeMap<String, BTreeMap<String, Extras>>,
     a: &Args,
@@ -293,10 +293,13 @@ fn with_run<M: BandElbo>(
         let (mean, best, (st, mm), x) = model_errors(a, c, (p, q), (i, aw, truth), &model, &data)?;
         stoch.insert(aw.action.clone(), st);
         multi.insert(aw.action.clone(), mm);
-        extras.entry(aw.action.clone()).or_default().insert(format!("{} mean of {}", c.model, a.samples), x);
+        extras
+            .entry(aw.action.clone())
+            .or_default()
+            .insert(format!("{} mean of {}", c.model(), a.samples), x);
         let e = out.entry(aw.action.clone()).or_default();
-        e.insert(format!("{} mean of {}", c.model, a.samples), mean);
-        e.insert(format!("{} best of {}", c.model, a.samples), best);
+        e.insert(format!("{} mean of {}", c.model(), a.samples), mean);
+        e.insert(format!("{} best of {}", c.model(), a.samples), best);
     }
     Ok(())
 }
@@ -320,7 +323,7 @@ pub fn run(a: &Args) -> Result<()> {
     let run_config = match &a.run {
         Some(r) => {
             let c = RunConfig::load(r)?;
-            with_model!(c.model.as_str(), M => with_run::<M>((&mut stoch, &mut multi), &mut extras, a, &c, &p, (&set, &truth), &mut errors))?;
+            with_model!(c.model(), M => with_run::<M>((&mut stoch, &mut multi), &mut extras, a, &c, &p, (&set, &truth), &mut errors))?;
             Some(c)
         }
         None => None,
@@ -371,7 +374,7 @@ pub fn run(a: &Args) -> Result<()> {
         "protocol": p,
         "data": dir,
         "run": a.run,
-        "model": run_config.as_ref().map(|c| c.model.clone()),
+        "model": run_config.as_ref().map(|c| c.model()),
         "reported_frames": REPORTED_FRAMES,
         "reported_ms": REPORTED_MS,
         "windows": set.actions.iter().map(|aw| (aw.action.clone(), serde_json::json!({"frames": aw.frames, "starts": aw.starts}))).collect::<BTreeMap<_, _>>(),

@@ -5,11 +5,10 @@ use std::path::PathBuf;
 use anyhow::Result;
 use candle_core::Device;
 use mosyn_data::Split;
-use mosyn_elbo::BandElbo;
 use mosyn_train::{EvalOptions, evaluate, gaussian_baseline, write_text_atomic};
 
+use crate::model_kind::{Registered, with_model};
 use crate::run::{RunConfig, windows};
-use crate::with_model;
 
 /// Arguments of `eval`.
 #[derive(clap::Args, Debug)]
@@ -30,7 +29,7 @@ pub struct Args {
     pub last: bool,
 }
 
-fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
+fn eval<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.last)?;
     let test = windows(&data, Split::Test)?;
@@ -47,7 +46,7 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
     // The per-dimension Gaussian of the training frames, scored on the same test windows: the floor every model
     // should clear.
     let baseline = gaussian_baseline(&windows(&data, Split::Train)?, &test, 1e-6);
-    let json = serde_json::json!({ "run": a.run, "model": c.model, "bands": c.bands.bands, "split": "test", "test": report, "gaussian_baseline": baseline });
+    let json = serde_json::json!({ "run": a.run, "model": c.model(), "bands": c.bands.bands, "split": "test", "test": report, "gaussian_baseline": baseline });
     write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
     let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));
     let kl: Vec<String> = report.band_kl.iter().map(|v| format!("{v:.1}")).collect();
@@ -70,5 +69,5 @@ fn eval<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
 /// Runs the evaluation.
 pub fn run(a: &Args) -> Result<()> {
     let c = RunConfig::load(&a.run)?;
-    with_model!(c.model.as_str(), M => eval::<M>(a, &c))
+    with_model!(c.model(), M => eval::<M>(a, &c))
 }

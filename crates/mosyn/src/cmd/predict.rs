@@ -6,14 +6,14 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use candle_core::Device;
 use mosyn_data::Take;
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
+use mosyn_elbo::{BandBatch, ElboCtx};
 use ndarray::{Axis, concatenate, s};
 
 use crate::animate::{Actor, View, animate};
 use crate::cmd::sample::{frames_of, plot_channels, write_motion};
+use crate::model_kind::{Registered, with_model};
 use crate::plot::{Figure, Panel, plot};
 use crate::run::{DrawArgs, RunConfig};
-use crate::with_model;
 
 /// Arguments of `predict`.
 #[derive(clap::Args, Debug)]
@@ -44,7 +44,7 @@ pub struct Args {
     pub draw: DrawArgs,
 }
 
-fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
+fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.draw.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
     let take = Take::read(&a.input, None)?;
@@ -86,7 +86,7 @@ fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
             write_motion(&a.draw.out, &stem, &data, fps, &full)?,
         ));
         if let Some(truth) = &truth_actor {
-            let title = format!("{}: {} x {} bands, prediction {i}", take.name, c.model, c.bands.bands);
+            let title = format!("{}: {} x {} bands, prediction {i}", take.name, c.model(), c.bands.bands);
             let actors = [truth.clone(), actor(&full, format!("prediction {i}"), "predicted")?];
             animate(
                 &a.draw.out.join(format!("{stem}.gif")),
@@ -129,5 +129,5 @@ fn predict<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
 /// Runs prediction.
 pub fn run(a: &Args) -> Result<()> {
     let c = RunConfig::load(&a.run)?;
-    with_model!(c.model.as_str(), M => predict::<M>(a, &c))
+    with_model!(c.model(), M => predict::<M>(a, &c))
 }

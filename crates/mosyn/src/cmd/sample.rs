@@ -7,15 +7,15 @@ use anyhow::{Context, Result};
 use mosyn_data::{
     Dataset, Heading, Precision, Reference, Split, Take, write_bvh, write_bytes_atomic, write_csv,
 };
-use mosyn_elbo::{BandElbo, BandGaussians, ElboCtx, SeededRng};
+use mosyn_elbo::{BandGaussians, ElboCtx, SeededRng};
 use mosyn_eval::body::{BodyJoints, BodyScale, BodyStats, FALLEN_DEGREES};
 use mosyn_train::{MotionStats, motion_stats, write_text_atomic};
 use ndarray::{Array2, Array3};
 
 use crate::animate::{Actor, View, animate};
+use crate::model_kind::{Registered, with_model};
 use crate::plot::{Figure, Panel, plot};
 use crate::run::{DrawArgs, RunConfig};
-use crate::with_model;
 
 /// Arguments of `sample`.
 #[derive(clap::Args, Debug)]
@@ -89,7 +89,7 @@ pub fn plot_channels(data: &Dataset) -> Vec<usize> {
     by_std.into_iter().take(3).map(|(_, c)| c).collect()
 }
 
-fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
+fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.draw.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
     std::fs::create_dir_all(&a.draw.out)
@@ -107,7 +107,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         if a.gif {
             let take = data.to_skeleton_take(&stem, fps, x.view())?;
             let actor = Actor::of_take(&take, format!("sample {i}"), data.heading)?;
-            let title = format!("{} x {} bands: sample {i}", c.model, c.bands.bands);
+            let title = format!("{} x {} bands: sample {i}", c.model(), c.bands.bands);
             animate(
                 &a.draw.out.join(format!("{stem}.gif")),
                 &title,
@@ -137,7 +137,7 @@ fn sample<M: BandElbo>(a: &Args, c: &RunConfig) -> Result<()> {
         .enumerate()
         .map(|(i, r)| Panel { caption: format!("sample {i}"), data: r.view() })
         .collect();
-    let title = format!("{} x {} bands: {} samples of {} frames", c.model, c.bands.bands, a.n, a.frames);
+    let title = format!("{} x {} bands: {} samples of {} frames", c.model(), c.bands.bands, a.n, a.frames);
     // `--write 0` measures without writing any sample, so there is nothing to plot.
     if !reps.is_empty() {
         plot(
@@ -283,7 +283,7 @@ fn measure(
 /// Runs sampling.
 pub fn run(a: &Args) -> Result<()> {
     let c = RunConfig::load(&a.run)?;
-    with_model!(c.model.as_str(), M => sample::<M>(a, &c))
+    with_model!(c.model(), M => sample::<M>(a, &c))
 }
 
 fn gen_stats_get(stats: &serde_json::Value, k: &str) -> f64 {

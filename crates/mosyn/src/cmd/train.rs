@@ -6,19 +6,38 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use mosyn_bands::{Boundary, Filter};
 use mosyn_data::{Representation, RootFrame};
-use mosyn_elbo::BandElbo;
 use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
 
+use crate::model_kind::{ModelKind, Preset, Registered, with_model};
 use crate::progress::Progress;
-use crate::run::{RunConfig, data_dir, git_revision, train_data};
-use crate::with_model;
+use crate::run::{RunConfig, RunConfigFile, data_dir, git_revision, train_data};
+
+/// `--optimizer`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Optimizer {
+    /// AdamW, weight decay 1e-4.
+    Adamw,
+    /// SGD with momentum 0.9.
+    Sgd,
+}
+
+/// `--schedule`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Schedule {
+    /// A constant learning rate.
+    Constant,
+    /// The paper's: x0.5 every 50 epochs.
+    Step,
+    /// Cosine over the run's steps.
+    Cosine,
+}
 
 /// Arguments of `train`.
 #[derive(clap::Args, Debug, Default)]
 pub struct Args {
-    /// Model: latent-ode, vrnn or storn.
-    #[arg(long)]
-    pub model: Option<String>,
+    /// Model.
+    #[arg(long, value_enum)]
+    pub model: Option<ModelKind>,
     /// Data folder (CMU layout or BVH folder); default: the embedded CMU set.
     #[arg(long)]
     pub data: Option<PathBuf>,
@@ -60,12 +79,12 @@ pub struct Args {
     /// Learning rate.
     #[arg(long)]
     pub lr: Option<f64>,
-    /// Optimiser: adamw or sgd (momentum 0.9).
-    #[arg(long)]
-    pub optimizer: Option<String>,
-    /// LR schedule: constant, step (the paper's x0.5 every 50 epochs) or cosine (over the run's steps).
-    #[arg(long)]
-    pub schedule: Option<String>,
+    /// Optimiser.
+    #[arg(long, value_enum)]
+    pub optimizer: Option<Optimizer>,
+    /// Learning-rate schedule.
+    #[arg(long, value_enum)]
+    pub schedule: Option<Schedule>,
     /// KL warm-up steps.
     #[arg(long)]
     pub kl_warmup: Option<usize>,
@@ -76,8 +95,8 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Model size preset: small, paper, seed (latent-ode); small, dvae, large (vrnn, storn).
-    #[arg(long)]
-    pub preset: Option<String>,
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
     /// A JSON run configuration (any of the fields of config.json); flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -90,39 +109,22 @@ pub struct Args {
     pub resume: bool,
 }
 
-fn preset(model: &str, name: &str) -> Result<serde_json::Value> {
-    match model {
-        "latent-ode" => {
-            let cfg = mosyn_latent_ode::LatentOdeConfig::preset(name).with_context(|| {
-                format!("unknown latent-ode preset '{name}': expected small, paper or seed")
-            })?;
-            Ok(serde_json::to_value(cfg)?)
-        }
-        "vrnn" => {
-            let cfg = mosyn_vrnn::VrnnConfig::preset(name)
-                .with_context(|| format!("unknown vrnn preset '{name}': expected small, dvae or large"))?;
-            Ok(serde_json::to_value(cfg)?)
-        }
-        "storn" => {
-            let cfg = mosyn_storn::StornConfig::preset(name)
-                .with_context(|| format!("unknown storn preset '{name}': expected small, dvae or large"))?;
-            Ok(serde_json::to_value(cfg)?)
-        }
-        other => bail!("no presets for model '{other}'"),
-    }
+/// A `--config` file, as written (its `model_config` may name only some fields).
+fn read_config_file(p: &Path) -> Result<RunConfigFile> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    serde_json::from_str::<RunConfigFile>(&text)
+        .with_context(|| format!("{}: not a valid run configuration", p.display()))
 }
 
-/// A `--config` file.
-fn read_config_file(p: &Path) -> Result<RunConfig> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-    serde_json::from_str::<RunConfig>(&text)
-        .with_context(|| format!("{}: not a valid run configuration", p.display()))
+/// A configuration as written, typed; `source` names where it came from.
+fn typed(f: RunConfigFile, source: &Path) -> Result<RunConfig> {
+    RunConfig::try_from(f).map_err(|e| anyhow::anyhow!("{}: {e}", source.display()))
 }
 
 /// The run configuration from defaults, preset, config file and flags (in that order of precedence).
 fn build_config(a: &Args) -> Result<RunConfig> {
     let mut c = match &a.config {
-        Some(p) => read_config_file(p)?,
+        Some(p) => typed(read_config_file(p)?, p)?,
         None => RunConfig::default(),
     };
     apply_flags(&mut c, a)?;
@@ -131,11 +133,20 @@ fn build_config(a: &Args) -> Result<RunConfig> {
 
 /// The command line's flags over `c`.
 fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
-    if let Some(m) = &a.model {
-        c.model.clone_from(m);
+    if let Some(m) = a.model {
+        if m != c.model() {
+            // Another model's settings do not carry over; only its defaults (or a preset's) may be replaced.
+            if a.preset.is_none() && c.model_config != c.model().default_config() {
+                bail!(
+                    "the configuration's model_config is {}'s; --model {m} needs its own (leave it out, or use --preset)",
+                    c.model()
+                );
+            }
+            c.model_config = m.default_config();
+        }
     }
-    if let Some(p) = &a.preset {
-        c.model_config = preset(&c.model, p)?;
+    if let Some(p) = a.preset {
+        c.model_config = c.model().preset(p).map_err(anyhow::Error::msg)?;
     }
     let d = &mut c.dataset;
     if let Some(v) = a.repr {
@@ -184,19 +195,19 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     if let Some(v) = a.seed {
         t.seed = v;
     }
-    if let Some(o) = &a.optimizer {
-        t.optimizer = match o.as_str() {
-            "adamw" => OptimizerConfig::default(),
-            "sgd" => OptimizerConfig::sgd(),
-            _ => bail!("unknown optimizer '{o}': expected adamw or sgd"),
+    if let Some(o) = a.optimizer {
+        t.optimizer = match o {
+            Optimizer::Adamw => OptimizerConfig::default(),
+            Optimizer::Sgd => OptimizerConfig::sgd(),
         };
     }
-    if let Some(s) = &a.schedule {
-        t.schedule = match s.as_str() {
-            "constant" => LrSchedule::Constant,
-            "step" => LrSchedule::paper(),
-            "cosine" => LrSchedule::Cosine { steps: t.steps.unwrap_or(0), min_factor: 0.05, warmup: 0 },
-            _ => bail!("unknown schedule '{s}': expected constant, step or cosine"),
+    if let Some(s) = a.schedule {
+        t.schedule = match s {
+            Schedule::Constant => LrSchedule::Constant,
+            Schedule::Step => LrSchedule::paper(),
+            Schedule::Cosine => {
+                LrSchedule::Cosine { steps: t.steps.unwrap_or(0), min_factor: 0.05, warmup: 0 }
+            }
         };
     }
     if a.data.is_some() {
@@ -233,7 +244,20 @@ fn first_difference(
 fn resume_config(a: &Args) -> Result<RunConfig> {
     let saved = RunConfig::load(&a.out)?;
     let mut given = match &a.config {
-        Some(p) => read_config_file(p)?,
+        Some(p) => {
+            // A config file names some model fields; the saved config has them all (defaults filled in), so
+            // the file's are laid over the saved ones before it is typed.
+            let mut file = read_config_file(p)?;
+            if let (Some(had), Some(named)) =
+                (saved.model_config.to_json().as_object(), file.model_config.as_object())
+                && file.model == saved.model()
+            {
+                let mut merged = had.clone();
+                merged.extend(named.iter().map(|(k, v)| (k.clone(), v.clone())));
+                file.model_config = serde_json::Value::Object(merged);
+            }
+            typed(file, p)?
+        }
         None => saved.clone(),
     };
     apply_flags(&mut given, a)?;
@@ -246,12 +270,6 @@ fn resume_config(a: &Args) -> Result<RunConfig> {
         (&saved.train.schedule, &given.train.schedule)
     {
         given.train.schedule = saved.train.schedule.clone();
-    }
-    // A config file or preset names some model fields; the saved config has them all (defaults filled in).
-    if let (Some(had), Some(named)) = (saved.model_config.as_object(), given.model_config.as_object()) {
-        let mut merged = had.clone();
-        merged.extend(named.iter().map(|(k, v)| (k.clone(), v.clone())));
-        given.model_config = serde_json::Value::Object(merged);
     }
     given.command.clone_from(&saved.command);
     given.git_revision.clone_from(&saved.git_revision);
@@ -268,13 +286,8 @@ fn resume_config(a: &Args) -> Result<RunConfig> {
     Ok(c)
 }
 
-fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
-    // Fill in and check the model configuration (unknown fields are refused).
-    if c.model_config.as_object().is_some_and(serde_json::Map::is_empty) {
-        c.model_config = serde_json::to_value(M::Config::default())?;
-    }
-    let model_cfg: M::Config = c.model_config::<M>()?;
-    c.model_config = serde_json::to_value(&model_cfg)?;
+fn train<M: Registered>(a: &Args, mut c: RunConfig) -> Result<()> {
+    let model_cfg: M::Config = c.model_config::<M>()?.clone();
     let source = if a.resume {
         a.out.join("config.json").display().to_string()
     } else {
@@ -295,7 +308,7 @@ fn train<M: BandElbo>(a: &Args, mut c: RunConfig) -> Result<()> {
     // Said once the run (and, resuming, its checkpoint) has loaded, so a refused run prints one line.
     let about = format!(
         "mosyn train: {} x {} bands on {} ({} train / {} valid windows of {} frames, {} dims at {:.1} fps) -> {}",
-        c.model,
+        c.model(),
         c.bands.bands,
         data_dir(c.data.as_deref())?.display(),
         td.train.len(),
@@ -362,6 +375,5 @@ pub fn run(a: &Args) -> Result<()> {
         c.data_checksum = mosyn_data::folder_checksum(&data_dir(c.data.as_deref())?)?;
         c
     };
-    let name = c.model.clone();
-    with_model!(name.as_str(), M => train::<M>(a, c))
+    with_model!(c.model(), M => train::<M>(a, c))
 }
