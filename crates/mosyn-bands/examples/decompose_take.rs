@@ -15,7 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .ok_or("the embedded CMU set (fixtures/cmu) is missing: set MOSYN_FIXTURES to a mosyn checkout's fixtures/")?
             .join("test/walking/walking_1.txt.gz"),
     };
-    // Every second frame, as the CMU benchmark does.
+    // Every second frame of the embedded 60 frames/s take: 30 frames/s, the rate the models train at.
     let take = Take::read(&path, None)?.downsample(2)?;
     println!(
         "{}: {} frames at {} frames/s, {} columns",

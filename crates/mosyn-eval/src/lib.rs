@@ -13,8 +13,9 @@
 //! This crate knows motion rows and numbers; it knows nothing of tensors or models.
 //!
 //! The zero-velocity baseline on a window of the embedded CMU walking test take, scored with the protocol's window
-//! and error (every second frame of the file, 50 context and 25 predicted frames, the Euler-angle error over the
-//! dimensions that move):
+//! and error (50 context and 25 predicted frames at 60 frames/s, the Euler-angle error over the dimensions that
+//! move; the embedded files hold every second frame of the source already, as the protocol does). The
+//! `zero_velocity` example scores every action's published windows.
 //!
 //! ```
 //! use mosyn_eval::baseline::zero_velocity;
@@ -22,7 +23,7 @@
 //!
 //! let Some(root) = mosyn_data::paths::embedded_cmu() else { return Ok(()) }; // no fixtures: nothing to score
 //! let p = Protocol::default();
-//! let take = mosyn_data::Take::read(&root.join("test/walking/walking_1.txt.gz"), None)?.downsample(p.downsample)?;
+//! let take = mosyn_data::Take::read(&root.join("test/walking/walking_1.txt.gz"), None)?;
 //! let window = take.values.slice(ndarray::s![..p.length(), ..]);
 //! let prediction = zero_velocity(window.slice(ndarray::s![..p.context, ..]), p.horizon);
 //! let errors = euler_error(prediction.view(), window, p.context)?; // one per predicted frame
