@@ -44,16 +44,16 @@ pub struct Preset {
     seeds: &'static [u64],
 }
 
-/// `standard`'s training steps and latent-ODE size. Measured at 75-frame windows, 3 bands, two runs at a time on
-/// 2 cores: a step of the DVAE-sized VRNN takes 0.28 s, STORN 0.17 s, the small latent ODE 0.26 s and the paper's
+/// `standard`'s training steps and latent-ODE size. Measured at 75-frame windows (longer than the preset's now),
+/// 3 bands, two runs at a time on 2 cores: a step of the DVAE-sized VRNN takes 0.28 s, STORN 0.17 s, the small latent ODE 0.26 s and the paper's
 /// (latent 96, widths 128) 0.99 s. With the paper's latent ODE an hour buys about 1100 steps; with the small one,
 /// 1800 steps of every model fit in about 45 minutes of training.
 const STANDARD_STEPS: usize = 1800;
 const STANDARD_LATENT_ODE: &str = "small";
 
 /// The four presets: `smoke` (CI, a few minutes), `quick` (README's main command, at most 15 minutes on 2 cores),
-/// `standard` (at most an hour on 2 cores: DVAE-sized recurrent models, windows as long as the CMU protocol's
-/// 75 frames), `full` (the paper-sized models; hours).
+/// `standard` (at most an hour on 2 cores: DVAE-sized recurrent models, windows as long in time as the CMU
+/// protocol's 75 frames), `full` (the paper-sized models; hours).
 pub const PRESETS: [Preset; 4] = [
     Preset {
         name: "smoke",
@@ -94,7 +94,9 @@ pub const PRESETS: [Preset; 4] = [
     Preset {
         name: "standard",
         steps: STANDARD_STEPS,
-        window: 75,
+        // The protocol's window in time: its 75 frames (50 context, 25 predicted) of the 60 frames/s files are
+        // 1.25 s, 38 frames at the models' 30 frames/s.
+        window: 38,
         latent_ode_size: STANDARD_LATENT_ODE,
         recurrent_size: "dvae",
         iwae: 16,
@@ -103,7 +105,7 @@ pub const PRESETS: [Preset; 4] = [
         gen_n: 128,
         gen_write: 8,
         gen_frames: 128,
-        gen_short_frames: 75,
+        gen_short_frames: 38,
         gen_long_frames: 512,
         gen_tail_frames: 128,
         seeds: &[1, 2, 3],
