@@ -154,6 +154,11 @@ pub struct BodyStats {
     /// ([`BodyScale::bend`]): limbs folded as the data's never are.
     #[serde(default)]
     pub odd_bend_share: f64,
+    /// Jitter: the energy of the root-relative joints' frame-to-frame acceleration over that of their velocity.
+    /// Steps that are white noise read 2; smooth motion reads far less (a body that trembles while it moves).
+    /// Files written before the field read 0.
+    #[serde(default)]
+    pub jitter: f64,
 }
 
 impl BodyStats {
@@ -164,6 +169,7 @@ impl BodyStats {
         let (mut frames, mut lean, mut fallen, mut below, mut foot_h) = (0usize, 0.0, 0usize, 0usize, 0.0);
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
         let mut odd = 0usize;
+        let (mut vel_e, mut acc_e) = (0.0, 0.0);
         for p in seqs {
             let (t, nj, _) = p.dim();
             for f in 0..t {
@@ -195,7 +201,16 @@ impl BodyStats {
                 let mut speed = 0.0;
                 for j in 0..nj {
                     let r = |g: usize, c: usize| p[[g, j, c]] - p[[g, joints.root, c]];
-                    speed += norm3(&[0, 1, 2].map(|c| r(f, c) - r(f - 1, c)));
+                    let v = [0, 1, 2].map(|c| r(f, c) - r(f - 1, c));
+                    speed += norm3(&v);
+                    vel_e += v.iter().map(|x| x * x).sum::<f64>();
+                    if f >= 2 {
+                        acc_e += [0, 1, 2]
+                            .map(|c| r(f, c) - 2.0 * r(f - 1, c) + r(f - 2, c))
+                            .iter()
+                            .map(|x| x * x)
+                            .sum::<f64>();
+                    }
                 }
                 still += usize::from(speed / nj as f64 * fps / h < STILL);
                 moved += 1;
@@ -211,6 +226,7 @@ impl BodyStats {
             foot_slide: if planted > 0 { slide / planted as f64 } else { 0.0 },
             still_share: still as f64 / moved.max(1) as f64,
             odd_bend_share: odd as f64 / n,
+            jitter: if vel_e > 0.0 { acc_e / vel_e } else { 0.0 },
         }
     }
 }
@@ -266,9 +282,41 @@ mod tests {
         assert!((s.foot_height + 0.15).abs() < 1e-12);
         // 0.01 per frame at 30 frames/s is 0.3 units/s, 0.15 body heights/s.
         assert!((s.foot_slide - 0.15).abs() < 1e-9, "{}", s.foot_slide);
+        assert!(s.jitter.abs() < 1e-9, "a steady slide has no acceleration: {}", s.jitter);
         let leaning = body(10, 30.0, 0.0, 0.0);
         let s = BodyStats::of(&joints(), &scale, &[leaning.view()], 30.0);
         assert!((s.lean_mean - 30.0).abs() < 1e-9 && s.fallen_share == 0.0);
+    }
+
+    /// A head that moves smoothly (a slow sine) reads little jitter; one that steps by white noise reads about 2.
+    #[test]
+    fn trembling_is_seen() {
+        let truth = body(10, 0.0, 0.0, 0.0);
+        let scale = BodyScale::of(&joints(), &[truth.view()], &[truth.view()]);
+        let moving = |step: &dyn Fn(usize) -> f64| {
+            let mut p = body(4000, 0.0, 0.0, 0.0);
+            for f in 0..4000 {
+                p[[f, 1, 0]] = step(f);
+            }
+            BodyStats::of(&joints(), &scale, &[p.view()], 30.0).jitter
+        };
+        let smooth = moving(&|f| (0.05 * f as f64).sin());
+        assert!(smooth < 0.01, "{smooth}");
+        // A deterministic white sequence: a hash of the frame, uniform in [-0.5, 0.5).
+        let white = |f: usize| {
+            let mut z = (f as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut walk = 0.0;
+        let steps: Vec<f64> = (0..4000)
+            .map(|f| {
+                walk += white(f);
+                walk
+            })
+            .collect();
+        let trembling = moving(&|f| steps[f]);
+        assert!((trembling - 2.0).abs() < 0.15, "{trembling}");
     }
 
     #[test]

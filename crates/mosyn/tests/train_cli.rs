@@ -227,9 +227,12 @@ fn train_resume_eval_sample_predict() {
     let r = &body["reference"];
     assert!(r["lean_mean"].as_f64().unwrap() < 30.0 && r["fallen_share"].as_f64().unwrap() < 0.15, "{r}");
     assert!(body["scale"]["height"].as_f64().unwrap() > 1000.0, "{body}"); // millimetres
-    for k in ["lean_mean", "fallen_share", "below_floor_share", "foot_slide", "still_share"] {
+    for k in ["lean_mean", "fallen_share", "below_floor_share", "foot_slide", "still_share", "jitter"] {
         assert!(body["draws"][k].as_f64().unwrap().is_finite(), "{k}: {body}");
     }
+    // The test takes move smoothly: far from the white steps' 2.
+    let j = r["jitter"].as_f64().unwrap();
+    assert!(j > 0.0 && j < 1.5, "test windows' jitter {j}");
     // The last 16 frames on their own, against test windows of 16 frames.
     assert_eq!(stats["tail"]["frames"], 16);
     assert_eq!(stats["tail"]["body"]["draws"]["frames"], 3 * 16, "{stats}");

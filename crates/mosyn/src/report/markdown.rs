@@ -272,15 +272,21 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
         )),
         _ => None,
     };
-    let body_ok = [&lean, &bends, &feet].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
+    // Trembling: the joints' acceleration energy over their velocity energy at most twice the data's.
+    let jitter = match (mean("jitter"), mean("jitter_ref")) {
+        (Some(j), Some(jr)) => Some((j <= 2.0 * jr, format!("jitter {j:.2} against {jr:.2}, "))),
+        _ => None,
+    };
+    let body_ok = [&lean, &bends, &feet, &jitter].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
     let ok = body_ok && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
     Some((
         ok,
         format!(
-            "{}{}{}speed {:.2}x, variance {:.2}x, band energy {}",
+            "{}{}{}{}speed {:.2}x, variance {:.2}x, band energy {}",
             lean.map_or(String::new(), |l| l.1),
             bends.map_or(String::new(), |b| b.1),
             feet.map_or(String::new(), |f| f.1),
+            jitter.map_or(String::new(), |j| j.1),
             sp.mean,
             va.mean,
             e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
@@ -301,14 +307,15 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
          whose lowest foot point is 5% of the body's height or more below the floor (the test windows' median \
          lowest point), the planted feet's horizontal speed (body heights per second), the share of still \
          frames and of frames with a limb bent 10 degrees or more past any bend of that joint in the training \
-         takes (the angle between a joint's bone and its parent's). Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
+         takes (the angle between a joint's bone and its parent's), and the jitter (the root-relative joints' \
+         acceleration energy over their velocity energy: 2 for steps that are white noise). Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
          frames they fed back), the latent ODE by its means.\n"
     );
     let _ = writeln!(
         out,
-        "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends |"
+        "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends | jitter |"
     );
-    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let lengths = [
         ("generation", format!("{}", s["gen_frames"])),
         ("generation_long", format!("{}", s["gen_long_frames"])),
@@ -330,14 +337,15 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
             };
             let _ = writeln!(
                 out,
-                "| {} | {frames} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {frames} | {} | {} | {} | {} | {} | {} | {} |",
                 name(r),
                 pair("lean_mean", false),
                 pair("fallen_share", true),
                 pair("below_floor_share", true),
                 pair("foot_slide", false),
                 pair("still_share", true),
-                pair("odd_bend_share", true)
+                pair("odd_bend_share", true),
+                pair("jitter", false)
             );
         }
     }

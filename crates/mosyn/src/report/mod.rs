@@ -281,6 +281,8 @@ fn row(model: &str, bands: usize, runs: &[&RunFiles]) -> Value {
             "still_share_ref": body("still_share", "reference"),
             "odd_bend_share": body("odd_bend_share", kind),
             "odd_bend_share_ref": body("odd_bend_share", "reference"),
+            "jitter": body("jitter", kind),
+            "jitter_ref": body("jitter", "reference"),
         });
         json!({
             "body": body_json,
