@@ -133,17 +133,17 @@ fn build_config(a: &Args) -> Result<RunConfig> {
 
 /// The command line's flags over `c`.
 fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
-    if let Some(m) = a.model {
-        if m != c.model() {
-            // Another model's settings do not carry over; only its defaults (or a preset's) may be replaced.
-            if a.preset.is_none() && c.model_config != c.model().default_config() {
-                bail!(
-                    "the configuration's model_config is {}'s; --model {m} needs its own (leave it out, or use --preset)",
-                    c.model()
-                );
-            }
-            c.model_config = m.default_config();
+    if let Some(m) = a.model
+        && m != c.model()
+    {
+        // Another model's settings do not carry over; only its defaults (or a preset's) may be replaced.
+        if a.preset.is_none() && c.model_config != c.model().default_config() {
+            bail!(
+                "the configuration's model_config is {}'s; --model {m} needs its own (leave it out, or use --preset)",
+                c.model()
+            );
         }
+        c.model_config = m.default_config();
     }
     if let Some(p) = a.preset {
         c.model_config = c.model().preset(p).map_err(anyhow::Error::msg)?;
