@@ -44,15 +44,26 @@ pub fn check_same_terms(
     Ok(())
 }
 
+/// A residual decoder's form, as [`check_fused_against_graph`] builds its models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecoderForm {
+    /// The means start from the previous frame.
+    pub residual: bool,
+    /// The carry of the previous frame is learned.
+    pub carry: bool,
+    /// The means continue the previous change too (a velocity carry).
+    pub velocity: bool,
+}
+
 /// A fused training ELBO against the graph it replaces, in f64 on a small synthetic batch (2 bands, 3 windows of
-/// 5 frames x 4 dims; math only) with 2 samples, for each decoder variant `(residual, carry)`: residual with a
-/// learned carry (moved off its start, so its gradient is not the one at 0 alone), with a fixed carry, and
-/// plain; each without and with input noise (`noise` 0.5, the training-only noisy previous frames). With the
-/// noise, the evaluation ELBO must equal the noiseless model's (same weights) and the training ELBO must not.
-/// `make` builds the model for `(residual, carry, noise)` on `store`; `fused` and `graph` compute the band
-/// ELBO's terms.
+/// 5 frames x 4 dims; math only) with 2 samples, for each [`DecoderForm`]: residual with a learned carry and a
+/// velocity carry, with a learned carry alone (both moved off their start, so their gradients are not the ones
+/// at 0 alone), with a fixed carry, and plain; each without and with input noise (`noise` 0.5, the
+/// training-only noisy previous frames). With the noise, the evaluation ELBO must equal the noiseless model's
+/// (same weights) and the training ELBO must not. `make` builds the model for `(form, noise)` on `store`;
+/// `fused` and `graph` compute the band ELBO's terms.
 pub fn check_fused_against_graph<M: BandElbo>(
-    make: impl Fn(bool, bool, f64, &ParamStore, &BandSpec, usize) -> Result<M>,
+    make: impl Fn(DecoderForm, f64, &ParamStore, &BandSpec, usize) -> Result<M>,
     fused: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
     graph: impl Fn(&M, &BandBatch, &mut ElboCtx) -> Result<ElboTerms>,
 ) -> Result<()> {
@@ -65,19 +76,23 @@ pub fn check_fused_against_graph<M: BandElbo>(
     let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
     let ctx =
         |train| ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train, carry_limit: None };
-    for (residual, carry) in [(true, true), (true, false), (false, false)] {
+    let forms = [(true, true, true), (true, true, false), (true, false, false), (false, false, false)];
+    for (residual, carry, velocity) in forms {
         let mut elbos = Vec::new();
         for noise in [0.0, 0.5] {
             let store = ParamStore::new(5);
-            let model = make(residual, carry, noise, &store, &spec, d)?;
-            if carry {
-                let Some((_, w)) = store.vars().into_iter().find(|(name, _)| name.ends_with("carry")) else {
-                    bail!("a learned carry, but no carry variable");
+            let model = make(DecoderForm { residual, carry, velocity }, noise, &store, &spec, d)?;
+            for (on, name, value) in [(carry, "carry", -0.1), (velocity, "velocity", 0.4)] {
+                if !on {
+                    continue;
+                }
+                let Some((_, w)) = store.vars().into_iter().find(|(n, _)| n.ends_with(name)) else {
+                    bail!("a learned {name}, but no {name} variable");
                 };
-                w.set(&w.as_tensor().ones_like()?.affine(0.3, -0.1)?)?;
+                w.set(&w.as_tensor().ones_like()?.affine(0.3, value)?)?;
             }
             let (a, b) = (fused(&model, &batch, &mut ctx(true))?, graph(&model, &batch, &mut ctx(true))?);
-            let at = format!("residual {residual} carry {carry} input noise {noise}");
+            let at = format!("residual {residual} carry {carry} velocity {velocity} input noise {noise}");
             check_same_terms(&store, &a, &b, 0.7, 1e-10)
                 .map_err(|e| candle_core::Error::Msg(format!("{at}: {e}")))?;
             let train = a.values()?.elbo;

@@ -39,30 +39,70 @@ pub fn previous_frames(x: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&zero, &x.narrow(1, 0, t - 1)?], 1)
 }
 
+/// `x_{t-1} - x_{t-2}` for every frame of `x` (`(K, T, N, D)`), zeros for the first two: `(K, T, N, D)`.
+pub fn previous_changes(x: &Tensor) -> Result<Tensor> {
+    let (k, t, n, d) = x.dims4()?;
+    let zeros = Tensor::zeros((k, t.min(2), n, d), x.dtype(), x.device())?;
+    if t <= 2 {
+        return Ok(zeros);
+    }
+    Tensor::cat(&[&zeros, &(x.narrow(1, 1, t - 2)? - x.narrow(1, 0, t - 2)?)?], 1)
+}
+
 /// A residual decoder's offset: `c ⊙ x_{t-1}` per band and dimension, `c` = 1 for the base band and 0 for the
 /// textures (zero-mean signals that change sign from frame to frame are predicted outright; with one band the
 /// base is the motion itself), plus, when learned, a weight `w` (`(K, 1, D)`, from 0) that lets the base band
-/// revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`).
+/// revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`). With a velocity
+/// carry, also `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned, `(K, 1, D)`, from 0): the mean continues the last change,
+/// so that what a draw adds moves the velocity, not the pose, and a sample's frame-to-frame changes are as
+/// smooth as the data's.
 #[derive(Debug, Clone)]
 pub struct Carry {
     /// `[band is the base]`, `(K, 1, D)`.
     base: Tensor,
     w: Option<Tensor>,
+    /// The velocity carry `a`, `(K, 1, D)`.
+    velocity: Option<Tensor>,
     /// The base band's largest coefficient, `(K, 1, D)` (the textures' unbounded), when bounded.
     limit: Option<Tensor>,
 }
 
 impl Carry {
-    /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first).
-    pub fn new(k: usize, d: usize, learned: bool, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
-        let w = if learned {
-            Some(vb.get_with_hints((k, 1, d), "carry", candle_nn::Init::Const(0.0))?)
-        } else {
-            None
-        };
+    /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first; `velocity`:
+    /// with the velocity carry `velocity`, zeros at first).
+    pub fn new(
+        k: usize,
+        d: usize,
+        learned: bool,
+        velocity: bool,
+        vb: candle_nn::VarBuilder<'_>,
+    ) -> Result<Self> {
+        let zeros = |name| vb.get_with_hints((k, 1, d), name, candle_nn::Init::Const(0.0));
+        let w = learned.then(|| zeros("carry")).transpose()?;
+        let velocity = velocity.then(|| zeros("velocity")).transpose()?;
         let base: Vec<f64> = (0..k * d).map(|i| if i < d { 1.0 } else { 0.0 }).collect();
         let base = Tensor::from_vec(base, (k, 1, d), vb.device())?.to_dtype(vb.dtype())?;
-        Ok(Carry { base, w, limit: None })
+        Ok(Carry { base, w, velocity, limit: None })
+    }
+
+    /// Whether the means also continue the last change.
+    pub fn has_velocity(&self) -> bool {
+        self.velocity.is_some()
+    }
+
+    /// The velocity carry `a`, `(K, 1, D)` (`None`: none).
+    pub fn velocity(&self) -> Option<&Tensor> {
+        self.velocity.as_ref()
+    }
+
+    /// The coefficients as the fused ops take them: `c` (`(K, 1, D)`), then `a` when there is a velocity carry
+    /// (`(K, 1, 2D)`).
+    pub fn packed(&self) -> Result<Tensor> {
+        let c = self.coefficients()?;
+        match &self.velocity {
+            Some(a) => Tensor::cat(&[&c, a], 2),
+            None => Ok(c),
+        }
     }
 
     /// This carry with the base band's coefficients at most `limit` (`None`: as learned), for generation
@@ -90,13 +130,26 @@ impl Carry {
 
     /// What the means of the Gaussians of `bands` (`(K, T, N, D)`, teacher forcing) start from.
     pub fn for_bands(&self, bands: &Tensor) -> Result<Offset> {
-        Ok(Offset::Carry { c: self.coefficients()?, bands: bands.clone() })
+        Ok(Offset::Carry { c: self.packed()?, bands: bands.clone() })
     }
 
-    /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`), of the same shape.
-    pub fn offset(&self, x: &Tensor) -> Result<Tensor> {
-        let c = self.coefficients()?;
-        x.broadcast_mul(&if x.rank() == 4 { c.unsqueeze(1)? } else { c })
+    /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`) and their changes `v` (of the same
+    /// shape; `None`: zeros), of the same shape.
+    pub fn offset(&self, x: &Tensor, v: Option<&Tensor>) -> Result<Tensor> {
+        let shaped = |c: Tensor| if x.rank() == 4 { c.unsqueeze(1) } else { Ok(c) };
+        let o = x.broadcast_mul(&shaped(self.coefficients()?)?)?;
+        match (&self.velocity, v) {
+            (Some(a), Some(v)) => o + v.broadcast_mul(&shaped(a.clone())?)?,
+            _ => Ok(o),
+        }
+    }
+
+    /// The offsets of every frame (`(K, T, N, D)`): from its previous frame in `frames` and that frame's change
+    /// in `changes` (training: the frames fed, then the data; fed noise perturbs the pose carried over, not the
+    /// change).
+    pub fn offset_frames(&self, frames: &Tensor, changes: &Tensor) -> Result<Tensor> {
+        let v = self.velocity.as_ref().map(|_| previous_changes(changes)).transpose()?;
+        self.offset(&previous_frames(frames)?, v.as_ref())
     }
 }
 
@@ -189,10 +242,11 @@ pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -
 pub enum Offset {
     /// The offsets themselves, `(K, T, N, D)` (generation: each frame's carried previous draw).
     Frames(Tensor),
-    /// The carry `c` (`(K, 1, D)`, see [`Carry`]) of the previous frame of `bands` (`(K, T, N, D)`, the data these
-    /// Gaussians are of); scored by one fused op ([`gaussian_head_log_density_carry`]).
+    /// The carry `c` (`(K, 1, D)`, see [`Carry`]; `(K, 1, 2D)` with the velocity carry after it) of the previous
+    /// frame of `bands` (`(K, T, N, D)`, the data these Gaussians are of); scored by one fused op
+    /// ([`gaussian_head_log_density_carry`]).
     Carry {
-        /// The coefficients.
+        /// The coefficients ([`Carry::packed`]).
         c: Tensor,
         /// The data.
         bands: Tensor,
@@ -225,7 +279,7 @@ impl FrameGaussians {
         let (raw, offset) = match (carry, fed) {
             (Some(c), None) => (raw, Some(c.for_bands(xs)?)),
             // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
-            (Some(c), Some(f)) => (offset_means(&raw, &c.offset(&previous_frames(f)?)?)?, None),
+            (Some(c), Some(f)) => (offset_means(&raw, &c.offset_frames(f, xs)?)?, None),
             (None, _) => (raw, None),
         };
         Ok(FrameGaussians { raw, floor, offset })
@@ -237,7 +291,13 @@ impl FrameGaussians {
         match &self.offset {
             Some(Offset::Frames(o)) => Ok(((mean + o)?, var)),
             Some(Offset::Carry { c, bands }) => {
-                Ok(((mean + previous_frames(bands)?.broadcast_mul(&c.unsqueeze(1)?)?)?, var))
+                let d = bands.dim(3)?;
+                let coef = |i: usize| c.narrow(2, i * d, d)?.unsqueeze(1);
+                let mut mean = (mean + previous_frames(bands)?.broadcast_mul(&coef(0)?)?)?;
+                if c.dim(2)? == 2 * d {
+                    mean = (mean + previous_changes(bands)?.broadcast_mul(&coef(1)?)?)?;
+                }
+                Ok((mean, var))
             }
             None => Ok((mean, var)),
         }
@@ -287,6 +347,11 @@ pub struct Ancestral {
     draws: Vec<Tensor>,
     floor: f64,
     carry: Option<Carry>,
+    /// The frame before the next push's previous frame, when both are frames of the sequence (a velocity
+    /// carry's last change).
+    before: Option<Tensor>,
+    /// Whether the next push's previous frame is a frame of the sequence (not the zeros generation starts from).
+    started: bool,
 }
 
 impl Ancestral {
@@ -296,17 +361,39 @@ impl Ancestral {
         let (raws, offsets, draws) =
             (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::with_capacity(frames));
         let carry = carry.map(|c| c.limited(limit)).transpose()?;
-        Ok(Ancestral { raws, offsets, draws, floor, carry })
+        Ok(Ancestral { raws, offsets, draws, floor, carry, before: None, started: false })
+    }
+
+    /// This record continuing observed frames: the first push's previous frame is the last observed one, and
+    /// `before` (`(K, N, D)`; `None` for one observed frame) the one before it. Without this, generation starts
+    /// from zeros that are not a frame, and a velocity carry from no change, as in training.
+    pub fn continuing(self, before: Option<Tensor>) -> Self {
+        Ancestral { before, started: true, ..self }
+    }
+
+    /// [`Ancestral::continuing`] the observed frames `xs` (`(K, T, N, D)`), or as is for `None` (generation
+    /// from nothing).
+    pub fn observed(self, xs: Option<&Tensor>) -> Result<Self> {
+        let Some(xs) = xs else { return Ok(self) };
+        let t = xs.dim(1)?;
+        let before = (t >= 2).then(|| xs.narrow(1, t - 2, 1)?.squeeze(1)).transpose()?;
+        Ok(self.continuing(before))
     }
 
     /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
-    /// frame to feed back: a draw from the head (plus the carried previous frame when residual).
+    /// frame to feed back: a draw from the head (plus the carried previous frame and its change when residual).
     pub fn push(&mut self, raw: Tensor, x_prev: &Tensor, rng: &mut SeededRng) -> Result<Tensor> {
         let mut x = draw(&raw, self.floor, rng)?;
         if let Some(c) = &self.carry {
-            let o = c.offset(x_prev)?.detach();
+            let change = match (&self.before, c.has_velocity()) {
+                (Some(b), true) => Some((x_prev - b)?),
+                _ => None,
+            };
+            let o = c.offset(x_prev, change.as_ref())?.detach();
             x = (x + &o)?;
             self.offsets.push(o);
+            self.before = self.started.then(|| x_prev.clone());
+            self.started = true;
         }
         self.raws.push(raw);
         self.draws.push(x.clone());
@@ -380,15 +467,15 @@ mod tests {
         assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
         // A fixed carry keeps the base band only; one band is kept whole.
         let vb = || crate::ParamStore::new(0).var_builder(DType::F64, &dev);
-        let o = Carry::new(2, 2, false, vb())?.offset(&x)?;
+        let o = Carry::new(2, 2, false, false, vb())?.offset(&x, None)?;
         assert_eq!(o.get(0)?.flatten_all()?.to_vec1::<f64>()?, x.get(0)?.flatten_all()?.to_vec1::<f64>()?);
         assert_eq!(o.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         let one = x.narrow(0, 1, 1)?;
-        let kept = Carry::new(1, 2, false, vb())?.offset(&one)?;
+        let kept = Carry::new(1, 2, false, false, vb())?.offset(&one, None)?;
         assert_eq!(kept.flatten_all()?.to_vec1::<f64>()?, one.flatten_all()?.to_vec1::<f64>()?);
         // A learned carry starts at the fixed one, for (K, N, D) frames too.
         let frame = x.narrow(1, 2, 1)?.squeeze(1)?;
-        let learned = Carry::new(2, 2, true, vb())?.offset(&frame)?;
+        let learned = Carry::new(2, 2, true, false, vb())?.offset(&frame, None)?;
         assert_eq!(
             learned.get(0)?.flatten_all()?.to_vec1::<f64>()?,
             frame.get(0)?.flatten_all()?.to_vec1::<f64>()?
@@ -396,7 +483,7 @@ mod tests {
         assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         // A limit bounds the base band's coefficients only, and `None` keeps them.
         let store = crate::ParamStore::new(0);
-        let moved = Carry::new(2, 2, true, store.var_builder(DType::F64, &dev))?;
+        let moved = Carry::new(2, 2, true, false, store.var_builder(DType::F64, &dev))?;
         for (_, v) in store.vars() {
             v.set(&Tensor::new(&[[[0.2f64, -0.3]], [[0.5, 1.5]]], &dev)?)?;
         }
@@ -406,6 +493,41 @@ mod tests {
         assert_eq!(c(&moved.limited(None)?)?, [1.2, 0.7, 0.5, 1.5]);
         let (m, v) = gaussian_head(&Tensor::zeros((3, 4), DType::F64, &dev)?, 1e-4)?;
         assert_eq!((m.dims(), v.dims()), (&[3, 2][..], &[3, 2][..]));
+        Ok(())
+    }
+
+    /// With a velocity carry, ancestral sampling continues the last change: of the observed frames when it
+    /// continues them, and from the second generated frame on (as in training) when it starts from nothing.
+    #[test]
+    fn ancestral_draws_continue_the_last_change() -> Result<()> {
+        let dev = Device::Cpu;
+        let store = crate::ParamStore::new(0);
+        let carry = Carry::new(1, 1, false, true, store.var_builder(DType::F64, &dev))?;
+        assert_eq!(store.vars().len(), 1);
+        for (_, v) in store.vars() {
+            v.set(&Tensor::new(&[[[0.5f64]]], &dev)?)?;
+        }
+        // A head with mean `m` and a standard deviation of 1e-6 (the floor), for one band, one sequence, one dimension.
+        let head = |m: f64| Tensor::new(&[[[m, -80.0]]], &dev);
+        let frame = |v: f64| Tensor::new(&[[[v]]], &dev);
+        let run = |mut record: Ancestral, mut x: Tensor, m: f64| -> Result<Vec<f64>> {
+            let mut rng = SeededRng::new(0);
+            let mut out = Vec::new();
+            for _ in 0..3 {
+                x = record.push(head(m)?, &x, &mut rng)?;
+                out.push(x.flatten_all()?.to_vec1::<f64>()?[0]);
+            }
+            Ok(out)
+        };
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
+        // Observed ..., 0, 1: the change 1 is carried at half strength, then halved again.
+        let cont = Ancestral::new(3, 1e-12, Some(&carry), None)?.continuing(Some(frame(0.0)?));
+        let got = run(cont, frame(1.0)?, 0.0)?;
+        assert!(close(&got, &[1.5, 1.75, 1.875]), "{got:?}");
+        // From nothing (zeros that are not a frame), each head adding 1: no change is carried until two frames
+        // are drawn.
+        let got = run(Ancestral::new(3, 1e-12, Some(&carry), None)?, frame(0.0)?, 1.0)?;
+        assert!(close(&got, &[1.0, 2.0, 3.5]), "{got:?}");
         Ok(())
     }
 

@@ -29,6 +29,11 @@ pub struct StornConfig {
     /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
     #[serde(default)]
     pub carry: bool,
+    /// With `carry`: the means also continue each band's last change, `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned per
+    /// band and dimension, from 0; `mosyn_elbo::recurrent::Carry`), so that the noise of a draw moves the
+    /// velocity rather than the pose. Off for configs without the field.
+    #[serde(default)]
+    pub velocity: bool,
     /// Training only: the generative path (its GRU's input `x_{t-1}` and the residual's carry) is fed the data
     /// plus Gaussian noise of this many times each band's frame-to-frame RMS change (per band and dimension, over
     /// the batch); the inference network and the scored frames stay the data. Generation feeds back the model's
@@ -55,6 +60,7 @@ impl Default for StornConfig {
             var_floor: 1e-4,
             residual: true,
             carry: true,
+            velocity: false,
             input_noise: 0.5,
             texture_input_noise: None,
         }

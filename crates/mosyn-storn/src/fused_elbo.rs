@@ -11,8 +11,8 @@
 
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    BandElboKernel, GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm, softplus,
-    split_fed, view,
+    BandElboKernel, Carried, GruScan, Head, LayerParams, MlpKernel, Real, ScanCache, affine_new, gemm,
+    softplus, split_fed, view,
 };
 use ndarray::ArrayViewMut2;
 
@@ -29,7 +29,8 @@ pub(crate) struct Sizes {
 }
 
 /// The op: sizes, the decoder's widths and activation, the variance floor, whether the decoder is residual
-/// (then the packed parameters end with the carry `c`, `K x D`), and whether the generative path is fed other
+/// (then the packed parameters end with the carry `c`, `K x D`, or per band `c` then the velocity carry `a`,
+/// `K x 2D`, with `velocity`), and whether the generative path is fed other
 /// previous frames than the data (`fed`: each band's data is then followed by the frames fed back, of its size;
 /// see `StornConfig::input_noise`).
 pub(crate) struct ElboKernel {
@@ -37,6 +38,7 @@ pub(crate) struct ElboKernel {
     pub dec: MlpKernel,
     pub floor: f64,
     pub residual: bool,
+    pub velocity: bool,
     pub fed: bool,
 }
 
@@ -80,7 +82,7 @@ impl ElboKernel {
         fed: bool,
     ) -> Self {
         let dec = MlpKernel { widths: dec_widths, act };
-        ElboKernel { s, dec, floor, residual, fed }
+        ElboKernel { s, dec, floor, residual, velocity: false, fed }
     }
 
     /// `(rows, cols)` of every packed parameter per band, in order: the inference GRU's input and hidden maps,
@@ -105,7 +107,7 @@ impl ElboKernel {
             v.push((1, w[1]));
         }
         if self.residual {
-            v.push((1, d));
+            v.push((1, if self.velocity { 2 * d } else { d }));
         }
         v
     }
@@ -209,7 +211,11 @@ impl BandElboKernel for ElboKernel {
         let cache_g = scan_g.forward(b.whg, b.bhg, &gg, &mut states);
         let dec = self.dec.forward(&b.dec, &states, rows, self.dec.layers());
         let head = Head { k: 1, m: rows, d, n, floor: self.floor };
-        let recon = head.fwd(dec.last().expect("layers"), x, b.carry.map(|c| (c, fed)))[0];
+        let recon = head.fwd(
+            dec.last().expect("layers"),
+            x,
+            b.carry.map(|c| Carried::band(c, self.velocity, fed, x)),
+        )[0];
         let cache =
             BandCache { states_q, scan_q: cache_q, raw_var, var, sd, mu, z: zs, states, scan: cache_g, dec };
         (recon, T::from_f64(kl), cache)
@@ -239,7 +245,12 @@ impl BandElboKernel for ElboKernel {
         let mut put = |i: usize, g: &[T]| gp[r[i].clone()].copy_from_slice(g);
         // The decoder, then the generative GRU.
         let head = Head { k: 1, m: rows, d, n, floor: self.floor };
-        let (graw, gc) = head.bwd(c.dec.last().expect("layers"), x, b.carry.map(|c| (c, fed)), &[g_rec]);
+        let (graw, gc) = head.bwd(
+            c.dec.last().expect("layers"),
+            x,
+            b.carry.map(|c| Carried::band(c, self.velocity, fed, x)),
+            &[g_rec],
+        );
         let layers = self.dec.layers();
         let mut dstates = vec![T::zero(); rows * h];
         let dec_grads =

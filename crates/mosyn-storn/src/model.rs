@@ -132,14 +132,15 @@ impl Storn {
             parts.push(l.bias.flatten_all()?);
         }
         if let Some(carry) = &self.carry {
-            parts.push(carry.coefficients()?.flatten_all()?);
+            parts.push(carry.packed()?.flatten_all()?);
         }
         let packed = Tensor::cat(&parts, 0)?;
         let mut widths = vec![self.decoder.layers[0].weight.dim(1)?];
         for l in &self.decoder.layers {
             widths.push(l.weight.dim(2)?);
         }
-        let op = ElboKernel::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some(), fed);
+        let mut op = ElboKernel::new(sizes, widths, self.decoder.act, c.var_floor, self.carry.is_some(), fed);
+        op.velocity = self.carry.as_ref().is_some_and(Carry::has_velocity);
         // Per band, the data and then (noisy) the frames fed to the generative path.
         let data = if fed { data_and_noisy_frames(&xs, &c.noise_scales(k), &mut ctx.rng)? } else { xs };
         let out = band_elbo_op(op, &packed, &data, &eps)?.affine(1.0 / n as f64, 0.0)?;
@@ -158,16 +159,19 @@ impl Storn {
         elbo_terms(batch, s, &g, &kl_std_normal(&q.mu, &q.var.log()?)?, sequence)
     }
 
-    /// Ancestral sampling of `frames` frames from state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`).
+    /// Ancestral sampling of `frames` frames from state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`), the
+    /// last of the `observed` frames (`(K, T, N, D)`) when it continues them.
     fn run_prior(
         &self,
         mut h: Tensor,
         mut x_prev: Tensor,
         frames: usize,
+        observed: Option<&Tensor>,
         rng: &mut SeededRng,
         limit: Option<f64>,
     ) -> Result<BandGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?;
+        let mut record =
+            Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?.observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
@@ -199,7 +203,10 @@ impl BandElbo for Storn {
                 cfg.activation,
                 vb.pp("decoder"),
             )?,
-            carry: cfg.residual.then(|| Carry::new(k, dims, cfg.carry, vb.pp("decoder"))).transpose()?,
+            carry: cfg
+                .residual
+                .then(|| Carry::new(k, dims, cfg.carry, cfg.velocity, vb.pp("decoder")))
+                .transpose()?,
         })
     }
 
@@ -223,7 +230,7 @@ impl BandElbo for Storn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
     }
 
     /// `E_q[z_t]` of every window and frame.
@@ -245,7 +252,7 @@ impl BandElbo for Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit)
     }
 }
 
@@ -260,14 +267,15 @@ mod tests {
     #[test]
     fn the_fused_elbo_matches_the_graph() -> Result<()> {
         mosyn_elbo::conformance::check_fused_against_graph(
-            |residual, carry, input_noise, store: &ParamStore, spec, d| {
+            |form: mosyn_elbo::conformance::DecoderForm, input_noise, store: &ParamStore, spec, d| {
                 let cfg = StornConfig {
                     hidden: 4,
                     inference_hidden: 5,
                     latent: 3,
                     mlp_hidden: 6,
-                    residual,
-                    carry,
+                    residual: form.residual,
+                    carry: form.carry,
+                    velocity: form.velocity,
                     input_noise,
                     ..StornConfig::default()
                 };

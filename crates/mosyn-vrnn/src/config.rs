@@ -29,6 +29,11 @@ pub struct VrnnConfig {
     /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
     #[serde(default)]
     pub carry: bool,
+    /// With `carry`: the means also continue each band's last change, `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned per
+    /// band and dimension, from 0; `mosyn_elbo::recurrent::Carry`), so that the noise of a draw moves the
+    /// velocity rather than the pose. Off for configs without the field.
+    #[serde(default)]
+    pub velocity: bool,
     /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
     /// each band's frame-to-frame RMS change (`mosyn_elbo::recurrent::noisy_frames`), as generation carries the
     /// model's own draws over; the encoder and the scored frames stay the data (the GRU too, unless
@@ -60,6 +65,7 @@ impl Default for VrnnConfig {
             var_floor: 1e-4,
             residual: true,
             carry: true,
+            velocity: false,
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
             noisy_recurrence: true,

@@ -10,13 +10,14 @@
 
 use mosyn_elbo::layers::Activation;
 use mosyn_elbo::layers::kernels::{
-    BandElboKernel, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, split_fed,
+    BandElboKernel, Carried, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, split_fed,
 };
 
 use crate::fused::{Cache, Sizes, backward_band, forward_band};
 
 /// The op: the recurrence's sizes, the frame dimension `d`, the three MLPs' widths, the variance floor and
-/// whether the decoder is residual (then the packed parameters end with the carry `c`, `K x D`).
+/// whether the decoder is residual (then the packed parameters end with the carry `c`, `K x D`, or with a
+/// velocity carry per band `c` then `a`, `K x 2D`).
 pub(crate) struct ElboKernel {
     pub s: Sizes,
     pub d: usize,
@@ -25,6 +26,8 @@ pub(crate) struct ElboKernel {
     pub prior: Vec<usize>,
     pub floor: f64,
     pub residual: bool,
+    /// With `residual`: the carry holds a velocity carry too. Off from [`ElboKernel::new`].
+    pub velocity: bool,
     /// The carry's previous frames are not the data: each band's data is followed by them, of its size (see
     /// `VrnnConfig::input_noise`). Off from [`ElboKernel::new`].
     pub fed: bool,
@@ -65,7 +68,18 @@ impl ElboKernel {
         floor: f64,
         residual: bool,
     ) -> Self {
-        ElboKernel { s, d, proj, dec, prior, floor, residual, fed: false, fed_recurrence: false }
+        ElboKernel {
+            s,
+            d,
+            proj,
+            dec,
+            prior,
+            floor,
+            residual,
+            velocity: false,
+            fed: false,
+            fed_recurrence: false,
+        }
     }
 
     fn kernels(&self) -> [MlpKernel; 3] {
@@ -94,7 +108,7 @@ impl ElboKernel {
             .collect();
         let carry = at;
         if self.residual {
-            at += k * self.d;
+            at += k * self.carry_len();
         }
         (mlps, carry, at)
     }
@@ -111,13 +125,18 @@ impl ElboKernel {
                 })
                 .collect()
         };
-        let d = self.d;
+        let w = self.carry_len();
         Layout3 {
             proj: layers(0, &self.proj),
             dec: layers(1, &self.dec),
             prior: layers(2, &self.prior),
-            carry: self.residual.then(|| &p[carry + j * d..carry + (j + 1) * d]),
+            carry: self.residual.then(|| &p[carry + j * w..carry + (j + 1) * w]),
         }
+    }
+
+    /// A band's carry coefficients: `c`, then `a` with a velocity carry.
+    fn carry_len(&self) -> usize {
+        if self.velocity { 2 * self.d } else { self.d }
     }
 
     fn head(&self) -> Head {
@@ -174,7 +193,7 @@ impl BandElboKernel for ElboKernel {
         let mut dec_outs = dec.forward(&b.dec, &dec_in, rows, dec.layers());
         let mut prior_outs = prior.forward(&b.prior, &hp, rows, prior.layers());
         let raw = dec_outs.pop().expect("layers");
-        let recon = self.head().fwd(&raw, x, b.carry.map(|c| (c, fed)))[0];
+        let recon = self.head().fwd(&raw, x, b.carry.map(|c| Carried::band(c, self.velocity, fed, x)))[0];
         let praw = prior_outs.pop().expect("layers");
         let (half, one) = (T::from_f64(0.5), T::one());
         let mut kl = 0.0f64;
@@ -226,7 +245,8 @@ impl BandElboKernel for ElboKernel {
         let (offs, carry_at, _) = self.offsets();
         // The decoder: the head, then its MLP into the gradient of [φ^z, h_{t-1}].
         let raw = c.dec.last().expect("raw");
-        let (graw, gc) = self.head().bwd(raw, x, b.carry.map(|c| (c, fed)), &[g_rec]);
+        let (graw, gc) =
+            self.head().bwd(raw, x, b.carry.map(|c| Carried::band(c, self.velocity, fed, x)), &[g_rec]);
         let mut gdec_in = vec![T::zero(); rows * (f + h)];
         let dec_grads =
             dec.backward(&b.dec, &c.dec_in, &c.dec[..dec.layers() - 1], graw, rows, Some(&mut gdec_in));
@@ -300,7 +320,8 @@ impl BandElboKernel for ElboKernel {
             }
         }
         if self.residual {
-            gp[carry_at + j * self.d..carry_at + (j + 1) * self.d].copy_from_slice(&gc);
+            let w = self.carry_len();
+            gp[carry_at + j * w..carry_at + (j + 1) * w].copy_from_slice(&gc);
         }
     }
 }

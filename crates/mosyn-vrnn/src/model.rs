@@ -256,7 +256,7 @@ impl Vrnn {
             parts.push(l.bias.flatten_all()?);
         }
         if let Some(carry) = &self.carry {
-            parts.push(carry.coefficients()?.flatten_all()?);
+            parts.push(carry.packed()?.flatten_all()?);
         }
         let packed = Tensor::cat(&parts, 0)?;
         let widths = |layers: &[&BandLinear]| -> Result<Vec<usize>> {
@@ -276,6 +276,7 @@ impl Vrnn {
             self.carry.is_some(),
         );
         // Per band, the data and then (with fed frames) what the carry starts from.
+        op.velocity = self.carry.as_ref().is_some_and(Carry::has_velocity);
         op.fed = self.noisy(ctx);
         op.fed_recurrence = op.fed && c.noisy_recurrence;
         let data = if op.fed { data_and_noisy_frames(&xs, &c.noise_scales(k), &mut ctx.rng)? } else { xs };
@@ -295,10 +296,12 @@ impl Vrnn {
         mut h: Tensor,
         mut x_prev: Tensor,
         frames: usize,
+        observed: Option<&Tensor>,
         rng: &mut SeededRng,
         limit: Option<f64>,
     ) -> Result<BandGaussians> {
-        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?;
+        let mut record =
+            Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?.observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -336,7 +339,10 @@ impl BandElbo for Vrnn {
             enc_out: BandLinear::new(k, m, 2 * z, vb.pp("enc_out"))?,
             prior: BandMlp::new(k, &[h, m, 2 * z], act, vb.pp("prior"))?,
             decoder: BandMlp::new(k, &[f + h, m, 2 * dims], act, vb.pp("decoder"))?,
-            carry: cfg.residual.then(|| Carry::new(k, dims, cfg.carry, vb.pp("decoder"))).transpose()?,
+            carry: cfg
+                .residual
+                .then(|| Carry::new(k, dims, cfg.carry, cfg.velocity, vb.pp("decoder")))
+                .transpose()?,
         })
     }
 
@@ -360,7 +366,7 @@ impl BandElbo for Vrnn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
@@ -383,7 +389,7 @@ impl BandElbo for Vrnn {
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let h = self.filter(&xs, &eps, &h0, None)?.h_last.expect("the stepped filter keeps it").detach();
         let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit)
     }
 }
 
@@ -398,14 +404,15 @@ mod tests {
     #[test]
     fn the_fused_elbo_matches_the_graph() -> Result<()> {
         mosyn_elbo::conformance::check_fused_against_graph(
-            |residual, carry, input_noise, store: &ParamStore, spec, d| {
+            |form: mosyn_elbo::conformance::DecoderForm, input_noise, store: &ParamStore, spec, d| {
                 let cfg = VrnnConfig {
                     hidden: 4,
                     latent: 3,
                     features: 5,
                     mlp_hidden: 6,
-                    residual,
-                    carry,
+                    residual: form.residual,
+                    carry: form.carry,
+                    velocity: form.velocity,
                     input_noise,
                     texture_input_noise: None,
                     ..VrnnConfig::default()

@@ -35,9 +35,33 @@ fn lane_sum<T: Real>(v: &[T]) -> T {
     lanes.iter().chain(rest).fold(T::zero(), |a, b| a + *b)
 }
 
+/// What a residual head's means start from, per band: `c ⊙ x_{t-1}` of the frames `from` (`k m d`: the data
+/// itself, or what a model was fed as its previous frames) and, with a velocity carry `a`, `a ⊙ (y_{t-1} -
+/// y_{t-2})` of the frames `changes` (`y`, the data: fed noise perturbs the pose carried over, not the change;
+/// zero in a band's first two frames). `c` and `a` are `k x d`, band-major.
+#[derive(Debug, Clone, Copy)]
+pub struct Carried<'a, T> {
+    /// The carry of the previous frame.
+    pub c: &'a [T],
+    /// The carry of the previous frame-to-frame change (`None`: none).
+    pub a: Option<&'a [T]>,
+    /// The frames carried over.
+    pub from: &'a [T],
+    /// The frames whose last change is carried over.
+    pub changes: &'a [T],
+}
+
+impl<'a, T> Carried<'a, T> {
+    /// One band's carry from its packed coefficients `cv`: `c` (`d`), then `a` (`d`) with `velocity`.
+    pub fn band(cv: &'a [T], velocity: bool, from: &'a [T], changes: &'a [T]) -> Self {
+        let d = if velocity { cv.len() / 2 } else { cv.len() };
+        Carried { c: &cv[..d], a: velocity.then(|| &cv[d..]), from, changes }
+    }
+}
+
 /// The kernel of the Gaussian head ops: `k` bands of `m` rows of `d` dimensions, frame-major with `n` rows a
-/// frame. With a carry `(c, from)` (`c` is `k x d`), row `r`'s mean starts from `c ⊙ from[r - n]` (zeros for the
-/// first frame); `from` is the data itself, or what a model was fed as its previous frames.
+/// frame. With a carry ([`Carried`]), row `r`'s mean starts from its previous frame `r - n` (zeros for the first
+/// frame) and, with a velocity carry, from that frame's change `(r - n) - (r - 2n)` (zeros for the first two).
 #[derive(Debug, Clone, Copy)]
 pub struct Head {
     /// Bands.
@@ -53,28 +77,50 @@ pub struct Head {
 }
 
 impl Head {
-    /// Band `j`'s carry and row `row`'s previous frame, or zeros without a carry (or in the first frame).
-    fn carried<'a, T: Real>(
+    /// Row `row` (of band `j`)'s offset into `off`, its previous frame into `prev` and that frame's change into
+    /// `vel` (zeros where there is none or without a carry).
+    fn carried<T: Real>(
         &self,
-        c: Option<(&'a [T], &'a [T])>,
+        c: Option<Carried<'_, T>>,
         j: usize,
         row: usize,
-        zeros: &'a [T],
-    ) -> (&'a [T], &'a [T]) {
+        (off, prev, vel): (&mut [T], &mut [T], &mut [T]),
+    ) {
         let d = self.d;
-        match c {
-            Some((c, from)) if row >= j * self.m + self.n => {
-                (&c[j * d..(j + 1) * d], &from[(row - self.n) * d..(row - self.n + 1) * d])
+        let at = row - j * self.m;
+        let Some(c) = c.filter(|_| at >= self.n) else {
+            for v in [off, prev, vel] {
+                v.fill(T::zero());
             }
-            _ => (zeros, zeros),
+            return;
+        };
+        let (cj, p) = (&c.c[j * d..(j + 1) * d], &c.from[(row - self.n) * d..(row - self.n + 1) * d]);
+        prev.copy_from_slice(p);
+        match c.a.filter(|_| at >= 2 * self.n) {
+            Some(a) => {
+                let (n, ch) = (self.n, c.changes);
+                let aj = &a[j * d..(j + 1) * d];
+                let (p1, p2) =
+                    (&ch[(row - n) * d..(row - n + 1) * d], &ch[(row - 2 * n) * d..(row - 2 * n + 1) * d]);
+                for i in 0..d {
+                    vel[i] = p1[i] - p2[i];
+                    off[i] = cj[i] * p[i] + aj[i] * vel[i];
+                }
+            }
+            None => {
+                vel.fill(T::zero());
+                for i in 0..d {
+                    off[i] = cj[i] * p[i];
+                }
+            }
         }
     }
 
     /// Per band, the summed log-density.
-    pub fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<(&[T], &[T])>) -> Vec<T> {
+    pub fn fwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<Carried<'_, T>>) -> Vec<T> {
         let (d, floor) = (self.d, T::from_f64(self.floor));
         let (half, lc) = (T::from_f64(-0.5), T::from_f64(LN_2PI));
-        let zeros = vec![T::zero(); d];
+        let (mut off, mut prev, mut vel) = (vec![T::zero(); d], vec![T::zero(); d], vec![T::zero(); d]);
         (0..self.k)
             .map(|j| {
                 let mut acc = 0.0f64;
@@ -82,11 +128,11 @@ impl Head {
                 let mut ll = vec![T::zero(); d];
                 for row in j * self.m..(j + 1) * self.m {
                     let (r, xr) = (&raw[row * 2 * d..(row + 1) * 2 * d], &x[row * d..(row + 1) * d]);
-                    let (cj, p) = self.carried(c, j, row, &zeros);
+                    self.carried(c, j, row, (&mut off, &mut prev, &mut vel));
                     let (mu, rv) = r.split_at(d);
                     for i in 0..d {
                         let v = softplus(rv[i]) + floor;
-                        let e = xr[i] - cj[i] * p[i] - mu[i];
+                        let e = xr[i] - off[i] - mu[i];
                         ll[i] = half * (lc + v.ln() + e * e / v);
                     }
                     acc += lane_sum(&ll).to_f64();
@@ -96,31 +142,40 @@ impl Head {
             .collect()
     }
 
-    /// Gradients of the raw output (`K M 2D`) and, with a carry, of the carry (`K D`; empty without).
-    pub fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<(&[T], &[T])>, g: &[T]) -> (Vec<T>, Vec<T>) {
+    /// Gradients of the raw output (`K M 2D`) and, with a carry, of the carry (`K D`, then `K D` for the velocity
+    /// carry when there is one; empty without a carry).
+    pub fn bwd<T: Real>(&self, raw: &[T], x: &[T], c: Option<Carried<'_, T>>, g: &[T]) -> (Vec<T>, Vec<T>) {
         let (d, floor) = (self.d, T::from_f64(self.floor));
         let (one, half) = (T::one(), T::from_f64(0.5));
-        let zeros = vec![T::zero(); d];
+        let (mut off, mut prev, mut vel) = (vec![T::zero(); d], vec![T::zero(); d], vec![T::zero(); d]);
         let mut out = vec![T::zero(); raw.len()];
-        let mut gc = vec![T::zero(); if c.is_some() { self.k * d } else { 0 }];
+        let kd = self.k * d;
+        let mut gc = vec![T::zero(); c.map_or(0, |c| if c.a.is_some() { 2 * kd } else { kd })];
         for (j, &gj) in g.iter().enumerate().take(self.k) {
             for row in j * self.m..(j + 1) * self.m {
                 let (mu, rv) = raw[row * 2 * d..(row + 1) * 2 * d].split_at(d);
                 let xr = &x[row * d..(row + 1) * d];
-                let (cj, p) = self.carried(c, j, row, &zeros);
+                self.carried(c, j, row, (&mut off, &mut prev, &mut vel));
                 let (om, ov) = out[row * 2 * d..(row + 1) * 2 * d].split_at_mut(d);
                 for i in 0..d {
                     let (sp, sig) = softplus_sigmoid(rv[i]);
                     let inv = one / (sp + floor);
-                    let e = xr[i] - cj[i] * p[i] - mu[i];
+                    let e = xr[i] - off[i] - mu[i];
                     om[i] = gj * e * inv;
                     // d/dv = (e^2 / v^2 - 1 / v) / 2; dv/dr = sigmoid(r).
                     ov[i] = gj * half * (e * e * inv * inv - inv) * sig;
                 }
-                if c.is_some() {
-                    // d/dc = (e / v) x_prev, the mean's gradient times the previous frame.
-                    for ((acc, &dm), &pv) in gc[j * d..(j + 1) * d].iter_mut().zip(om.iter()).zip(p) {
+                if let Some(c) = c {
+                    // d/dc = (e / v) x_prev and d/da = (e / v) (x_prev - x_prev2): the mean's gradient times
+                    // what each coefficient multiplies.
+                    for ((acc, &dm), &pv) in gc[j * d..(j + 1) * d].iter_mut().zip(om.iter()).zip(&prev) {
                         *acc += dm * pv;
+                    }
+                    if c.a.is_some() {
+                        let ga = &mut gc[kd + j * d..kd + (j + 1) * d];
+                        for ((acc, &dm), &vv) in ga.iter_mut().zip(om.iter()).zip(&vel) {
+                            *acc += dm * vv;
+                        }
                     }
                 }
             }

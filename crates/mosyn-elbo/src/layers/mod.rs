@@ -29,7 +29,7 @@ pub use prior::BandPrior;
 /// types, views of storage, the product, one band's MLP and the Gaussian head's log-density.
 pub mod kernels {
     pub use super::band_elbo_op::{BandElboKernel, band_elbo_op, split_fed};
-    pub use super::gaussian_nll::Head;
+    pub use super::gaussian_nll::{Carried, Head};
     pub use super::gemm::gemm;
     pub use super::gru_scan::{GruScan, ScanCache};
     pub use super::mlp_kernel::{LayerGrads, LayerParams, MlpKernel, affine, affine_new};
