@@ -5,7 +5,7 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Precision, Split, load_collection, write_bvh};
+use mosyn_data::{Dataset, DatasetConfig, Precision, load_collection, write_bvh};
 use mosyn_elbo::{BandElbo, ElboCtx};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
@@ -22,16 +22,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
     let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
-    let windows = |split: Split| -> mosyn_data::Result<Vec<Array2<f64>>> {
-        data.windows(split).into_iter().map(|w| data.window(split, w)).collect()
-    };
     let fps = data.train.first().ok_or("no training takes")?.fps;
-    let train = TrainData {
-        train: windows(Split::Train)?,
-        valid: windows(Split::Valid)?,
-        fps,
-        spec: BandSpec::with_bands(3),
-    };
+    let train = TrainData::from_dataset(&data, BandSpec::with_bands(3))?;
 
     // The model and the run: the small VRNN preset, 3 bands (the paper's decomposition), AdamW.
     let config = TrainConfig { steps: Some(steps), ..TrainConfig::default() };

@@ -36,6 +36,24 @@ pub struct TrainData {
 }
 
 impl TrainData {
+    /// The training and validation windows of a dataset (`mosyn_data::Dataset::build`), decomposed by `spec`;
+    /// an error when it has no training window (takes shorter than its window).
+    pub fn from_dataset(data: &mosyn_data::Dataset, spec: BandSpec) -> Result<Self> {
+        use mosyn_data::Split;
+        let windows = |split: Split| -> mosyn_data::Result<Vec<Array2<f64>>> {
+            data.windows(split).into_iter().map(|w| data.window(split, w)).collect()
+        };
+        let train = windows(Split::Train)?;
+        if train.is_empty() {
+            return Err(Error::Run(format!(
+                "no training windows of {} frames (takes are shorter?)",
+                data.config.window
+            )));
+        }
+        let fps = data.train.first().map_or(1.0, |t| t.fps);
+        Ok(TrainData { train, valid: windows(Split::Valid)?, fps, spec })
+    }
+
     /// Dimensions per frame.
     pub fn dims(&self) -> usize {
         self.train.first().map_or(0, |w| w.ncols())

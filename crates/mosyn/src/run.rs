@@ -8,7 +8,7 @@ use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
 use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
 use mosyn_elbo::ParamStore;
-use mosyn_train::{TrainConfig, TrainData};
+use mosyn_train::TrainConfig;
 use ndarray::Array2;
 
 use crate::model_kind::{ModelConfig, ModelKind, Registered};
@@ -348,16 +348,6 @@ impl RunConfig {
 /// Every window of a split, owned.
 pub fn windows(d: &Dataset, split: Split) -> Result<Vec<Array2<f64>>> {
     Ok(d.windows(split).into_iter().map(|w| d.window(split, w)).collect::<mosyn_data::Result<_>>()?)
-}
-
-/// The training data of a dataset.
-pub fn train_data(d: &Dataset, spec: &BandSpec) -> Result<TrainData> {
-    let train = windows(d, Split::Train)?;
-    if train.is_empty() {
-        bail!("no training windows of {} frames (takes are shorter?)", d.config.window);
-    }
-    let fps = d.train.first().map_or(1.0, |t| t.fps);
-    Ok(TrainData { train, valid: windows(d, Split::Valid)?, fps, spec: *spec })
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@ use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
 
 use crate::model_kind::{ModelKind, Preset, Registered, with_model};
 use crate::progress::Progress;
-use crate::run::{RunConfig, RunConfigFile, data_dir, git_revision, train_data};
+use crate::run::{RunConfig, RunConfigFile, data_dir, git_revision};
 
 /// `--optimizer`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -297,7 +297,7 @@ fn train<M: Registered>(a: &Args, mut c: RunConfig) -> Result<()> {
     c.bands.validate()?;
     c.check(&source)?;
     let data = c.dataset(None)?;
-    let td = train_data(&data, &c.bands)?;
+    let td = mosyn_train::TrainData::from_dataset(&data, c.bands)?;
     c.check_size::<M>(&model_cfg, td.dims(), &source)?;
     if let LrSchedule::Cosine { steps: 0, .. } = c.train.schedule {
         let total = c.train.steps.unwrap_or(c.train.epochs * td.train.len().div_ceil(c.train.batch_size));
