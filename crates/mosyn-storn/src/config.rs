@@ -31,8 +31,9 @@ pub struct StornConfig {
     pub carry: bool,
     /// With `carry`: the means also continue each band's last change, `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned per
     /// band and dimension, from 0; `mosyn_elbo::recurrent::Carry`), so that the noise of a draw moves the
-    /// velocity rather than the pose. Off for configs without the field.
-    #[serde(default)]
+    /// velocity rather than the pose. Off for configs without the field, and written only when on (so that
+    /// configs of runs without it read and write as they were).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub velocity: bool,
     /// Training only: the generative path (its GRU's input `x_{t-1}` and the residual's carry) is fed the data
     /// plus Gaussian noise of this many times each band's frame-to-frame RMS change (per band and dimension, over
