@@ -12,9 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out =
         std::env::args().nth(1).map_or_else(|| std::env::temp_dir().join("mosyn-data-example"), Into::into);
     std::fs::create_dir_all(&out)?;
-    let dir = mosyn_data::paths::embedded_cmu().ok_or(
-        "the embedded CMU set (fixtures/cmu) is missing: set MOSYN_FIXTURES to a mosyn checkout's fixtures/",
-    )?;
+    let dir = mosyn_data::paths::require_embedded_cmu()?;
     let cfg = DatasetConfig { downsample: 2, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
     println!(

@@ -23,6 +23,17 @@ pub fn embedded_cmu() -> Option<PathBuf> {
     fixtures_dir().map(|f| f.join("cmu")).filter(|p| p.is_dir())
 }
 
+/// [`embedded_cmu`], or an error that says how to point at it: a crate used from outside a mosyn checkout
+/// (a registry or a path dependency elsewhere) finds it through `$MOSYN_FIXTURES`.
+pub fn require_embedded_cmu() -> crate::Result<PathBuf> {
+    embedded_cmu().ok_or_else(|| {
+        crate::Error::Usage(
+            "the embedded CMU set (fixtures/cmu) is missing: set MOSYN_FIXTURES to a mosyn checkout's fixtures/"
+                .into(),
+        )
+    })
+}
+
 /// The shared real-data folder (`../shared/data` from the workspace root, or `$MOSYN_SHARED_DATA`), if present.
 /// Tests that need it skip (with a notice) when this is `None`.
 pub fn shared_data_dir() -> Option<PathBuf> {

@@ -14,7 +14,7 @@ use mosyn_elbo::gaussian::log_density;
 use mosyn_elbo::{BandBatch, ElboTerms};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
+    let dir = mosyn_data::paths::require_embedded_cmu()?;
     let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
     let fps = data.train.first().ok_or("no training takes")?.fps;

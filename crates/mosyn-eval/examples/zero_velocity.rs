@@ -13,9 +13,7 @@ use mosyn_eval::protocol::{Protocol, REPORTED_FRAMES, REPORTED_MS, mean_error};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = match std::env::args().nth(1) {
         Some(p) => p.into(),
-        None => mosyn_data::paths::embedded_cmu().ok_or(
-            "the embedded CMU set (fixtures/cmu) is missing: set MOSYN_FIXTURES to a mosyn checkout's fixtures/",
-        )?,
+        None => mosyn_data::paths::require_embedded_cmu()?,
     };
     // The protocol keeps every 2nd frame of the 120 frames/s source files; a folder whose manifest says it is
     // stored that way already (the embedded set) is read as it is.

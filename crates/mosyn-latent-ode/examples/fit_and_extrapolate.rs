@@ -16,7 +16,7 @@ use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(300), |s| s.parse())?;
-    let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
+    let dir = mosyn_data::paths::require_embedded_cmu()?;
     let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
     let spec = BandSpec::with_bands(3);

@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // The data: takes converted to the model space (unwrapped Euler angles, the root in its ground frame,
     // normalised with training statistics), cut into 32-frame windows at 30 frames/s, as `mosyn train` does.
-    let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
+    let dir = mosyn_data::paths::require_embedded_cmu()?;
     let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
     let fps = data.train.first().ok_or("no training takes")?.fps;

@@ -16,7 +16,7 @@ use ndarray::s;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(300), |s| s.parse())?;
     let (context, horizon) = (25, 13);
-    let dir = mosyn_data::paths::embedded_cmu().ok_or("the embedded CMU set (fixtures/cmu) is missing")?;
+    let dir = mosyn_data::paths::require_embedded_cmu()?;
     let cfg =
         DatasetConfig { downsample: 2, window: context + horizon, stride: 8, ..DatasetConfig::default() };
     let data = Dataset::build(load_collection(&dir)?, cfg)?;
