@@ -7,7 +7,7 @@
 
 use std::sync::Arc;
 
-use candle_core::{Device, Result, Tensor, Var};
+use mosyn_ode::candle_core::{self, Device, Result, Tensor, Var};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 /// `[x, v]' = [v, -ω² x]` with ω a parameter.

@@ -6,6 +6,7 @@
 
 use mosyn_bands::BandSpec;
 use mosyn_data::{Dataset, DatasetConfig, Precision, load_collection, write_bvh};
+use mosyn_elbo::candle_core::DType;
 use mosyn_elbo::{BandElbo, ElboCtx};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
@@ -40,7 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Two samples of 4 s: each frame's mean (the frames the model fed back are in `g.draws`), back to angles.
     let g = trainer.model.generate(2, 120, fps, &mut ElboCtx::eval(7))?;
     let (mean, _) = g.combined()?; // (N, T, D) in the model space
-    let mean = mean.to_dtype(candle_core::DType::F64)?;
+    let mean = mean.to_dtype(DType::F64)?;
     for i in 0..2 {
         let x: Vec<Vec<f64>> = mean.get(i)?.to_vec2()?;
         let x = Array2::from_shape_vec((x.len(), data.space.dims()), x.concat())?;
