@@ -33,9 +33,9 @@ pub mod problems;
 mod system;
 pub mod tableau;
 
+pub use adjoint::{AdjointGrads, AdjointOptions, AdjointSolution, adjoint_backward, odeint_adjoint};
 /// The candle this crate is built on, for its tensors and variables (`mosyn_ode::candle_core::Tensor`).
 pub use candle_core;
-pub use adjoint::{AdjointGrads, AdjointOptions, AdjointSolution, adjoint_backward, odeint_adjoint};
 pub use error::OdeError;
 pub use func::{AdjointOdeFunc, OdeFunc};
 pub use odeint::odeint;
