@@ -1,6 +1,7 @@
 //! `BandBatch`: banded windows as tensors — the one place where ndarray data becomes candle tensors; and
 //! `BandedWindows`, a set of windows decomposed once, from which batches are gathered.
 
+use crate::ElboError;
 use candle_core::{DType, Device, Result, Tensor};
 use mosyn_bands::BandSpec;
 use ndarray::ArrayView2;
@@ -20,8 +21,12 @@ pub struct BandBatch {
     pub spec: BandSpec,
 }
 
+fn batch_err(message: impl Into<String>) -> candle_core::Error {
+    ElboError::Batch(message.into()).into_candle()
+}
+
 fn band_err(e: mosyn_bands::BandError) -> candle_core::Error {
-    candle_core::Error::Msg(format!("decomposition: {e}"))
+    ElboError::Decomposition(e.to_string()).into_candle()
 }
 
 impl BandBatch {
@@ -99,10 +104,10 @@ impl BandedWindows {
         dtype: DType,
         device: &Device,
     ) -> Result<BandedWindows> {
-        let Some(first) = windows.first() else { candle_core::bail!("a batch needs at least one window") };
+        let Some(first) = windows.first() else { return Err(batch_err("a batch needs at least one window")) };
         let (t, d) = first.dim();
         if let Some(w) = windows.iter().find(|w| w.dim() != (t, d)) {
-            candle_core::bail!("windows differ in shape: {:?} and {:?}", w.dim(), (t, d));
+            return Err(batch_err(format!("windows differ in shape: {:?} and {:?}", w.dim(), (t, d))));
         }
         let n = windows.len();
         let (bands, x) = match dtype {
@@ -131,10 +136,10 @@ impl BandedWindows {
     /// The batch of windows `idx` (indices into the windows given to [`Self::new`], in that order).
     pub fn batch(&self, idx: &[usize]) -> Result<BandBatch> {
         if let Some(&i) = idx.iter().find(|&&i| i >= self.len()) {
-            candle_core::bail!("window {i} of {}", self.len());
+            return Err(batch_err(format!("window {i} of {}", self.len())));
         }
         if idx.is_empty() {
-            candle_core::bail!("a batch needs at least one window");
+            return Err(batch_err("a batch needs at least one window"));
         }
         let at = Tensor::from_vec(
             idx.iter().map(|&i| i as u32).collect::<Vec<_>>(),

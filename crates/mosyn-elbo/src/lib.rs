@@ -33,6 +33,7 @@
 
 mod batch;
 pub mod conformance;
+mod error;
 pub mod gaussian;
 pub mod layers;
 mod model;
@@ -42,6 +43,7 @@ mod rng;
 mod terms;
 
 pub use batch::{BandBatch, BandedWindows};
+pub use error::ElboError;
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };

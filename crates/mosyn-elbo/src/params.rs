@@ -8,7 +8,13 @@ use candle_core::{DType, Device, Result, Shape, Tensor, Var};
 use candle_nn::var_builder::SimpleBackend;
 use candle_nn::{Init, VarBuilder, VarMap};
 
+use crate::error::ElboError;
 use crate::rng::SeededRng;
+
+/// A weights file's failure, with its path.
+fn weights_err(path: &Path, e: candle_core::Error) -> candle_core::Error {
+    ElboError::Weights { path: path.to_path_buf(), message: e.to_string() }.into_candle()
+}
 
 /// A model's parameters.
 #[derive(Clone)]
@@ -31,10 +37,14 @@ struct Backend {
 impl SimpleBackend for Backend {
     fn get(&self, s: Shape, name: &str, h: Init, dtype: DType, dev: &Device) -> Result<Tensor> {
         let mut data =
-            self.map.data().lock().map_err(|_| candle_core::Error::Msg("parameter map poisoned".into()))?;
+            self.map.data().lock().map_err(|_| ElboError::Poisoned("the parameter map").into_candle())?;
         if let Some(v) = data.get(name) {
             if v.shape() != &s {
-                candle_core::bail!("parameter {name}: shape {:?}, asked for {s:?}", v.shape());
+                return Err(ElboError::Parameter {
+                    name: name.into(),
+                    message: format!("shape {:?}, asked for {s:?}", v.shape()),
+                }
+                .into());
             }
             return Ok(v.as_tensor().clone());
         }
@@ -65,7 +75,7 @@ impl SimpleBackend for Backend {
 
     fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> Result<Tensor> {
         let data =
-            self.map.data().lock().map_err(|_| candle_core::Error::Msg("parameter map poisoned".into()))?;
+            self.map.data().lock().map_err(|_| ElboError::Poisoned("the parameter map").into_candle())?;
         data.get(name)
             .map(|v| v.as_tensor().clone())
             .ok_or_else(|| candle_core::Error::CannotFindTensor { path: name.to_string() })
@@ -97,16 +107,18 @@ pub struct ModelSize {
 
 impl SimpleBackend for Counter {
     fn get(&self, s: Shape, name: &str, _h: Init, dtype: DType, dev: &Device) -> Result<Tensor> {
-        let mut seen = self.seen.lock().map_err(|_| candle_core::Error::Msg("counter poisoned".into()))?;
+        let mut seen =
+            self.seen.lock().map_err(|_| ElboError::Poisoned("the parameter counter").into_candle())?;
         if seen.1.insert(name.to_string()) {
             let n = s.dims().iter().try_fold(1usize, |a, &d| a.checked_mul(d));
             let total = n.and_then(|n| seen.0.checked_add(n)).filter(|&t| t <= self.limit);
             let Some(total) = total else {
-                candle_core::bail!(
-                    "the model asks for more than {} parameters (at {name}, shape {:?})",
-                    self.limit,
-                    s.dims()
-                );
+                return Err(ElboError::TooLarge {
+                    limit: self.limit,
+                    name: name.into(),
+                    shape: s.dims().to_vec(),
+                }
+                .into());
             };
             seen.0 = total;
             let dims = s.dims();
@@ -152,7 +164,7 @@ impl ParamStore {
         let seen = std::sync::Arc::new(std::sync::Mutex::new((0, Default::default(), 0)));
         let counter = Counter { limit, seen: seen.clone() };
         build(VarBuilder::from_backend(Box::new(counter), dtype, device.clone()))?;
-        let seen = seen.lock().map_err(|_| candle_core::Error::Msg("counter poisoned".into()))?;
+        let seen = seen.lock().map_err(|_| ElboError::Poisoned("the parameter counter").into_candle())?;
         Ok(ModelSize { params: seen.0, activations_per_frame: seen.2 })
     }
 
@@ -220,7 +232,9 @@ impl ParamStore {
     /// Sets the parameters to a [`ParamStore::snapshot`] (names must exist, shapes match).
     pub fn restore(&self, snapshot: &[(String, Tensor)]) -> Result<()> {
         for (name, value) in snapshot {
-            let v = self.get(name).ok_or_else(|| candle_core::Error::Msg(format!("no parameter {name}")))?;
+            let v = self.get(name).ok_or_else(|| {
+                ElboError::Parameter { name: name.clone(), message: "no such parameter".into() }.into_candle()
+            })?;
             v.set(value)?;
         }
         Ok(())
@@ -228,12 +242,12 @@ impl ParamStore {
 
     /// Writes every parameter to a safetensors file.
     pub fn save(&self, path: &Path) -> Result<()> {
-        self.map.save(path)
+        self.map.save(path).map_err(|e| weights_err(path, e))
     }
 
     /// Overwrites the existing parameters with the values in a safetensors file (names and shapes must match).
     pub fn load(&mut self, path: &Path) -> Result<()> {
-        self.map.load(path)
+        self.map.load(path).map_err(|e| weights_err(path, e))
     }
 }
 

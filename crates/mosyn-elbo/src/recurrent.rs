@@ -2,6 +2,7 @@
 //! per-band map is one batched matmul, then time, then sequences), Gaussian heads, and the band and sequence
 //! ELBO terms from per-frame Gaussians.
 
+use crate::ElboError;
 use candle_core::{DType, Result, Tensor};
 
 use crate::batch::BandBatch;
@@ -217,7 +218,7 @@ pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -
     }
     let (k, t, n, d) = xs.dims4()?;
     if scales.len() != k {
-        candle_core::bail!("noisy frames: {} noise scales for {k} bands", scales.len());
+        return Err(ElboError::shape("noisy frames", format!("{} noise scales for {k} bands", scales.len())));
     }
     let xs = xs.detach().contiguous()?;
     let flat = xs.flatten_all()?;
@@ -232,7 +233,7 @@ pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -
             (k, 2 * t, n, d),
             xs.device(),
         )?,
-        other => candle_core::bail!("noisy frames: f32 or f64 data, got {other:?}"),
+        other => return Err(ElboError::dtype("noisy frames", other)),
     };
     Ok(out)
 }

@@ -1,6 +1,7 @@
 //! `ElboTerms`: per-band reconstruction log-likelihood and KL (summed over time and dimensions, averaged over the
 //! batch), their totals, and the same as plain numbers in nats per frame-dimension.
 
+use crate::ElboError;
 use candle_core::{Result, Tensor};
 
 /// The terms of an ELBO; each tensor is a scalar.
@@ -35,7 +36,8 @@ pub struct ElboValues {
 
 fn sum(ts: &[Tensor]) -> Result<Tensor> {
     let mut it = ts.iter();
-    let first = it.next().ok_or_else(|| candle_core::Error::Msg("no ELBO terms".into()))?.clone();
+    let first =
+        it.next().ok_or_else(|| ElboError::Batch("no ELBO terms to add".into()).into_candle())?.clone();
     it.try_fold(first, |a, b| a + b)
 }
 

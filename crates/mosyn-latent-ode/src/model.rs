@@ -265,7 +265,8 @@ impl BandElbo for LatentOde {
     const NAME: &'static str = "latent-ode";
 
     fn new(cfg: &LatentOdeConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
-        cfg.validate().map_err(candle_core::Error::Msg)?;
+        cfg.validate()
+            .map_err(|reason| mosyn_elbo::ElboError::Config { model: Self::NAME, reason }.into_candle())?;
         let k = spec.bands;
         let (l, h) = (cfg.latent, cfg.encoder_hidden);
         let mut ode_widths = vec![l];

@@ -188,7 +188,8 @@ impl BandElbo for Storn {
     const NAME: &'static str = "storn";
 
     fn new(cfg: &StornConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
-        cfg.validate().map_err(candle_core::Error::Msg)?;
+        cfg.validate()
+            .map_err(|reason| mosyn_elbo::ElboError::Config { model: Self::NAME, reason }.into_candle())?;
         let k = spec.bands;
         Ok(Storn {
             cfg: cfg.clone(),

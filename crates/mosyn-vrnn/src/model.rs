@@ -324,7 +324,8 @@ impl BandElbo for Vrnn {
     const NAME: &'static str = "vrnn";
 
     fn new(cfg: &VrnnConfig, spec: &BandSpec, dims: usize, vb: VarBuilder<'_>) -> Result<Self> {
-        cfg.validate().map_err(candle_core::Error::Msg)?;
+        cfg.validate()
+            .map_err(|reason| mosyn_elbo::ElboError::Config { model: Self::NAME, reason }.into_candle())?;
         let k = spec.bands;
         let (h, z, f, m, act) = (cfg.hidden, cfg.latent, cfg.features, cfg.mlp_hidden, cfg.activation);
         Ok(Vrnn {

@@ -6,6 +6,7 @@
 //!
 //! The data gets no gradient; the raw output and the carry get exact ones.
 
+use crate::ElboError;
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 
 use super::gaussian_nll::{Carried, Head};
@@ -28,12 +29,9 @@ pub fn gaussian_head_log_density_carry(
     let velocity = carry.dims() == [k, 1, 2 * d];
     if x.dims() != [k, m, d] || w % 2 != 0 || !(velocity || carry.dims() == [k, 1, d]) || n == 0 || m % n != 0
     {
-        candle_core::bail!(
-            "gaussian carry head: raw {:?}, data {:?}, carry {:?}, {n} rows a frame",
-            raw.dims(),
-            x.dims(),
-            carry.dims()
-        );
+        let message =
+            format!("raw {:?}, data {:?}, carry {:?}, {n} rows a frame", raw.dims(), x.dims(), carry.dims());
+        return Err(ElboError::shape("gaussian carry head", message));
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     // Band-major `(K, 1, 2D)` as `(2K, 1, D)`: every band's `c`, then every band's `a` (what [`Carried`] reads).
@@ -93,7 +91,7 @@ impl CustomOp3 for CarryOp {
                     Some(self.carried(storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?, x)),
                 ))
             }
-            _ => candle_core::bail!("{OP}: f32 or f64 only"),
+            _ => return Err(ElboError::dtype(OP, candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(h.k)))
     }
@@ -122,7 +120,7 @@ impl CustomOp3 for CarryOp {
         let (gr, gc) = match raw.dtype() {
             DType::F32 => run::<f32>(*self, (raw, x, c, grad))?,
             DType::F64 => run::<f64>(*self, (raw, x, c, grad))?,
-            other => candle_core::bail!("{OP}: f32 or f64 only, got {other:?}"),
+            other => return Err(ElboError::dtype(OP, other)),
         };
         Ok((Some(gr), None, Some(gc)))
     }

@@ -6,6 +6,7 @@
 //!
 //! The data gets no gradient (it must not be tracked); the raw output gets the exact one.
 
+use crate::ElboError;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
 use super::real::{Real, softplus, softplus_sigmoid, storage_slice, values};
@@ -16,7 +17,10 @@ use crate::gaussian::LN_2PI;
 pub fn gaussian_head_log_density(raw: &Tensor, x: &Tensor, floor: f64) -> Result<Tensor> {
     let (k, m, w) = raw.dims3()?;
     if x.dims() != [k, m, w / 2] || w % 2 != 0 {
-        candle_core::bail!("gaussian head: raw {:?} for data {:?}", raw.dims(), x.dims());
+        return Err(ElboError::shape(
+            "gaussian head",
+            format!("raw {:?} for data {:?}", raw.dims(), x.dims()),
+        ));
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     raw.contiguous()?.apply_op2(&x, HeadOp(Head { k, m, d: w / 2, n: 1, floor }))
@@ -212,7 +216,7 @@ impl CustomOp2 for HeadOp {
                 storage_slice::<f64>(s2, l2, Some(n), op, "data")?,
                 None,
             )),
-            _ => candle_core::bail!("{op}: f32 or f64 only"),
+            _ => return Err(ElboError::dtype(op, candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(h.k)))
     }
@@ -237,7 +241,7 @@ impl CustomOp2 for HeadOp {
         let g = match raw.dtype() {
             DType::F32 => run::<f32>(self.0, raw, x, grad)?,
             DType::F64 => run::<f64>(self.0, raw, x, grad)?,
-            other => candle_core::bail!("gaussian head: f32 or f64 only, got {other:?}"),
+            other => return Err(ElboError::dtype("gaussian head", other)),
         };
         Ok((Some(g), None))
     }

@@ -5,6 +5,7 @@
 //!
 //! Gradients flow to the hidden weights and to the input gates (and through those to whatever made them).
 
+use crate::ElboError;
 use std::any::Any;
 use std::sync::Mutex;
 
@@ -35,11 +36,8 @@ pub fn band_gru_scan_gates(hidden: &BandLinear, gi: &Tensor, reverse: bool) -> R
     let (k, t, b, g) = gi.dims4()?;
     let h = g / 3;
     if g % 3 != 0 || hidden.weight.dims() != [k, h, g] {
-        candle_core::bail!(
-            "band_gru_scan: input gates {:?} for hidden weights {:?}",
-            gi.dims(),
-            hidden.weight.dims()
-        );
+        let message = format!("input gates {:?} for hidden weights {:?}", gi.dims(), hidden.weight.dims());
+        return Err(ElboError::shape("band_gru_scan", message));
     }
     let dtype = hidden.weight.dtype();
     let packed = Tensor::cat(&[hidden.weight.flatten_all()?, hidden.bias.flatten_all()?], 0)?;
@@ -331,7 +329,12 @@ impl CustomOp2 for ScanOp {
                 storage_slice::<f64>(s1, l1, Some(np), OP, "weights")?,
                 storage_slice::<f64>(s2, l2, Some(ng), OP, "gates")?,
             ),
-            _ => candle_core::bail!("band-gru-scan: f32 or f64 parameters only"),
+            _ => {
+                return Err(ElboError::dtype(
+                    "band-gru-scan",
+                    candle_core::backend::BackendStorage::dtype(s1),
+                ));
+            }
         };
         Ok((out, Shape::from((dm.k, dm.t, dm.b, dm.h))))
     }
@@ -346,7 +349,7 @@ impl CustomOp2 for ScanOp {
         let (gp, gg) = match params.dtype() {
             DType::F32 => self.run_bwd::<f32>(params, gates, grad)?,
             DType::F64 => self.run_bwd::<f64>(params, gates, grad)?,
-            other => candle_core::bail!("band-gru-scan: f32 or f64 only, got {other:?}"),
+            other => return Err(ElboError::dtype("band-gru-scan", other)),
         };
         Ok((Some(gp), Some(gg)))
     }

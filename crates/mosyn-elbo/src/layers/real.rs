@@ -1,6 +1,7 @@
 //! The float types that the fused CPU kernels (whole-sequence GRU, fused MLP) run in, and small helpers to see
 //! candle storage as ndarray matrices.
 
+use crate::ElboError;
 use candle_core::{CpuStorage, Layout, Result, Tensor};
 use ndarray::{ArrayView2, ArrayViewMut2, LinalgScalar};
 
@@ -243,10 +244,15 @@ pub fn storage_slice<'a, T: Real>(
     op: &str,
     what: &str,
 ) -> Result<&'a [T]> {
-    let Some(v) = T::slice(s) else { candle_core::bail!("{op}: {what} must be f32 or f64 like the weights") };
+    let Some(v) = T::slice(s) else {
+        return Err(ElboError::dtype(
+            format!("{op}: {what}"),
+            candle_core::backend::BackendStorage::dtype(s),
+        ));
+    };
     match l.contiguous_offsets() {
         Some((a, b)) if len.is_none_or(|n| b - a == n) => Ok(&v[a..b]),
-        _ => candle_core::bail!("{op}: {what} not contiguous or of the wrong size"),
+        _ => Err(ElboError::shape(op, format!("{what} not contiguous or of the wrong size"))),
     }
 }
 
