@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::hinge::Hinges;
 use crate::repr::{Representation, decode, encode, feature_names};
-use crate::root::{Anchor, Heading, RootFrame};
+use crate::root::{Anchor, Floor, Heading, RootFrame};
 use crate::take::{Layout, Take};
 
 /// How a collection becomes a dataset.
@@ -26,6 +26,12 @@ pub struct DatasetConfig {
     /// as [`RootFrame::World`], the stored root they were trained on.
     #[serde(default = "world_root")]
     pub root: RootFrame,
+    /// Where a heading-frame root's floor is: [`Floor::Level`] by default (every converted window, context or
+    /// take stands at height 0: the takes of one set were captured at different floor heights), ignored by the
+    /// world root, which is always as stored. Configurations written before the choice read as
+    /// [`Floor::Stored`], as they were trained.
+    #[serde(default = "stored_floor")]
+    pub floor: Floor,
     /// Window length in frames.
     pub window: usize,
     /// Frames between window starts.
@@ -62,12 +68,17 @@ fn world_root() -> RootFrame {
     RootFrame::World
 }
 
+fn stored_floor() -> Floor {
+    Floor::Stored
+}
+
 impl Default for DatasetConfig {
     fn default() -> Self {
         DatasetConfig {
             downsample: 1,
             representation: Representation::Euler,
             root: RootFrame::Ground,
+            floor: Floor::Level,
             window: 64,
             stride: 16,
             normalize: true,
@@ -194,7 +205,10 @@ impl Dataset {
         let (train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
         let heading = match config.root.reference() {
             None => None,
-            Some(h) => Some(Heading::fit(&layout, &train.iter().collect::<Vec<_>>(), h)?),
+            Some(h) => Some(
+                Heading::fit(&layout, &train.iter().collect::<Vec<_>>(), h)?
+                    .levelled(config.floor == Floor::Level),
+            ),
         };
         let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
             takes

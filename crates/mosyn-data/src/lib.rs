@@ -66,7 +66,7 @@ pub use features::FeatureSpace;
 pub use manifest::Manifest;
 pub use npy::{read_array3, read_matrix, write_array3, write_matrix};
 pub use repr::{Representation, decode, encode, feature_names, feature_width};
-pub use root::{Anchor, Heading, Reference, RootFrame, Vertical};
+pub use root::{Anchor, Floor, Heading, Reference, RootFrame, Vertical};
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use table::{read_csv, write_csv};
 pub use take::{Layout, Take};

@@ -115,6 +115,37 @@ impl FromStr for RootFrame {
     }
 }
 
+/// Where a heading-frame root's floor is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Floor {
+    /// As captured: the root's height as stored.
+    Stored,
+    /// Each encoded sequence (a training window, a context, a take) has its floor moved to height 0
+    /// ([`Heading::level`]); decoding puts it back.
+    Level,
+}
+
+impl fmt::Display for Floor {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Floor::Stored => "stored",
+            Floor::Level => "level",
+        })
+    }
+}
+
+impl FromStr for Floor {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "stored" => Ok(Floor::Stored),
+            "level" => Ok(Floor::Level),
+            _ => Err(format!("unknown floor '{s}': expected level or stored")),
+        }
+    }
+}
+
 /// The data's vertical: a coordinate axis and its sign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Vertical {
@@ -191,12 +222,17 @@ pub struct Anchor {
     pub heading: f64,
     /// Position in stored units; only its horizontal part is used (height is a feature).
     pub position: Vec3<f64>,
+    /// With a levelled floor ([`Heading::level`]), the height (stored units, along the vertical axis) that
+    /// encoding took off the root: decoding puts it back. 0 for generated motion, which stands on the level
+    /// floor, and for anchors written before the choice.
+    #[serde(default)]
+    pub floor: f64,
 }
 
 impl Anchor {
     /// Heading 0 at the horizontal origin: where generated motion starts.
     pub fn origin() -> Anchor {
-        Anchor { heading: 0.0, position: [0.0; 3] }
+        Anchor { heading: 0.0, position: [0.0; 3], floor: 0.0 }
     }
 }
 
@@ -298,6 +334,11 @@ pub struct Heading {
     /// The point whose height and steps are modelled.
     #[serde(default)]
     pub point: Reference,
+    /// Level the floor: encoding moves the root of each sequence it is given down by that sequence's floor
+    /// ([`Heading::floor`]), so that the body stands at height 0 whatever floor height the capture had, and
+    /// returns the amount in the [`Anchor`] to decode it back. Off for heading frames written before the choice.
+    #[serde(default)]
+    pub level: bool,
 }
 
 impl Heading {
@@ -316,7 +357,36 @@ impl Heading {
                 }
             }
         }
-        Ok(Heading { up: Vertical::nearest(sum), joint, point })
+        Ok(Heading { up: Vertical::nearest(sum), joint, point, level: false })
+    }
+
+    /// This heading frame with the floor levelled ([`Heading::level`]) or not.
+    pub fn levelled(self, level: bool) -> Heading {
+        Heading { level, ..self }
+    }
+
+    /// The floor of stored `values`, in stored units along the vertical axis: the median over frames of the
+    /// lowest joint at or below the root (a foot when the body stands), so that jumps and the odd kneeling
+    /// frame do not move it. 0 for no frames.
+    ///
+    /// Takes of one dataset need not share a floor: the CMU benchmark's rows place every subject's root as
+    /// captured, under one fixed skeleton, so the same skeleton's feet stand from -79 to +124 mm in the
+    /// training takes (median over each take's frames) and at 45-101 mm in the test takes.
+    pub fn floor(&self, layout: &Layout, values: ArrayView2<'_, f64>) -> Result<f64> {
+        let rc = root_columns(layout, self.joint)?;
+        Ok(self.floor_of(&rc, values, &self.contacts(layout, values)?))
+    }
+
+    /// [`Self::floor`] from the frames' contacts.
+    fn floor_of(&self, rc: &RootColumns, values: ArrayView2<'_, f64>, contacts: &[Contact]) -> f64 {
+        let u = self.up.axis.index();
+        let mut low: Vec<f64> =
+            contacts.iter().zip(values.rows()).map(|(c, r)| rc.position(r)[u] - c.lift).collect();
+        if low.is_empty() {
+            return 0.0;
+        }
+        low.sort_by(f64::total_cmp);
+        low[low.len() / 2]
     }
 
     /// Feature names: the other joints' columns of `repr`, with the seven root features in place of the root's.
@@ -364,23 +434,32 @@ impl Heading {
         let rots: Vec<Mat3<f64>> = values.rows().into_iter().map(|r| rc.world_rotation(r)).collect();
         let pos: Vec<Vec3<f64>> = values.rows().into_iter().map(|r| rc.position(r)).collect();
         let psi: Vec<f64> = rots.iter().map(|m| self.up.heading(m)).collect();
+        let contacts = match self.level || self.point == Reference::Lowest {
+            true => Some(self.contacts(layout, values)?),
+            false => None,
+        };
+        let floor = match (&contacts, self.level) {
+            (Some(c), true) => self.floor_of(&rc, values, c),
+            _ => 0.0,
+        };
+        let contact = contacts.filter(|_| self.point == Reference::Lowest);
         let anchor = match frames {
             0 => Anchor::origin(),
-            1 => Anchor { heading: psi[0], position: pos[0] },
+            1 => Anchor { heading: psi[0], position: pos[0], floor },
             _ => Anchor {
                 heading: psi[0] - wrap(psi[1] - psi[0]),
                 position: [0, 1, 2].map(|c| 2.0 * pos[0][c] - pos[1][c]),
+                floor,
             },
         };
         let (u, [ha, hb]) = (self.up.axis.index(), self.up.horizontal());
-        let contact = self.contact(layout, values)?;
         let (mut prev_psi, mut prev_pos) = (anchor.heading, anchor.position);
         for t in 0..frames {
             let back = self.up.rotation(-psi[t]);
             let shift = contact.as_ref().map_or([0.0; 3], |c| c[t].shift);
             let step = mat_vec(&back, &[0, 1, 2].map(|c| pos[t][c] - prev_pos[c] + shift[c]));
             let tilt = matrix_to_expmap(&mat_mul(&back, &rots[t]));
-            let h = pos[t][u] - contact.as_ref().map_or(0.0, |c| c[t].lift);
+            let h = pos[t][u] - contact.as_ref().map_or(0.0, |c| c[t].lift) - floor;
             let row = [step[ha], step[hb], h, tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
             for (k, v) in row.into_iter().enumerate() {
                 out[[t, r0 + k]] = v;
@@ -459,7 +538,7 @@ impl Heading {
             let shift = c.map_or([0.0; 3], |c| c.shift);
             pos[ha] += world[ha] - shift[ha];
             pos[hb] += world[hb] - shift[hb];
-            pos[u] = f[2] + c.map_or(0.0, |c| c.lift);
+            pos[u] = f[2] + c.map_or(0.0, |c| c.lift) + anchor.floor;
             for k in 0..3 {
                 out[[t, rc.position[k]]] = pos[k];
             }
@@ -500,6 +579,11 @@ impl Heading {
         if self.point == Reference::Root {
             return Ok(None);
         }
+        self.contacts(layout, values).map(Some)
+    }
+
+    /// [`Self::contact`] whatever the reference point.
+    fn contacts(&self, layout: &Layout, values: ArrayView2<'_, f64>) -> Result<Vec<Contact>> {
         let parents = layout.parents().ok_or_else(|| Error::usage("a plain matrix has no skeleton"))?;
         let mut below = vec![false; parents.len()];
         for j in 0..parents.len() {
@@ -510,19 +594,17 @@ impl Heading {
         let sign = if self.up.positive { 1.0 } else { -1.0 };
         // Joint `j`'s offset from the root in frame `f`, in stored units.
         let rel = |f: usize, j: usize| [0, 1, 2].map(|c| (p[[f, j, c]] - p[[f, self.joint, c]]) / scale);
-        Ok(Some(
-            (0..p.dim().0)
-                .map(|f| {
-                    let low = (0..parents.len())
-                        .filter(|&j| below[j])
-                        .min_by(|&a, &b| (sign * p[[f, a, u]]).total_cmp(&(sign * p[[f, b, u]])))
-                        .unwrap_or(self.joint);
-                    let now = rel(f, low);
-                    let before = if f == 0 { now } else { rel(f - 1, low) };
-                    Contact { lift: -now[u], shift: [0, 1, 2].map(|c| now[c] - before[c]) }
-                })
-                .collect(),
-        ))
+        Ok((0..p.dim().0)
+            .map(|f| {
+                let low = (0..parents.len())
+                    .filter(|&j| below[j])
+                    .min_by(|&a, &b| (sign * p[[f, a, u]]).total_cmp(&(sign * p[[f, b, u]])))
+                    .unwrap_or(self.joint);
+                let now = rel(f, low);
+                let before = if f == 0 { now } else { rel(f - 1, low) };
+                Contact { lift: -now[u], shift: [0, 1, 2].map(|c| now[c] - before[c]) }
+            })
+            .collect())
     }
 }
 

@@ -138,10 +138,12 @@ fn root_error(a: &Take, b: &Array2<f64>) -> (f64, f64) {
 
 #[test]
 fn the_heading_frame_decodes_real_takes_exactly() {
-    for (take, height) in
-        takes().into_iter().flat_map(|t| [(t.clone(), Reference::Root), (t, Reference::Lowest)])
-    {
-        let heading = Heading::fit(&take.layout, &[&take], height).unwrap();
+    let cases = takes().into_iter().flat_map(|t| {
+        [(Reference::Root, false), (Reference::Lowest, false), (Reference::Lowest, true)]
+            .map(|(point, level)| (t.clone(), point, level))
+    });
+    for (take, height, level) in cases {
+        let heading = Heading::fit(&take.layout, &[&take], height).unwrap().levelled(level);
         for repr in [
             Representation::Euler,
             Representation::Expmap,
@@ -158,6 +160,12 @@ fn the_heading_frame_decodes_real_takes_exactly() {
             let names = heading.feature_names(&take.layout, repr).unwrap();
             assert_eq!(names.len(), x.ncols());
             let back = heading.decode(&take.layout, x.view(), repr, &anchor).unwrap();
+            assert_eq!(
+                anchor.floor == 0.0,
+                !level,
+                "{}: the floor is in the anchor when levelled",
+                take.name
+            );
             // Every joint where it was: the root's integrated place and turn, and each joint's pose around it.
             let (pos, rel) = root_error(&take, &back);
             let scale = take.positions().unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -172,6 +180,56 @@ fn the_heading_frame_decodes_real_takes_exactly() {
             assert!(x.column(r0 + 6).iter().all(|t| t.abs() <= std::f64::consts::PI));
         }
     }
+}
+
+/// A levelled floor puts every take's median lowest point at height 0 (the CMU takes were captured at floors
+/// from -79 to +124 mm under one skeleton), in the height feature and in a sequence decoded from the origin,
+/// and moves nothing else: the features other than the height are those of the stored floor.
+#[test]
+fn a_levelled_floor_stands_every_take_at_zero() {
+    let mut floors = Vec::new();
+    for take in takes() {
+        let stored = Heading::fit(&take.layout, &[&take], Reference::Lowest).unwrap();
+        let level = stored.levelled(true);
+        let floor = level.floor(&take.layout, take.values.view()).unwrap();
+        floors.push(floor);
+        let (xs, _) = stored.encode(&take.layout, take.values.view(), Representation::Euler).unwrap();
+        let (xl, anchor) = level.encode(&take.layout, take.values.view(), Representation::Euler).unwrap();
+        assert_eq!(anchor.floor, floor);
+        let names = level.feature_names(&take.layout, Representation::Euler).unwrap();
+        let h = names.iter().position(|n| n.starts_with("root.lowest_")).unwrap() + 2;
+        for c in 0..xs.ncols() {
+            let shift = if c == h { floor } else { 0.0 };
+            for t in 0..xs.nrows() {
+                assert!(
+                    (xs[[t, c]] - shift - xl[[t, c]]).abs() < 1e-9,
+                    "{}: feature {c} frame {t}",
+                    take.name
+                );
+            }
+        }
+        let mut hs: Vec<f64> = xl.column(h).to_vec();
+        hs.sort_by(f64::total_cmp);
+        assert!(hs[hs.len() / 2].abs() < 1e-9, "{}: median height {}", take.name, hs[hs.len() / 2]);
+        let origin = mosyn_data::Anchor::origin();
+        let back = Take {
+            values: level.decode(&take.layout, xl.view(), Representation::Euler, &origin).unwrap(),
+            ..take.clone()
+        };
+        let low = lowest(&take, &back.values, level.joint);
+        let mut ys: Vec<f64> = low.iter().map(|l| l[0]).collect();
+        ys.sort_by(f64::total_cmp);
+        let scale = take.layout.position_scale();
+        assert!(
+            ys[ys.len() / 2].abs() < 1e-9 * scale.max(1.0),
+            "{}: decoded floor {}",
+            take.name,
+            ys[ys.len() / 2]
+        );
+    }
+    let spread = floors.iter().fold(f64::NEG_INFINITY, |m, &f| m.max(f))
+        - floors.iter().fold(f64::INFINITY, |m, &f| m.min(f));
+    assert!(spread > 0.0, "the takes here were captured at one floor: {floors:?}");
 }
 
 /// Per frame, the lowest joint at or below `root` (the takes here are Y-up): its vertical coordinate, and its

@@ -239,7 +239,12 @@ fn measure(
             let heading = match &data.heading {
                 Some(h) => *h,
                 None => Heading::fit(&data.layout, &ref_takes.iter().collect::<Vec<_>>(), Reference::Root)
-                    .unwrap_or(Heading { up: mosyn_data::Vertical::Y_UP, joint: 0, point: Reference::Root }),
+                    .unwrap_or(Heading {
+                        up: mosyn_data::Vertical::Y_UP,
+                        joint: 0,
+                        point: Reference::Root,
+                        level: false,
+                    }),
             };
             let names = data.layout.joint_names();
             let parents = data.layout.parents().unwrap_or_default();

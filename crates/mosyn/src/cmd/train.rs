@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use mosyn_bands::{Boundary, Filter};
-use mosyn_data::{Representation, RootFrame};
+use mosyn_data::{Floor, Representation, RootFrame};
 use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
 
 use crate::model_kind::{ModelKind, Preset, Registered, with_model};
@@ -58,6 +58,11 @@ pub struct Args {
     /// made before ground) or world (the stored absolute root, as runs made before the heading frame).
     #[arg(long)]
     pub root: Option<RootFrame>,
+    /// Where a heading-frame root's floor is: level (the default: every window, context and take stands at
+    /// height 0, whatever floor height it was captured at) or stored (as captured, as runs made before the
+    /// choice). The world root is always as stored.
+    #[arg(long)]
+    pub floor: Option<Floor>,
     /// Keep every n-th frame.
     #[arg(long)]
     pub downsample: Option<usize>,
@@ -154,6 +159,9 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     }
     if let Some(v) = a.root {
         d.root = v;
+    }
+    if let Some(v) = a.floor {
+        d.floor = v;
     }
     if let Some(v) = a.downsample {
         d.downsample = v;

@@ -395,8 +395,8 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     if !spaces.is_empty() {
         let _ = writeln!(
             out,
-            "Model space: {}. Likelihoods are comparable only within one model space: another representation or \
-             root frame models other numbers (docs/data.md, \"The root\").\n",
+            "Model space: {}. Likelihoods are comparable only within one model space: another representation, \
+             root frame or floor models other numbers (docs/data.md, \"The root\").\n",
             spaces.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
         );
     }

@@ -388,11 +388,15 @@ pub fn results(exp: &Value, runs: &[RunFiles]) -> Result<Value> {
     let v = json!({
         "experiment": exp,
         "data_checksums": runs.iter().filter_map(|r| r.config.as_ref()?.get("data_checksum")?.as_str().map(str::to_string)).collect::<std::collections::BTreeSet<_>>(),
-        // What the models model: the rotation representation and the root frame of each run's dataset (a
-        // config from before the root frame was recorded modelled the stored root).
+        // What the models model: the rotation representation, the root frame and the floor of each run's
+        // dataset, read as the dataset config (a config from before a choice was recorded reads as it was
+        // trained).
         "model_spaces": runs.iter().filter_map(|r| {
-            let d = r.config.as_ref()?.get("dataset")?;
-            Some(format!("{}, root frame {}", d.get("representation")?.as_str()?, d.get("root").and_then(Value::as_str).unwrap_or("world")))
+            let d: mosyn_data::DatasetConfig = serde_json::from_value(r.config.as_ref()?.get("dataset")?.clone()).ok()?;
+            Some(match d.root {
+                mosyn_data::RootFrame::World => format!("{}, root frame world", d.representation),
+                root => format!("{}, root frame {root}, floor {}", d.representation, d.floor),
+            })
         }).collect::<std::collections::BTreeSet<_>>(),
         "reported_frames": first.map(|b| b["reported_frames"].clone()),
         "reported_ms": first.map(|b| b["reported_ms"].clone()),
