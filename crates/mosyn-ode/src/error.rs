@@ -63,20 +63,41 @@ impl From<OdeError> for candle_core::Error {
 }
 
 impl OdeError {
-    /// Into a `candle_core::Error` (its `WrappedContext` variant, which keeps the error downcastable; the context
-    /// is this error's message).
+    /// Into a `candle_core::Error`, carried as the source of an I/O-kind error: it stays downcastable
+    /// ([`OdeError::find`]) and displays as this error's one line (candle's `WrappedContext` prints its
+    /// context and the error again, on two lines).
     pub fn into_candle(self) -> candle_core::Error {
-        let context = self.to_string();
-        candle_core::Error::WrappedContext { wrapped: Box::new(self), context }
+        candle_core::Error::Io(std::io::Error::other(self))
     }
 
     /// The `OdeError` inside a candle error, looking through context and backtrace wrappers.
     pub fn find(e: &candle_core::Error) -> Option<&OdeError> {
         match e {
+            candle_core::Error::Io(io) => io.get_ref()?.downcast_ref::<OdeError>(),
             candle_core::Error::WrappedContext { wrapped, .. } => wrapped.downcast_ref::<OdeError>(),
             candle_core::Error::WithBacktrace { inner, .. } => OdeError::find(inner),
             candle_core::Error::Context { inner, .. } => OdeError::find(inner),
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A solver failure carried through candle reads as its one line and comes back as the variant it was,
+    /// also under a context; a tensor failure comes back as the candle error it was.
+    #[test]
+    fn a_solver_failure_survives_candle_as_one_line() {
+        let e: candle_core::Error = OdeError::MaxStepsExceeded { t: 0.5, steps: 10 }.into();
+        assert_eq!(e.to_string(), "more than 10 steps, stopped at t = 0.5");
+        assert!(matches!(OdeError::find(&e), Some(OdeError::MaxStepsExceeded { steps: 10, .. })));
+        let wrapped = e.context("solving the field");
+        assert!(matches!(OdeError::from(wrapped), OdeError::MaxStepsExceeded { steps: 10, .. }));
+        let tensor: candle_core::Error =
+            OdeError::Tensor(Arc::new(candle_core::Error::Msg("shape".into()))).into();
+        assert_eq!(tensor.to_string(), "shape");
+        assert!(OdeError::find(&tensor).is_none());
     }
 }
