@@ -11,9 +11,6 @@
 #![allow(clippy::print_stderr)]
 
 use candle_core::{DType, Device};
-use mosyn_bands::BandSpec;
-use mosyn_data::Split;
-use mosyn_data::embedded::{embedded_windows, write_peer_batch};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
 
@@ -30,16 +27,7 @@ const FRAMES: usize = 64;
 
 /// `BATCH` windows in `k` bands; also written for the peer.
 fn batch(k: usize) -> BandBatch {
-    let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
-    let b =
-        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(k), w.fps, DType::F32, &Device::Cpu)
-            .unwrap();
-    // The peer's input: bands (B, K, T, D) as (B K, T, D) f64, plus the rate in the sidecar.
-    let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
-    let (n, k, t, d) = b.bands.dims4().unwrap();
-    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench");
-    write_peer_batch(&out, &format!("latent_ode_batch_k{k}"), v, [n, k, t, d], b.fps).unwrap();
-    b
+    mosyn_bench_support::peer_batch(&format!("latent_ode_batch_k{k}"), FRAMES, BATCH, k).unwrap()
 }
 
 /// The cases: preset / bands.

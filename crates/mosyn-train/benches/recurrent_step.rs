@@ -9,13 +9,9 @@
 #![allow(clippy::print_stderr)]
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::sync::Mutex;
 
 use candle_core::{DType, Device};
-use mosyn_bands::BandSpec;
-use mosyn_data::Split;
-use mosyn_data::embedded::{embedded_windows, write_peer_batch};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
@@ -31,27 +27,20 @@ fn main() {
     divan::main();
     let json: Vec<String> = FLOPS.lock().unwrap().iter().map(|(k, v)| format!("  \"{k}\": {v}")).collect();
     let text = format!("{{\n{}\n}}\n", json.join(",\n"));
-    mosyn_data::write_bytes_atomic(&out_dir().join("recurrent_flops.json"), text.as_bytes()).unwrap();
+    mosyn_data::write_bytes_atomic(
+        &mosyn_bench_support::out_dir().join("recurrent_flops.json"),
+        text.as_bytes(),
+    )
+    .unwrap();
 }
 
 const BATCH: usize = 32;
 const FRAMES: usize = 64;
 const CASES: [&str; 4] = ["small/1", "small/3", "dvae/1", "dvae/3"];
 
-fn out_dir() -> PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench")
-}
-
 /// `BATCH` windows spread over the training set, in `k` bands; also written for the peer.
 fn batch(k: usize) -> BandBatch {
-    let w = embedded_windows(FRAMES, FRAMES, Split::Train).unwrap();
-    let b =
-        BandBatch::from_windows(&w.spread(BATCH), &BandSpec::with_bands(k), w.fps, DType::F32, &Device::Cpu)
-            .unwrap();
-    let v = b.bands.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap();
-    let (n, k, t, d) = b.bands.dims4().unwrap();
-    write_peer_batch(&out_dir(), &format!("recurrent_batch_k{k}"), v, [n, k, t, d], b.fps).unwrap();
-    b
+    mosyn_bench_support::peer_batch(&format!("recurrent_batch_k{k}"), FRAMES, BATCH, k).unwrap()
 }
 
 /// `(preset, bands)` of a case `preset/bands`.
