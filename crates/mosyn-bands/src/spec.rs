@@ -91,6 +91,19 @@ impl BandSpec {
 
     /// Decomposes the first `prefix` frames as a signal of their own: nothing after them is looked at, so the
     /// bands of an observed context do not depend on the future.
+    ///
+    /// ```
+    /// use mosyn_bands::BandSpec;
+    /// use ndarray::Array2;
+    ///
+    /// let spec = BandSpec::with_bands(3);
+    /// let x = Array2::from_shape_fn((60, 1), |(t, _)| (t as f64 * 0.3).sin());
+    /// let mut changed = x.clone();
+    /// changed.slice_mut(ndarray::s![50.., ..]).fill(9.0); // another future
+    /// let (a, b) = (spec.decompose_prefix(x.view(), 50)?, spec.decompose_prefix(changed.view(), 50)?);
+    /// assert_eq!(a, b);
+    /// # Ok::<(), mosyn_bands::BandError>(())
+    /// ```
     pub fn decompose_prefix<F: NdFloat>(&self, x: ArrayView2<'_, F>, prefix: usize) -> Result<Bands<F>> {
         if prefix > x.nrows() {
             return Err(BandError::PrefixTooLong { prefix, frames: x.nrows() });
@@ -99,6 +112,21 @@ impl BandSpec {
     }
 
     /// Decomposes many signals (takes) in parallel; results in input order.
+    ///
+    /// ```
+    /// use mosyn_bands::BandSpec;
+    /// use ndarray::Array2;
+    ///
+    /// let takes: Vec<Array2<f64>> =
+    ///     (1..4).map(|n| Array2::from_shape_fn((40 * n, 2), |(t, d)| (t as f64 * 0.2 + d as f64).cos())).collect();
+    /// let views: Vec<_> = takes.iter().map(|x| x.view()).collect();
+    /// let bands = BandSpec::with_bands(3).decompose_batch(&views)?;
+    /// // One decomposition per take, in order; the base (band 0) carries most of a smooth signal's energy.
+    /// assert_eq!(bands.iter().map(|b| b.frames()).collect::<Vec<_>>(), [40, 80, 120]);
+    /// let e = bands[2].energy();
+    /// assert!(e[0] > 10.0 * (e[1] + e[2]));
+    /// # Ok::<(), mosyn_bands::BandError>(())
+    /// ```
     pub fn decompose_batch<F: NdFloat>(&self, xs: &[ArrayView2<'_, F>]) -> Result<Vec<Bands<F>>> {
         xs.par_iter().map(|x| self.decompose(*x)).collect()
     }

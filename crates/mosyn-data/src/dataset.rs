@@ -174,6 +174,27 @@ pub struct Dataset {
 impl Dataset {
     /// Builds a dataset. The split is by whole take: the collection's test split if it has one (else
     /// `test_fraction` of its takes), and `valid_fraction` of the remaining training takes.
+    ///
+    /// ```
+    /// use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+    ///
+    /// let Some(root) = mosyn_data::paths::embedded_cmu() else { return Ok(()) }; // no fixtures: nothing to read
+    /// let config = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
+    /// let data = Dataset::build(load_collection(&root)?, config)?;
+    /// let w = data.windows(Split::Train);
+    /// let x = data.window(Split::Train, w[0])?; // 32 frames x the model's dimensions, normalised
+    /// assert_eq!(x.dim(), (32, data.space.dims()));
+    /// // Back to a take in the stored layout: a window decodes from the origin, standing on the level floor.
+    /// let take = data.to_take("window", 30.0, x.view())?;
+    /// assert_eq!(take.frames(), 32);
+    /// // A stored take comes back where it was, through its anchor.
+    /// let original = &load_collection(&root)?.test[0];
+    /// let back = data.to_take_from("back", 30.0, data.prepare(original)?.view(), &data.anchor(original)?.unwrap())?;
+    /// let stored = original.downsample(2)?;
+    /// let moved = (&back.positions()? - &stored.positions()?).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    /// assert!(moved < 1e-6, "{moved}");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn build(collection: Collection, config: DatasetConfig) -> Result<Dataset> {
         config.validate()?;
         let Collection { train, test, root } = collection;

@@ -210,6 +210,34 @@ impl<F: OdeFunc> OdeFunc for Detached<'_, F> {
 /// not grow with the number of steps), and `loss.backward()` solves the adjoint system backwards, giving `dL/dy0`
 /// to whatever computed `y0` and `dL/dθ` to each of `f.params()`: the op's input is `y0` and the parameters,
 /// flattened and joined, so candle routes both as it routes any op's input gradients.
+///
+/// ```
+/// use std::sync::Arc;
+/// use mosyn_ode::candle_core::{Device, Result, Tensor, Var};
+/// use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint_adjoint};
+///
+/// /// y' = -k y: y(1) = y0 e^-k, so d y(1) / dk = -y0 e^-k.
+/// struct Decay(Var);
+/// impl OdeFunc for Decay {
+///     fn eval(&self, _t: f64, y: &Tensor) -> Result<Tensor> {
+///         y.broadcast_mul(self.0.as_tensor())?.neg()
+///     }
+/// }
+/// impl AdjointOdeFunc for Decay {
+///     fn params(&self) -> Vec<Tensor> {
+///         vec![self.0.as_tensor().clone()]
+///     }
+/// }
+///
+/// let k = Var::new(&[0.5f64], &Device::Cpu)?;
+/// let y0 = Tensor::new(&[2.0f64], &Device::Cpu)?;
+/// let f = Arc::new(Decay(k.clone()));
+/// let sol = odeint_adjoint(f, &y0, &[0.0, 1.0], &SolveOptions::dopri5(1e-10, 1e-12), &AdjointOptions::default())?;
+/// let grads = sol.ys.get(1)?.sum_all()?.backward()?; // loss.backward() alone, as for any op
+/// let dk = grads.get(k.as_tensor()).unwrap().to_vec1::<f64>()?[0];
+/// assert!((dk - (-2.0 * (-0.5f64).exp())).abs() < 1e-7, "{dk}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn odeint_adjoint<F: AdjointOdeFunc + Send + Sync + 'static>(
     f: Arc<F>,
     y0: &Tensor,

@@ -38,6 +38,20 @@ pub struct TrainData {
 impl TrainData {
     /// The training and validation windows of a dataset (`mosyn_data::Dataset::build`), decomposed by `spec`;
     /// an error when it has no training window (takes shorter than its window).
+    ///
+    /// ```
+    /// use mosyn_bands::BandSpec;
+    /// use mosyn_data::{Dataset, DatasetConfig, load_collection};
+    /// use mosyn_train::TrainData;
+    ///
+    /// let Some(root) = mosyn_data::paths::embedded_cmu() else { return Ok(()) }; // no fixtures: nothing to read
+    /// let config = DatasetConfig { downsample: 2, window: 32, stride: 16, ..DatasetConfig::default() };
+    /// let data = Dataset::build(load_collection(&root)?, config)?;
+    /// let train = TrainData::from_dataset(&data, BandSpec::with_bands(3))?;
+    /// assert_eq!((train.dims(), train.fps), (data.space.dims(), 30.0));
+    /// assert!(!train.train.is_empty() && !train.valid.is_empty()); // windows of whole held-out takes
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn from_dataset(data: &mosyn_data::Dataset, spec: BandSpec) -> Result<Self> {
         use mosyn_data::Split;
         let windows = |split: Split| -> mosyn_data::Result<Vec<Array2<f64>>> {
