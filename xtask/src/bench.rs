@@ -79,7 +79,7 @@ pub fn parse_divan(bench: &str, text: &str) -> Vec<Row> {
 
 /// The benches: (crate, bench target).
 const BENCHES: [(&str, &str); 6] = [
-    ("mosyn-elbo", "gemm"),
+    ("mosyn-nn", "gemm"),
     ("mosyn-bands", "decompose"),
     ("mosyn-data", "parse"),
     ("mosyn-ode", "dopri5"),

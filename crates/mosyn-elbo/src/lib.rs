@@ -6,9 +6,9 @@
 //! - [`BandElbo`]: build from a config and a `VarBuilder`; band ELBO, sequence ELBO under Eq. 4, importance
 //!   weights, generation, prediction; [`iwae_bound`].
 //! - [`ParamStore`]: parameters with seeded, order-independent initialisation; [`SeededRng`]: the run's stream.
-//! - [`layers`]: fast GRU cell, whole-sequence GRU, linear maps, MLPs (plain and per band), the band prior.
-//! - [`conformance`]: the contract checks every model's tests run.
-//! - [`recurrent`]: band-major layouts, Gaussian heads and ELBO terms of the recurrent models.
+//! - `conformance` (with the `testing` feature): the contract checks every model's tests run.
+//!
+//! The layers and kernels the models are built from are in `mosyn-nn`.
 //!
 //! Windows become a banded batch; its bands add back to the windows (the decomposition is exact):
 //!
@@ -32,13 +32,12 @@
 //! `VarBuilder`s for these traits uses `mosyn_elbo::candle_core` and need not match candle's version by hand.
 
 mod batch;
+#[cfg(feature = "testing")]
 pub mod conformance;
 mod error;
 pub mod gaussian;
-pub mod layers;
 mod model;
 mod params;
-pub mod recurrent;
 mod rng;
 mod terms;
 

@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded latent ODE, with the paper's and the seed code's sizes as presets.
 
-use mosyn_elbo::layers::Activation;
 use mosyn_elbo::{ModelConfig, check_config};
+use mosyn_nn::Activation;
 
 /// The ODE method the model solves with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

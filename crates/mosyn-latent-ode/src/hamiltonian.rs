@@ -3,7 +3,7 @@
 
 use candle_core::{Result, Tensor};
 use candle_nn::{Init, VarBuilder};
-use mosyn_elbo::layers::{BandLinear, dense_broadcast, fast_tanh};
+use mosyn_nn::{BandLinear, dense_broadcast, fast_tanh};
 
 /// Per band, the energy `H(z) = sum_u a_u log cosh(v_u)` of an MLP's last pre-activations `v`, inner layers
 /// `tanh`; its field is `J ∇H` with `J` the canonical rotation on the latent's pairs `(z_2p, z_2p+1)`

@@ -11,8 +11,8 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, log_density};
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
+use mosyn_nn::{BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 use crate::config::{LatentOdeConfig, OdeMethod};

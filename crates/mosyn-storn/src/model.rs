@@ -17,13 +17,13 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
-use mosyn_elbo::layers::kernels::band_elbo_op;
-use mosyn_elbo::layers::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
-use mosyn_elbo::recurrent::{
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_nn::kernels::band_elbo_op;
+use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
     log_weights, noisy_frames, previous_frames,
 };
-use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_nn::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 
 use crate::config::StornConfig;
 use crate::fused_elbo::{ElboKernel, Sizes};

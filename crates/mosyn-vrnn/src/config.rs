@@ -1,7 +1,7 @@
 //! Hyperparameters of the banded VRNN, with presets from minutes-on-two-cores to larger than DVAE's.
 
-use mosyn_elbo::layers::Activation;
 use mosyn_elbo::{ModelConfig, check_config, check_non_negative};
+use mosyn_nn::Activation;
 
 /// The banded VRNN's hyperparameters (sizes are per band).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -25,18 +25,18 @@ pub struct VrnnConfig {
     #[serde(default)]
     pub residual: bool,
     /// With `residual`: learn per band and dimension how much of the previous frame the mean starts from
-    /// (`mosyn_elbo::recurrent::Carry`): below 1 the base band reverts towards the mean instead of drifting,
+    /// (`mosyn_nn::recurrent::Carry`): below 1 the base band reverts towards the mean instead of drifting,
     /// above 0 a texture carries its last value over. On in every preset; off for configs without the field.
     #[serde(default)]
     pub carry: bool,
     /// With `carry`: the means also continue each band's last change, `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned per
-    /// band and dimension, from 0; `mosyn_elbo::recurrent::Carry`), so that the noise of a draw moves the
+    /// band and dimension, from 0; `mosyn_nn::recurrent::Carry`), so that the noise of a draw moves the
     /// velocity rather than the pose. Off for configs without the field, and written only when on (so that
     /// configs of runs without it read and write as they were).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub velocity: bool,
     /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
-    /// each band's frame-to-frame RMS change (`mosyn_elbo::recurrent::noisy_frames`), as generation carries the
+    /// each band's frame-to-frame RMS change (`mosyn_nn::recurrent::noisy_frames`), as generation carries the
     /// model's own draws over; the encoder and the scored frames stay the data (the GRU too, unless
     /// `noisy_recurrence`). 0.5 in every preset; 0 (configs without the field): the data.
     #[serde(default)]
@@ -114,9 +114,9 @@ impl ModelConfig for VrnnConfig {
 }
 
 impl VrnnConfig {
-    /// Per band, the scale of the fed-back noise in training ([`mosyn_elbo::recurrent::noise_scales`]).
+    /// Per band, the scale of the fed-back noise in training ([`mosyn_nn::recurrent::noise_scales`]).
     pub fn noise_scales(&self, bands: usize) -> Vec<f64> {
-        mosyn_elbo::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
+        mosyn_nn::recurrent::noise_scales(bands, self.input_noise, self.texture_input_noise)
     }
 }
 

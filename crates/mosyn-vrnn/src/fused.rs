@@ -13,9 +13,7 @@ use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::layers::kernels::{
-    Real, affine, gemm, gru_row, softplus, storage_slice, transposed, values, view,
-};
+use mosyn_nn::kernels::{Real, affine, gemm, gru_row, softplus, storage_slice, transposed, values, view};
 
 const OP: &str = "vrnn filter";
 use ndarray::{ArrayView2, ArrayViewMut2};

@@ -8,8 +8,8 @@
 //! tensors are the packed parameters and the `(2K)` output: per band the summed log-density, then per band the
 //! summed KL. Same values and gradients as the graph (`Vrnn::terms` unfused), tested to 1e-10 in f64.
 
-use mosyn_elbo::layers::Activation;
-use mosyn_elbo::layers::kernels::{
+use mosyn_nn::Activation;
+use mosyn_nn::kernels::{
     BandElboKernel, Carried, Head, LayerParams, MlpKernel, Real, softplus, softplus_sigmoid, split_fed,
 };
 

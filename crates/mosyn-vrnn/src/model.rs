@@ -13,13 +13,13 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
-use mosyn_elbo::layers::kernels::band_elbo_op;
-use mosyn_elbo::layers::{Activation, BandLinear, BandMlp, gru_update};
-use mosyn_elbo::recurrent::{
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_nn::kernels::band_elbo_op;
+use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
     log_weights, noisy_frames,
 };
-use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_nn::{Activation, BandLinear, BandMlp, gru_update};
 
 use crate::config::VrnnConfig;
 use crate::fused::{FilterOp, Sizes};

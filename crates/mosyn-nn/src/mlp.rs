@@ -3,9 +3,9 @@
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
-use super::activation::Activation;
-use super::fused_mlp::FusedBandMlp;
-use super::linear::{BandLinear, Linear};
+use crate::activation::Activation;
+use crate::fused_mlp::FusedBandMlp;
+use crate::linear::{BandLinear, Linear};
 
 /// `widths[0] -> ... -> widths[n]` with `act` between layers (none after the last).
 #[derive(Debug, Clone)]

@@ -12,7 +12,7 @@
 use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 
-use super::real::Real;
+use crate::real::Real;
 
 const MR: usize = 12;
 const NR: usize = 32;

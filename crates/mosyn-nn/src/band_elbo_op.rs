@@ -1,17 +1,18 @@
 //! The shell of a model's one-op training ELBO: a [`BandElboKernel`] says how one band's summed log-density and
 //! summed KL are computed and differentiated on slices; [`band_elbo_op`] makes that a candle op over the packed
 //! parameters, the band-major data and the noise, with its `(2K)` output (per band the log-density, then per band
-//! the KL), the bands in parallel at more than one thread ([`super::per_band`]), and the forward pass's caches
+//! the KL), the bands in parallel at more than one thread ([`crate::per_band`]), and the forward pass's caches
 //! kept for the backward pass. The VRNN and STORN crates implement the kernel.
 
-use crate::ElboError;
+use mosyn_elbo::ElboError;
 use std::any::Any;
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
 
-use super::per_band::per_band;
-use super::real::{Real, storage_slice, values};
+use crate::per_band::per_band;
+use crate::real::Real;
+use crate::storage::{storage_slice, values};
 
 /// One band's training ELBO terms, forward and backward, on slices.
 pub trait BandElboKernel: Send + Sync + 'static {

@@ -6,7 +6,7 @@
 //! Run: `RAYON_NUM_THREADS=1 cargo bench -p mosyn-elbo --bench gemm`.
 
 use divan::counter::ItemsCount;
-use mosyn_elbo::layers::kernels::gemm;
+use mosyn_nn::kernels::gemm;
 use ndarray::Array2;
 
 fn main() {

@@ -2,15 +2,15 @@
 //! per-band map is one batched matmul, then time, then sequences), Gaussian heads, and the band and sequence
 //! ELBO terms from per-frame Gaussians.
 
-use crate::ElboError;
 use candle_core::{DType, Result, Tensor};
+use mosyn_elbo::ElboError;
 
-use crate::batch::BandBatch;
-use crate::gaussian::{floored_variance, log_density};
-use crate::layers::{gaussian_head_log_density, gaussian_head_log_density_carry};
-use crate::model::BandGaussians;
-use crate::rng::SeededRng;
-use crate::terms::ElboTerms;
+use crate::{gaussian_head_log_density, gaussian_head_log_density_carry};
+use mosyn_elbo::BandBatch;
+use mosyn_elbo::BandGaussians;
+use mosyn_elbo::ElboTerms;
+use mosyn_elbo::SeededRng;
+use mosyn_elbo::gaussian::{floored_variance, log_density};
 
 /// `x` (`(B, ...)`) with each window repeated `s` times in place (window-major: `a, a, b, b` for `s = 2`).
 pub fn repeat_windows(x: &Tensor, s: usize) -> Result<Tensor> {
@@ -467,7 +467,7 @@ mod tests {
         let r = repeat_windows(&Tensor::new(&[[1f64], [2.0]], &dev)?, 2)?;
         assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
         // A fixed carry keeps the base band only; one band is kept whole.
-        let vb = || crate::ParamStore::new(0).var_builder(DType::F64, &dev);
+        let vb = || mosyn_elbo::ParamStore::new(0).var_builder(DType::F64, &dev);
         let o = Carry::new(2, 2, false, false, vb())?.offset(&x, None)?;
         assert_eq!(o.get(0)?.flatten_all()?.to_vec1::<f64>()?, x.get(0)?.flatten_all()?.to_vec1::<f64>()?);
         assert_eq!(o.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
@@ -483,7 +483,7 @@ mod tests {
         );
         assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         // A limit bounds the base band's coefficients only, and `None` keeps them.
-        let store = crate::ParamStore::new(0);
+        let store = mosyn_elbo::ParamStore::new(0);
         let moved = Carry::new(2, 2, true, false, store.var_builder(DType::F64, &dev))?;
         for (_, v) in store.vars() {
             v.set(&Tensor::new(&[[[0.2f64, -0.3]], [[0.5, 1.5]]], &dev)?)?;
@@ -502,7 +502,7 @@ mod tests {
     #[test]
     fn ancestral_draws_continue_the_last_change() -> Result<()> {
         let dev = Device::Cpu;
-        let store = crate::ParamStore::new(0);
+        let store = mosyn_elbo::ParamStore::new(0);
         let carry = Carry::new(1, 1, false, true, store.var_builder(DType::F64, &dev))?;
         assert_eq!(store.vars().len(), 1);
         for (_, v) in store.vars() {

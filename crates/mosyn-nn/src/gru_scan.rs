@@ -5,18 +5,20 @@
 //!
 //! Gradients flow to the hidden weights and to the input gates (and through those to whatever made them).
 
-use crate::ElboError;
+use mosyn_elbo::ElboError;
 use std::any::Any;
 use std::sync::Mutex;
 
-use super::gemm::gemm;
+use crate::gemm::gemm;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
 
-use super::gru::BandGruCell;
-use super::linear::BandLinear;
-use super::mlp::BandMlp;
-use super::real::{Real, gru_row, storage_slice, transposed, values, view};
+use crate::gru::BandGruCell;
+use crate::gru_row::gru_row;
+use crate::linear::BandLinear;
+use crate::mlp::BandMlp;
+use crate::real::Real;
+use crate::storage::{storage_slice, transposed, values, view};
 
 const OP: &str = "band-gru-scan";
 
@@ -358,8 +360,8 @@ impl CustomOp2 for ScanOp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ParamStore;
     use candle_core::Device;
+    use mosyn_elbo::ParamStore;
 
     /// The fused scan against stepping the cell with candle ops: the same states, the same parameter gradients
     /// and the same input gradients (f64), forwards and backwards in time.

@@ -7,8 +7,8 @@
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
-use super::activation::fast_tanh;
-use super::linear::{BandLinear, Linear};
+use crate::activation::fast_tanh;
+use crate::linear::{BandLinear, Linear};
 
 /// The GRU update from input gates `gi` and hidden gates `gh` (both `(..., 3H)`, gates r, z, n on the last axis,
 /// biases included) and state `h` (`(..., H)`): the next state, `(..., H)`.

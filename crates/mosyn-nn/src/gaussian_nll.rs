@@ -6,11 +6,15 @@
 //!
 //! The data gets no gradient (it must not be tracked); the raw output gets the exact one.
 
-use crate::ElboError;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
+use mosyn_elbo::ElboError;
 
-use super::real::{Real, softplus, softplus_sigmoid, storage_slice, values};
-use crate::gaussian::LN_2PI;
+use crate::real::Real;
+
+use crate::fast_math::{softplus, softplus_sigmoid};
+
+use crate::storage::{storage_slice, values};
+use mosyn_elbo::gaussian::LN_2PI;
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; raw[k, m, d], softplus(raw[k, m, D + d]) + floor)`: `(K)`.
 /// `raw` is `(K, M, 2D)`, `x` is `(K, M, D)` data.
@@ -250,8 +254,8 @@ impl CustomOp2 for HeadOp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gaussian::{floored_variance, log_density};
     use candle_core::{Device, Var};
+    use mosyn_elbo::gaussian::{floored_variance, log_density};
 
     /// Values and gradients against the op-by-op formula (f64).
     #[test]

@@ -4,9 +4,10 @@
 
 use ndarray::ArrayViewMut2;
 
-use super::activation::Activation;
-use super::gemm::gemm;
-use super::real::{Real, view};
+use crate::activation::Activation;
+use crate::gemm::gemm;
+use crate::real::Real;
+use crate::storage::view;
 
 /// Layer widths `widths[0] -> ... -> widths[L]` with `act` after every layer but the last.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,8 +5,8 @@
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
-use crate::SeededRng;
-use crate::gaussian::{LN_2PI, kl_diag, kl_std_normal};
+use mosyn_elbo::SeededRng;
+use mosyn_elbo::gaussian::{LN_2PI, kl_diag, kl_std_normal};
 
 /// The prior of `K` bands of `L` latents.
 #[derive(Debug, Clone)]
@@ -70,7 +70,7 @@ impl BandPrior {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ParamStore;
+    use mosyn_elbo::ParamStore;
 
     /// A learned prior with nonzero parameters agrees with the formulas in f64; the fixed one with N(0, I).
     #[test]

@@ -2,18 +2,19 @@
 //! hand-written backward: the form of an ODE field evaluated hundreds of times per solve, where one graph node
 //! per evaluation instead of ten is most of the cost. Same results as [`super::BandMlp::forward`].
 
-use crate::ElboError;
+use mosyn_elbo::ElboError;
 use std::any::Any;
 use std::sync::{Arc, Mutex};
 
-use super::gemm::gemm;
+use crate::gemm::gemm;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 use ndarray::ArrayViewMut2;
 
-use super::activation::Activation;
-use super::mlp::BandMlp;
-use super::mlp_kernel::{LayerParams, MlpKernel};
-use super::real::{Real, storage_slice, values, view};
+use crate::activation::Activation;
+use crate::mlp::BandMlp;
+use crate::mlp_kernel::{LayerParams, MlpKernel};
+use crate::real::Real;
+use crate::storage::{storage_slice, values, view};
 
 /// A [`BandMlp`] with its parameters packed once (a differentiable `cat`), to be evaluated many times.
 #[derive(Debug, Clone)]
@@ -249,8 +250,8 @@ impl CustomOp2 for FusedOp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ParamStore;
     use candle_core::{Device, Var};
+    use mosyn_elbo::ParamStore;
 
     /// Fused against candle ops: same outputs, same gradients for the input and every parameter (f64), for
     /// each activation, with and without the linear part.

@@ -6,11 +6,12 @@
 //!
 //! The data gets no gradient; the raw output and the carry get exact ones.
 
-use crate::ElboError;
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
+use mosyn_elbo::ElboError;
 
-use super::gaussian_nll::{Carried, Head};
-use super::real::{Real, storage_slice, values};
+use crate::gaussian_nll::{Carried, Head};
+use crate::real::Real;
+use crate::storage::{storage_slice, values};
 
 /// Per band `k`, `sum_{m, d} log N(x[k, m, d]; c[k, d] x[k, m - n, d] + raw[k, m, d], v[k, m, d])` with
 /// `v = softplus(raw[k, m, D + d]) + floor`, the previous row taken as 0 for the first `n` rows (the first
@@ -129,8 +130,8 @@ impl CustomOp3 for CarryOp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gaussian::{floored_variance, log_density};
     use candle_core::{Device, Var};
+    use mosyn_elbo::gaussian::{floored_variance, log_density};
 
     /// Values and gradients (raw output and coefficients) against the op-by-op formula (f64), four frames of three
     /// rows, with the position carry alone and with a velocity carry.
