@@ -29,8 +29,9 @@ pub struct DatasetConfig {
     /// Where a heading-frame root's floor is: [`Floor::Level`] by default (every converted window, context or
     /// take stands at height 0: the takes of one set were captured at different floor heights), ignored by the
     /// world root, which is always as stored. Configurations written before the choice read as
-    /// [`Floor::Stored`], as they were trained.
-    #[serde(default = "stored_floor")]
+    /// [`Floor::Stored`], as they were trained; a stored floor is not written, so that they write back as
+    /// they were.
+    #[serde(default = "stored_floor", skip_serializing_if = "is_stored")]
     pub floor: Floor,
     /// Window length in frames.
     pub window: usize,
@@ -70,6 +71,10 @@ fn world_root() -> RootFrame {
 
 fn stored_floor() -> Floor {
     Floor::Stored
+}
+
+fn is_stored(f: &Floor) -> bool {
+    *f == Floor::Stored
 }
 
 impl Default for DatasetConfig {
