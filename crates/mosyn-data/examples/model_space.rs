@@ -6,15 +6,13 @@
 //! system's temporary directory).
 #![allow(clippy::print_stdout)] // an example reports what it did
 
-use mosyn_data::{Dataset, DatasetConfig, Precision, load_collection, write_bvh, write_bytes_atomic};
+use mosyn_data::{Precision, write_bvh, write_bytes_atomic};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out =
         std::env::args().nth(1).map_or_else(|| std::env::temp_dir().join("mosyn-data-example"), Into::into);
     std::fs::create_dir_all(&out)?;
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg = DatasetConfig { downsample: 2, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(64, 16)?;
     println!(
         "{} training, {} validation and {} test takes; {} model dimensions ({} stored columns), root frame {:?}",
         data.train.len(),

@@ -8,15 +8,13 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_data::Split;
 use mosyn_elbo::candle_core::{DType, Device, Tensor};
 use mosyn_elbo::gaussian::log_density;
 use mosyn_elbo::{BandBatch, ElboTerms};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(32, 8)?;
     let fps = data.train.first().ok_or("no training takes")?.fps;
     let spec = BandSpec::with_bands(3);
     let batch = |split: Split| -> Result<BandBatch, Box<dyn std::error::Error>> {

@@ -8,7 +8,7 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_data::Split;
 use mosyn_elbo::candle_core::{DType, Device};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig};
@@ -16,9 +16,7 @@ use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(300), |s| s.parse())?;
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(32, 8)?;
     let spec = BandSpec::with_bands(3);
     let train = TrainData::from_dataset(&data, spec)?;
     let fps = train.fps;

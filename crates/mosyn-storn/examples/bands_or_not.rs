@@ -6,15 +6,12 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, load_collection};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(300), |s| s.parse())?;
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(32, 8)?;
     println!("STORN, {steps} steps; validation in nats per frame-dimension (higher is better)");
     println!("{:>6} {:>14} {:>10} {:>22}", "bands", "sequence ELBO", "band ELBO", "per-dimension Gaussian");
     for bands in [1, 3] {

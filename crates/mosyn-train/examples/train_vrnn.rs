@@ -5,7 +5,7 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Precision, load_collection, write_bvh};
+use mosyn_data::{Precision, write_bvh};
 use mosyn_elbo::candle_core::DType;
 use mosyn_elbo::{BandElbo, ElboCtx};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
@@ -20,9 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // The data: takes converted to the model space (unwrapped Euler angles, the root in its ground frame,
     // normalised with training statistics), cut into 32-frame windows at 30 frames/s, as `mosyn train` does.
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(32, 8)?;
     let fps = data.train.first().ok_or("no training takes")?.fps;
     let train = TrainData::from_dataset(&data, BandSpec::with_bands(3))?;
 

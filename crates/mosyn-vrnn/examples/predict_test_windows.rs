@@ -6,7 +6,7 @@
 #![allow(clippy::print_stdout)] // an example reports what it did
 
 use mosyn_bands::BandSpec;
-use mosyn_data::{Dataset, DatasetConfig, Split, load_collection};
+use mosyn_data::Split;
 use mosyn_elbo::candle_core::{DType, Device};
 use mosyn_elbo::{BandBatch, BandElbo, ElboCtx};
 use mosyn_train::{Quiet, TrainConfig, TrainData, Trainer};
@@ -16,10 +16,7 @@ use ndarray::s;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(300), |s| s.parse())?;
     let (context, horizon) = (25, 13);
-    let dir = mosyn_data::paths::require_embedded_cmu()?;
-    let cfg =
-        DatasetConfig { downsample: 2, window: context + horizon, stride: 8, ..DatasetConfig::default() };
-    let data = Dataset::build(load_collection(&dir)?, cfg)?;
+    let data = mosyn_data::embedded::embedded_dataset(context + horizon, 8)?;
     let spec = BandSpec::with_bands(3);
     let train = TrainData::from_dataset(&data, spec)?;
     let fps = train.fps;
