@@ -355,8 +355,8 @@ mod tests {
     use super::*;
 
     /// Configurations written by earlier revisions (`fixtures/runs`) load as their model's typed configuration
-    /// and are written back as they were, field for field; one written before a model's later fields reads them
-    /// as off, as it was trained; an unknown model or field is refused by name.
+    /// and are written back as they were, field for field; one written before a model's later fields (or the
+    /// floor) reads them as off, as it was trained; an unknown model or field is refused by name.
     #[test]
     fn configs_written_before_keep_loading() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs");
@@ -365,6 +365,7 @@ mod tests {
             ("vrnn-37510af.json", ModelKind::Vrnn),
             ("storn-37510af.json", ModelKind::Storn),
             ("vrnn-bb1c9a6.json", ModelKind::Vrnn),
+            ("vrnn-80526c1.json", ModelKind::Vrnn),
         ];
         for (file, kind) in cases {
             let text = std::fs::read_to_string(dir.join(file)).unwrap();
@@ -373,6 +374,15 @@ mod tests {
             let written: serde_json::Value = serde_json::from_str(&text).unwrap();
             assert_eq!(serde_json::to_value(&c).unwrap(), written, "{file}");
         }
+        // Runs from before the floor was levelled read as they were trained.
+        let floor = |file: &str| {
+            let text = std::fs::read_to_string(dir.join(file)).unwrap();
+            serde_json::from_str::<RunConfig>(&text).unwrap().dataset.floor
+        };
+        assert_eq!(
+            (floor("vrnn-37510af.json"), floor("vrnn-80526c1.json")),
+            (mosyn_data::Floor::Stored, mosyn_data::Floor::Level)
+        );
         let old = r#"{"model": "vrnn", "model_config": {"hidden": 8, "latent": 2}}"#;
         let c: RunConfig = serde_json::from_str(old).unwrap();
         match &c.model_config {
