@@ -17,27 +17,22 @@ pub fn out_dir() -> PathBuf {
 /// `batch` windows of `frames` frames spread over the embedded CMU training set, in `bands` bands (f32, CPU);
 /// also written for the peer as `target/bench/NAME.npy`, the bands `(B, K, T, D)` stored as `(B K, T, D)`
 /// float64, with `NAME.json` holding the sizes and the frame rate.
-pub fn peer_batch(name: &str, frames: usize, batch: usize, bands: usize) -> Result<BandBatch, String> {
-    let w = embedded_windows(frames, frames, Split::Train).map_err(|e| e.to_string())?;
-    let b = BandBatch::from_windows(
-        &w.spread(batch),
-        &BandSpec::with_bands(bands),
-        w.fps,
-        DType::F32,
-        &Device::Cpu,
-    )
-    .map_err(|e| e.to_string())?;
-    write(&b, &out_dir(), name).map_err(|e| e.to_string())?;
-    Ok(b)
-}
-
-fn write(b: &BandBatch, dir: &Path, name: &str) -> Result<(), Box<dyn std::error::Error>> {
+pub fn peer_batch(
+    name: &str,
+    frames: usize,
+    batch: usize,
+    bands: usize,
+) -> Result<BandBatch, Box<dyn std::error::Error>> {
+    let w = embedded_windows(frames, frames, Split::Train)?;
+    let spec = BandSpec::with_bands(bands);
+    let b = BandBatch::from_windows(&w.spread(batch), &spec, w.fps, DType::F32, &Device::Cpu)?;
     let (n, k, t, d) = b.bands.dims4()?;
     let values = b.bands.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
-    std::fs::create_dir_all(dir).map_err(|e| mosyn_data::Error::io(dir, e))?;
+    let dir = out_dir();
+    std::fs::create_dir_all(&dir).map_err(|e| mosyn_data::Error::io(&dir, e))?;
     let a = ndarray::Array3::from_shape_vec((n * k, t, d), values)?;
     mosyn_data::write_array3(&dir.join(format!("{name}.npy")), &a)?;
     let meta = format!(r#"{{"batch": {n}, "bands": {k}, "frames": {t}, "dims": {d}, "fps": {}}}"#, b.fps);
     mosyn_data::write_bytes_atomic(&dir.join(format!("{name}.json")), meta.as_bytes())?;
-    Ok(())
+    Ok(b)
 }
