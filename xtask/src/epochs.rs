@@ -6,6 +6,8 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
+use mosyn_experiment::ModelKind;
+
 use crate::{cargo, root};
 
 /// One epoch run's figures.
@@ -27,10 +29,10 @@ pub fn json_number(text: &str, key: &str) -> Option<f64> {
 }
 
 /// The grid: (model, size preset) pairs; `quick` keeps the small presets.
-fn grid(quick: bool) -> Vec<(&'static str, &'static str)> {
-    let mut g = vec![("latent-ode", "small"), ("vrnn", "small"), ("storn", "small")];
+fn grid(quick: bool) -> Vec<(ModelKind, &'static str)> {
+    let mut g: Vec<_> = ModelKind::ALL.iter().map(|&m| (m, "small")).collect();
     if !quick {
-        g.extend([("latent-ode", "paper"), ("vrnn", "dvae"), ("storn", "dvae")]);
+        g.extend([(ModelKind::LatentOde, "paper"), (ModelKind::Vrnn, "dvae"), (ModelKind::Storn, "dvae")]);
     }
     g
 }
@@ -53,7 +55,7 @@ pub fn epochs(quick: bool) -> Result<Vec<Epoch>, String> {
             eprintln!("[bench] one epoch: {case}");
             let t = Instant::now();
             let status = Command::new(&bin)
-                .args(["train", "--model", model, "--preset", size, "--bands", &bands.to_string()])
+                .args(["train", "--model", model.name(), "--preset", size, "--bands", &bands.to_string()])
                 .args(["--epochs", "1", "--seed", "1", "--out"])
                 .arg(&dir)
                 .env("RAYON_NUM_THREADS", "1")

@@ -2,7 +2,6 @@
 //! (likelihoods, the benchmark protocol, samples, a prediction figure), then has `mosyn report` write
 //! `report.md`, `results.json` and the figures. Runs go in parallel, one thread each.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -10,7 +9,9 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::progress::{Progress, fmt_secs};
 use crate::slurm::{self, RunJob, SlurmOptions};
-use crate::{cargo, json_str, root};
+use mosyn_experiment::{CommandRecord, ExperimentRecord, ModelKind, RunEntry, Settings, SlurmRecord};
+
+use crate::{cargo, root};
 
 /// What a preset fixes.
 #[derive(Debug, Clone, Copy)]
@@ -134,7 +135,7 @@ pub const PRESETS: [Preset; 4] = [
 pub struct Options {
     pub preset: String,
     pub data: Option<PathBuf>,
-    pub models: Vec<String>,
+    pub models: Vec<ModelKind>,
     pub bands: Vec<usize>,
     pub seeds: Option<Vec<u64>>,
     pub out: Option<PathBuf>,
@@ -149,7 +150,7 @@ pub struct Options {
 /// One run of the grid.
 #[derive(Debug, Clone)]
 struct Run {
-    model: String,
+    model: ModelKind,
     bands: usize,
     seed: u64,
     id: String,
@@ -168,13 +169,13 @@ struct Done {
     ok: bool,
 }
 
-fn cost(model: &str, bands: usize) -> f64 {
+fn cost(model: ModelKind, bands: usize) -> f64 {
     // All of a run's commands in the quick preset at 37510af (mean seconds per run over 3 seeds): latent ODE 72 / 171
     // (1 / 3 bands), VRNN 48 / 114, STORN 47 / 107.
     let m = match model {
-        "latent-ode" => 1.6,
-        "vrnn" => 1.1,
-        _ => 1.0,
+        ModelKind::LatentOde => 1.6,
+        ModelKind::Vrnn => 1.1,
+        ModelKind::Storn => 1.0,
     };
     m * (0.1 + 0.3 * bands as f64)
 }
@@ -202,9 +203,9 @@ fn commands(
     let d = r.dir.display().to_string();
     let data: Vec<String> =
         o.data.iter().flat_map(|p| ["--data".to_string(), p.display().to_string()]).collect();
-    let size = if r.model == "latent-ode" { p.latent_ode_size } else { p.recurrent_size };
+    let size = if r.model == ModelKind::LatentOde { p.latent_ode_size } else { p.recurrent_size };
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-    let mut train = s(&["train", "--model", &r.model, "--preset", size]);
+    let mut train = s(&["train", "--model", r.model.name(), "--preset", size]);
     train.extend(s(&["--bands", &r.bands.to_string(), "--seed", &r.seed.to_string()]));
     train.extend(s(&["--steps", &steps.to_string(), "--window", &p.window.to_string(), "--out", &d]));
     train.extend(data.clone());
@@ -290,70 +291,56 @@ fn write_record(
     done: &[Done],
     wall: f64,
     jobs: usize,
-    slurm: Option<&str>,
+    slurm: Option<SlurmRecord>,
 ) -> Result<(), String> {
-    let (out, p, runs) = (&g.out, &g.p, &g.runs);
-    let list = |v: Vec<String>| format!("[{}]", v.join(", "));
-    let mut s = String::from("{\n");
-    let _ = writeln!(s, "  \"preset\": {},", json_str(p.name));
-    let _ = writeln!(s, "  \"launcher\": {},", json_str(if slurm.is_some() { "slurm" } else { "local" }));
-    if let Some(record) = slurm {
-        let _ = writeln!(s, "  \"slurm\": {record},");
-    }
-    let _ = writeln!(
-        s,
-        "  \"data\": {},",
-        o.data.as_ref().map_or("null".into(), |d| json_str(&d.display().to_string()))
-    );
-    let _ = writeln!(s, "  \"git_revision\": {},", json_str(&git_revision()));
-    let _ = writeln!(s, "  \"finished_unix\": {},", unix_now());
-    let _ = writeln!(s, "  \"jobs\": {jobs},");
-    let _ = writeln!(s, "  \"wall_seconds\": {wall:.1},");
-    let _ = writeln!(
-        s,
-        "  \"settings\": {{\"steps\": {}, \"iwae\": {}, \"windows\": {}, \"samples\": {}, \"gen_n\": {}, \"gen_write\": {}, \"gen_frames\": {}, \"gen_short_frames\": {}, \"gen_long_frames\": {}, \"gen_tail_frames\": {}}},",
-        o.steps.unwrap_or(p.steps),
-        p.iwae,
-        p.windows,
-        p.samples,
-        p.gen_n,
-        p.gen_write,
-        p.gen_frames,
-        p.gen_short_frames,
-        p.gen_long_frames,
-        p.gen_tail_frames
-    );
-    let runs_json: Vec<String> = runs
-        .iter()
-        .map(|r| {
-            format!(
-                "{{\"id\": {}, \"model\": {}, \"bands\": {}, \"seed\": {}, \"dir\": {}}}",
-                json_str(&r.id),
-                json_str(&r.model),
-                r.bands,
-                r.seed,
-                json_str(&r.dir.display().to_string())
-            )
-        })
-        .collect();
-    let _ = writeln!(s, "  \"runs\": {},", list(runs_json));
-    let cmds: Vec<String> = done
-        .iter()
-        .map(|d| {
-            format!(
-                "{{\"run\": {}, \"step\": {}, \"command\": {}, \"seconds\": {:.2}, \"ok\": {}}}",
-                json_str(&d.run),
-                json_str(d.step),
-                json_str(&d.command),
-                d.seconds,
-                d.ok
-            )
-        })
-        .collect();
-    let _ = writeln!(s, "  \"commands\": {}", list(cmds));
-    s.push_str("}\n");
-    let path = out.join("experiment.json");
-    crate::write_file(&path, s)
+    let (out, p) = (&g.out, &g.p);
+    // Times to the hundredth of a second: the record is read by people as well as by `mosyn report`.
+    let hundredths = |x: f64| (x * 100.0).round() / 100.0;
+    let record = ExperimentRecord {
+        preset: p.name.to_string(),
+        launcher: if slurm.is_some() { "slurm" } else { "local" }.to_string(),
+        slurm,
+        data: o.data.clone(),
+        git_revision: git_revision(),
+        finished_unix: unix_now(),
+        jobs,
+        wall_seconds: (wall * 10.0).round() / 10.0,
+        settings: Settings {
+            steps: o.steps.unwrap_or(p.steps),
+            iwae: p.iwae,
+            windows: p.windows,
+            samples: p.samples,
+            gen_n: p.gen_n,
+            gen_write: p.gen_write,
+            gen_frames: p.gen_frames,
+            gen_short_frames: p.gen_short_frames,
+            gen_long_frames: p.gen_long_frames,
+            gen_tail_frames: p.gen_tail_frames,
+        },
+        runs: g
+            .runs
+            .iter()
+            .map(|r| RunEntry {
+                id: r.id.clone(),
+                model: r.model,
+                bands: r.bands,
+                seed: r.seed,
+                dir: r.dir.clone(),
+            })
+            .collect(),
+        commands: done
+            .iter()
+            .map(|d| CommandRecord {
+                run: d.run.clone(),
+                step: d.step.to_string(),
+                command: d.command.clone(),
+                seconds: hundredths(d.seconds),
+                ok: d.ok,
+            })
+            .collect(),
+    };
+    let text = serde_json::to_string_pretty(&record).map_err(|e| format!("experiment.json: {e}"))?;
+    crate::write_file(&out.join("experiment.json"), format!("{text}\n"))
 }
 
 /// What every launcher needs: the preset, the steps, the seeds, the experiment folder, the built binary and
@@ -372,11 +359,6 @@ fn grid(o: &Options) -> Result<Grid, String> {
         .iter()
         .find(|p| p.name == o.preset)
         .ok_or_else(|| format!("unknown preset '{}': expected smoke, quick, standard or full", o.preset))?;
-    for m in &o.models {
-        if !["latent-ode", "vrnn", "storn"].contains(&m.as_str()) {
-            return Err(format!("unknown model '{m}': expected latent-ode, vrnn or storn"));
-        }
-    }
     if o.bands.is_empty() || o.bands.contains(&0) {
         return Err("--bands needs band counts of at least 1".into());
     }
@@ -399,12 +381,12 @@ fn grid(o: &Options) -> Result<Grid, String> {
     let bin = root().join("target/release/mosyn");
 
     let mut runs = Vec::new();
-    for m in &o.models {
+    for &m in &o.models {
         for &k in &o.bands {
             for &s in &seeds {
                 let id = format!("{m}-k{k}-s{s}");
                 runs.push(Run {
-                    model: m.clone(),
+                    model: m,
                     bands: k,
                     seed: s,
                     dir: out.join("runs").join(&id),
@@ -497,7 +479,7 @@ fn finish_slurm(g: &Grid, o: &Options, jobs: &[RunJob], start: Instant) -> Resul
             "{pending} task(s) still queued or running: write the report once they are done"
         ));
     }
-    finish(g, o, done_of(jobs, &infos), start.elapsed().as_secs_f64(), jobs.len(), Some(&record))?;
+    finish(g, o, done_of(jobs, &infos), start.elapsed().as_secs_f64(), jobs.len(), Some(record))?;
     if failures.is_empty() {
         Ok(())
     } else {
@@ -539,13 +521,13 @@ fn finish(
     done: Vec<Done>,
     wall: f64,
     jobs: usize,
-    slurm: Option<&str>,
+    slurm: Option<SlurmRecord>,
 ) -> Result<(), String> {
     let (p, out) = (&g.p, &g.out);
     // The report reads experiment.json, so it is written before and again after (with the report's own line).
     let report_args = vec!["report".to_string(), out.display().to_string()];
     let mut all = done;
-    write_record(g, o, &all, wall, jobs, slurm)?;
+    write_record(g, o, &all, wall, jobs, slurm.clone())?;
     let mut d = run_one(&g.bin, "report", &report_args, &out.join("report.log"));
     d.run = "all".into();
     let report_ok = d.ok;
@@ -583,7 +565,7 @@ pub fn experiment(o: &Options) -> Result<(), String> {
         "experiment '{}': {} runs ({} x bands {:?} x seeds {:?}), {steps} steps each, {jobs} at a time -> {}",
         p.name,
         runs.len(),
-        o.models.join(", "),
+        o.models.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
         o.bands,
         seeds,
         out.display()

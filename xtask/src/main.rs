@@ -13,6 +13,7 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use clap::{Parser, Subcommand};
+use mosyn_experiment::ModelKind;
 
 mod bench;
 mod epochs;
@@ -65,13 +66,8 @@ enum Task {
         #[arg(long)]
         data: Option<PathBuf>,
         /// Models, comma-separated.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "latent-ode,vrnn,storn",
-            value_parser = ["latent-ode", "vrnn", "storn"]
-        )]
-        models: Vec<String>,
+        #[arg(long, value_delimiter = ',', default_value = "latent-ode,vrnn,storn")]
+        models: Vec<ModelKind>,
         /// Band counts, comma-separated (1 = no decomposition).
         #[arg(long, value_delimiter = ',', default_value = "1,3")]
         bands: Vec<usize>,
@@ -172,7 +168,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
     experiment::experiment(&experiment::Options {
         preset: "smoke".into(),
         data: None,
-        models: vec!["latent-ode".into(), "vrnn".into(), "storn".into()],
+        models: ModelKind::ALL.to_vec(),
         bands: vec![1, 3],
         seeds: None,
         out: None,

@@ -18,8 +18,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use mosyn_experiment::{SlurmRecord, SlurmTask};
+
 use crate::progress::fmt_secs;
-use crate::{json_str, write_file};
+use crate::write_file;
 
 /// The cluster's choices, passed through to `sbatch` (`cargo xtask experiment --launcher slurm`).
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -446,21 +448,20 @@ pub fn failures(out: &Path, runs: &[RunJob], infos: &[TaskInfo]) -> Vec<String> 
 }
 
 /// The `"slurm"` member of `experiment.json`: the job id and each run's task, node, state and wall time.
-pub fn record(job: Option<&str>, infos: &[TaskInfo]) -> String {
-    let tasks: Vec<String> = infos
-        .iter()
-        .map(|t| {
-            format!(
-                "{{\"run\": {}, \"task\": {}, \"node\": {}, \"state\": {}, \"seconds\": {:.2}}}",
-                json_str(&t.run),
-                json_str(&t.task),
-                json_str(&t.node),
-                json_str(&t.state),
-                t.seconds
-            )
-        })
-        .collect();
-    format!("{{\"job_id\": {}, \"tasks\": [{}]}}", job.map_or("null".to_string(), json_str), tasks.join(", "))
+pub fn record(job: Option<&str>, infos: &[TaskInfo]) -> SlurmRecord {
+    SlurmRecord {
+        job_id: job.map(str::to_string),
+        tasks: infos
+            .iter()
+            .map(|t| SlurmTask {
+                run: t.run.clone(),
+                task: t.task.clone(),
+                node: t.node.clone(),
+                state: t.state.clone(),
+                seconds: (t.seconds * 100.0).round() / 100.0,
+            })
+            .collect(),
+    }
 }
 
 #[cfg(test)]

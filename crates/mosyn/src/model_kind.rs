@@ -5,22 +5,9 @@ use mosyn_latent_ode::{LatentOde, LatentOdeConfig};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
 
-/// One of the three banded models (`latent-ode`, `vrnn`, `storn` on the command line and in `config.json`).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelKind {
-    /// The banded latent ODE (Sec. 4.2).
-    #[default]
-    LatentOde,
-    /// The banded VRNN (Sec. 5.1).
-    Vrnn,
-    /// The banded STORN (Sec. 5.2).
-    Storn,
-}
+pub use mosyn_experiment::ModelKind;
 
-/// A model size preset (`--preset`); which ones a model has: [`ModelKind::presets`].
+/// A model size preset (`--preset`); which ones a model has: [`presets`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
     /// Every model's default: minutes on two cores.
@@ -48,50 +35,11 @@ impl Preset {
     }
 }
 
-impl ModelKind {
-    /// The name on the command line and in `config.json`.
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::LatentOde => "latent-ode",
-            ModelKind::Vrnn => "vrnn",
-            ModelKind::Storn => "storn",
-        }
-    }
-
-    /// The size presets the model has.
-    pub fn presets(self) -> &'static [Preset] {
-        match self {
-            ModelKind::LatentOde => &[Preset::Small, Preset::Paper, Preset::Seed],
-            ModelKind::Vrnn | ModelKind::Storn => &[Preset::Small, Preset::Dvae, Preset::Large],
-        }
-    }
-
-    /// The model's configuration at `preset`; a preset the model does not have is refused, naming those it has.
-    pub fn preset(self, preset: Preset) -> Result<ModelConfig, String> {
-        let cfg = match self {
-            ModelKind::LatentOde => LatentOdeConfig::preset(preset.name()).map(ModelConfig::LatentOde),
-            ModelKind::Vrnn => VrnnConfig::preset(preset.name()).map(ModelConfig::Vrnn),
-            ModelKind::Storn => StornConfig::preset(preset.name()).map(ModelConfig::Storn),
-        };
-        cfg.ok_or_else(|| {
-            let names: Vec<&str> = self.presets().iter().map(|p| p.name()).collect();
-            format!("{} has no preset '{}': expected {}", self.name(), preset.name(), names.join(", "))
-        })
-    }
-
-    /// The model's default configuration (its `small` preset).
-    pub fn default_config(self) -> ModelConfig {
-        match self {
-            ModelKind::LatentOde => ModelConfig::LatentOde(LatentOdeConfig::default()),
-            ModelKind::Vrnn => ModelConfig::Vrnn(VrnnConfig::default()),
-            ModelKind::Storn => ModelConfig::Storn(StornConfig::default()),
-        }
-    }
-}
-
-impl std::fmt::Display for ModelKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+/// The size presets `kind` has.
+pub fn presets(kind: ModelKind) -> &'static [Preset] {
+    match kind {
+        ModelKind::LatentOde => &[Preset::Small, Preset::Paper, Preset::Seed],
+        ModelKind::Vrnn | ModelKind::Storn => &[Preset::Small, Preset::Dvae, Preset::Large],
     }
 }
 
@@ -108,11 +56,33 @@ pub enum ModelConfig {
 
 impl Default for ModelConfig {
     fn default() -> Self {
-        ModelKind::default().default_config()
+        ModelConfig::default_of(ModelKind::default())
     }
 }
 
 impl ModelConfig {
+    /// `kind`'s default configuration (its `small` preset).
+    pub fn default_of(kind: ModelKind) -> ModelConfig {
+        match kind {
+            ModelKind::LatentOde => ModelConfig::LatentOde(LatentOdeConfig::default()),
+            ModelKind::Vrnn => ModelConfig::Vrnn(VrnnConfig::default()),
+            ModelKind::Storn => ModelConfig::Storn(StornConfig::default()),
+        }
+    }
+
+    /// `kind`'s configuration at `preset`; a preset the model does not have is refused, naming those it has.
+    pub fn preset(kind: ModelKind, preset: Preset) -> Result<ModelConfig, String> {
+        let cfg = match kind {
+            ModelKind::LatentOde => LatentOdeConfig::preset(preset.name()).map(ModelConfig::LatentOde),
+            ModelKind::Vrnn => VrnnConfig::preset(preset.name()).map(ModelConfig::Vrnn),
+            ModelKind::Storn => StornConfig::preset(preset.name()).map(ModelConfig::Storn),
+        };
+        cfg.ok_or_else(|| {
+            let names: Vec<&str> = presets(kind).iter().map(|p| p.name()).collect();
+            format!("{} has no preset '{}': expected {}", kind.name(), preset.name(), names.join(", "))
+        })
+    }
+
     /// Whose configuration this is.
     pub fn kind(&self) -> ModelKind {
         match self {
@@ -128,7 +98,7 @@ impl ModelConfig {
     pub fn from_json(kind: ModelKind, value: serde_json::Value) -> serde_json::Result<Self> {
         let empty = value.is_null() || value.as_object().is_some_and(serde_json::Map::is_empty);
         if empty {
-            return Ok(kind.default_config());
+            return Ok(ModelConfig::default_of(kind));
         }
         Ok(match kind {
             ModelKind::LatentOde => ModelConfig::LatentOde(serde_json::from_value(value)?),
@@ -214,18 +184,21 @@ mod tests {
     /// Every model's presets build, its name round-trips through serde, and a preset it lacks is refused by name.
     #[test]
     fn kinds_presets_and_names() {
-        for kind in [ModelKind::LatentOde, ModelKind::Vrnn, ModelKind::Storn] {
-            for &p in kind.presets() {
-                assert_eq!(kind.preset(p).unwrap().kind(), kind);
+        for kind in ModelKind::ALL {
+            for &p in presets(kind) {
+                assert_eq!(ModelConfig::preset(kind, p).unwrap().kind(), kind);
             }
             let json = serde_json::to_value(kind).unwrap();
             assert_eq!(json, serde_json::Value::from(kind.name()));
             assert_eq!(serde_json::from_value::<ModelKind>(json).unwrap(), kind);
-            let back = ModelConfig::from_json(kind, kind.default_config().to_json()).unwrap();
-            assert_eq!(back, kind.default_config());
+            let back = ModelConfig::from_json(kind, ModelConfig::default_of(kind).to_json()).unwrap();
+            assert_eq!(back, ModelConfig::default_of(kind));
         }
-        assert_eq!(ModelKind::Vrnn.preset(Preset::Small).unwrap(), ModelKind::Vrnn.default_config());
-        let e = ModelKind::Vrnn.preset(Preset::Paper).unwrap_err();
+        assert_eq!(
+            ModelConfig::preset(ModelKind::Vrnn, Preset::Small).unwrap(),
+            ModelConfig::default_of(ModelKind::Vrnn)
+        );
+        let e = ModelConfig::preset(ModelKind::Vrnn, Preset::Paper).unwrap_err();
         assert!(e.contains("vrnn has no preset 'paper': expected small, dvae, large"), "{e}");
         assert!(ModelConfig::from_json(ModelKind::Storn, serde_json::json!({"latent_size": 3})).is_err());
     }

@@ -8,7 +8,7 @@ use mosyn_bands::{Boundary, Filter};
 use mosyn_data::{Floor, Representation, RootFrame};
 use mosyn_train::{LrSchedule, OptimizerConfig, Trainer, write_text_atomic};
 
-use crate::model_kind::{ModelKind, Preset, Registered, with_model};
+use crate::model_kind::{ModelConfig, ModelKind, Preset, Registered, with_model};
 use crate::progress::Progress;
 use crate::run::{RunConfig, RunConfigFile, data_dir, git_revision};
 
@@ -142,16 +142,16 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
         && m != c.model()
     {
         // Another model's settings do not carry over; only its defaults (or a preset's) may be replaced.
-        if a.preset.is_none() && c.model_config != c.model().default_config() {
+        if a.preset.is_none() && c.model_config != ModelConfig::default_of(c.model()) {
             bail!(
                 "the configuration's model_config is {}'s; --model {m} needs its own (leave it out, or use --preset)",
                 c.model()
             );
         }
-        c.model_config = m.default_config();
+        c.model_config = ModelConfig::default_of(m);
     }
     if let Some(p) = a.preset {
-        c.model_config = c.model().preset(p).map_err(anyhow::Error::msg)?;
+        c.model_config = ModelConfig::preset(c.model(), p).map_err(anyhow::Error::msg)?;
     }
     let d = &mut c.dataset;
     if let Some(v) = a.repr {
