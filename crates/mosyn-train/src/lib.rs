@@ -49,6 +49,6 @@ pub use error::{Error, Result};
 pub use evaluate::{EvalOptions, evaluate};
 pub use motion::{MotionStats, motion_stats};
 pub use optim::{Optimizer, OptimizerConfig, grad_norm, scale_grads};
-pub use records::{EpochRecord, EvalReport, Observer, Quiet, StepRecord, TrainSummary};
+pub use records::{EpochRecord, EvalReport, MetricsLine, Observer, Quiet, StepRecord, TrainSummary};
 pub use schedule::{LrSchedule, kl_weight};
 pub use trainer::{TrainData, Trainer};

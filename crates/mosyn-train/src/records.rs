@@ -73,6 +73,23 @@ pub struct EpochRecord {
     pub seconds: f64,
 }
 
+/// One line of `metrics.jsonl`: a step or an epoch.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+pub enum MetricsLine {
+    /// A logged training step.
+    Step(StepRecord),
+    /// A finished epoch.
+    Epoch(EpochRecord),
+}
+
+impl MetricsLine {
+    /// The record one line holds (by its fields: a step's loss, an epoch's training loss).
+    pub fn parse(line: &str) -> serde_json::Result<MetricsLine> {
+        serde_json::from_str(line)
+    }
+}
+
 /// What a run ends with (`summary.json`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrainSummary {

@@ -8,6 +8,7 @@ mod input;
 mod model_kind;
 mod plot;
 mod progress;
+mod records;
 mod report;
 mod run;
 

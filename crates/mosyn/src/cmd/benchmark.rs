@@ -26,6 +26,7 @@ use mosyn_eval::stochastic::{Stochastic, apd, best_of, frame_distances, multimod
 use ndarray::{Array2, s};
 
 use crate::model_kind::{Registered, with_model};
+use crate::records::{ActionWindowsRecord, BenchmarkRecord, Method, Multimodal, NpssMpjpe};
 use crate::run::{RunConfig, data_dir};
 
 /// Arguments of `benchmark`.
@@ -96,9 +97,9 @@ impl Extras {
         Ok(())
     }
 
-    fn to_json(&self) -> serde_json::Value {
+    fn record(&self) -> NpssMpjpe {
         let n = self.windows.max(1) as f64;
-        serde_json::json!({ "npss": self.npss.value(), "mpjpe": self.mpjpe.iter().map(|v| v / n).collect::<Vec<_>>() })
+        NpssMpjpe { npss: self.npss.value(), mpjpe: self.mpjpe.iter().map(|v| v / n).collect() }
     }
 }
 
@@ -147,14 +148,6 @@ impl Truth {
         let (a, w) = self.flat[j];
         self.eulers[a][w].slice(s![context.., ..])
     }
-}
-
-/// MMADE, MMFDE and the mean number of pseudo ground truths per window of one action.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-struct Multimodal {
-    mmade: f64,
-    mmfde: f64,
-    pseudo_per_window: f64,
 }
 
 /// What one action's windows give a run: mean and best-of-N per-frame errors, the stochastic and multimodal
@@ -296,10 +289,10 @@ fn with_run<M: Registered>(
         extras
             .entry(aw.action.clone())
             .or_default()
-            .insert(format!("{} mean of {}", c.model(), a.samples), x);
+            .insert(Method::Mean { model: c.model(), samples: a.samples }.key(), x);
         let e = out.entry(aw.action.clone()).or_default();
-        e.insert(format!("{} mean of {}", c.model(), a.samples), mean);
-        e.insert(format!("{} best of {}", c.model(), a.samples), best);
+        e.insert(Method::Mean { model: c.model(), samples: a.samples }.key(), mean);
+        e.insert(Method::Best { model: c.model(), samples: a.samples }.key(), best);
     }
     Ok(())
 }
@@ -314,9 +307,9 @@ pub fn run(a: &Args) -> Result<()> {
     let truth = Truth::new(&set, &p)?;
     for (i, aw) in set.actions.iter().enumerate() {
         let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
-        errors.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), zv);
+        errors.entry(aw.action.clone()).or_default().insert(Method::ZeroVelocity.key(), zv);
         let x = zero_velocity_extras(aw, &p, &truth, i).with_context(|| aw.path.display().to_string())?;
-        extras.entry(aw.action.clone()).or_default().insert("zero-velocity".into(), x);
+        extras.entry(aw.action.clone()).or_default().insert(Method::ZeroVelocity.key(), x);
     }
     let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
     let mut multi: BTreeMap<String, Multimodal> = BTreeMap::new();
@@ -370,22 +363,31 @@ pub fn run(a: &Args) -> Result<()> {
     for action in &set.absent {
         text.push_str(&format!("{action:<12} absent (no test file)\n"));
     }
-    let json = serde_json::json!({
-        "protocol": p,
-        "data": dir,
-        "run": a.run,
-        "model": run_config.as_ref().map(|c| c.model()),
-        "reported_frames": REPORTED_FRAMES,
-        "reported_ms": REPORTED_MS,
-        "windows": set.actions.iter().map(|aw| (aw.action.clone(), serde_json::json!({"frames": aw.frames, "starts": aw.starts}))).collect::<BTreeMap<_, _>>(),
-        "absent": set.absent,
-        "errors": errors,
-        "stochastic": stoch,
-        "multimodal": multi,
-        "mm_threshold": a.mm_threshold,
-        "carry_limit": a.carry_limit.0,
-        "npss_mpjpe": extras.iter().map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.to_json())).collect::<BTreeMap<_, _>>())).collect::<BTreeMap<_, _>>(),
-    });
-    mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
+    let record = BenchmarkRecord {
+        protocol: p,
+        data: dir,
+        run: a.run.clone(),
+        model: run_config.as_ref().map(|c| c.model()),
+        reported_frames: REPORTED_FRAMES.to_vec(),
+        reported_ms: REPORTED_MS.to_vec(),
+        windows: set
+            .actions
+            .iter()
+            .map(|aw| {
+                (aw.action.clone(), ActionWindowsRecord { frames: aw.frames, starts: aw.starts.clone() })
+            })
+            .collect(),
+        absent: set.absent.clone(),
+        errors,
+        stochastic: stoch,
+        multimodal: multi,
+        mm_threshold: a.mm_threshold,
+        carry_limit: a.carry_limit.0,
+        npss_mpjpe: extras
+            .iter()
+            .map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.record())).collect()))
+            .collect(),
+    };
+    mosyn_train::write_text_atomic(&a.out, &serde_json::to_string_pretty(&record)?)?;
     crate::emit(&text)
 }

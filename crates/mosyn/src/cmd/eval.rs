@@ -8,6 +8,7 @@ use mosyn_data::Split;
 use mosyn_train::{EvalOptions, evaluate, gaussian_baseline, write_text_atomic};
 
 use crate::model_kind::{Registered, with_model};
+use crate::records::EvalRecord;
 use crate::run::{RunConfig, windows};
 
 /// Arguments of `eval`.
@@ -46,8 +47,16 @@ fn eval<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     // The per-dimension Gaussian of the training frames, scored on the same test windows: the floor every model
     // should clear.
     let baseline = gaussian_baseline(&windows(&data, Split::Train)?, &test, 1e-6);
-    let json = serde_json::json!({ "run": a.run, "model": c.model(), "bands": c.bands.bands, "split": "test", "test": report, "gaussian_baseline": baseline });
-    write_text_atomic(&a.out, &serde_json::to_string_pretty(&json)?)?;
+    let record = EvalRecord {
+        run: a.run.clone(),
+        model: c.model(),
+        bands: c.bands.bands,
+        split: "test".into(),
+        test: report,
+        gaussian_baseline: baseline,
+    };
+    write_text_atomic(&a.out, &serde_json::to_string_pretty(&record)?)?;
+    let report = &record.test;
     let iwae = report.iwae.map_or(String::new(), |v| format!(", IWAE({}) {v:.4}", a.iwae));
     let kl: Vec<String> = report.band_kl.iter().map(|v| format!("{v:.1}")).collect();
     let au = match (&report.active_units, report.latent_units) {

@@ -98,15 +98,15 @@ fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         }
     }
     // What the files are, for the report's animations.
-    let record = serde_json::json!({
-        "input": a.input.display().to_string(),
-        "take": take.name,
-        "context": a.context,
-        "horizon": a.horizon,
-        "samples": a.samples,
-        "start": a.start,
-        "fps": fps,
-    });
+    let record = crate::records::PredictionRecord {
+        input: a.input.clone(),
+        take: take.name.clone(),
+        context: a.context,
+        horizon: a.horizon,
+        samples: a.samples,
+        start: a.start,
+        fps,
+    };
     mosyn_data::write_bytes_atomic(
         &a.draw.out.join("prediction.json"),
         serde_json::to_string_pretty(&record)?.as_bytes(),

@@ -34,7 +34,7 @@ pub fn run(a: &Args) -> Result<()> {
     write_text_atomic(&a.dir.join("report.md"), &md)?;
     crate::emit(&format!(
         "{} rows, {} figures -> {}\n",
-        res["rows"].as_array().map_or(0, Vec::len),
+        res.rows.len(),
         figs.len(),
         a.dir.join("report.md").display()
     ))

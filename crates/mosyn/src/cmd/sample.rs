@@ -15,6 +15,7 @@ use ndarray::{Array2, Array3};
 use crate::animate::{Actor, View, animate};
 use crate::model_kind::{Registered, with_model};
 use crate::plot::{Figure, Panel, plot};
+use crate::records::{BodyRecord, MotionRecord};
 use crate::run::{DrawArgs, RunConfig};
 
 /// Arguments of `sample`.
@@ -125,12 +126,14 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         let last = |xs: &[Array2<f64>]| -> Vec<Array2<f64>> {
             xs.iter().map(|x| x.slice(ndarray::s![a.frames - tail.., ..]).to_owned()).collect()
         };
-        stats["tail"] = measure(&data, c, (&last(&means), &last(&draws)), split, a.draw.noise, fps)?;
-        stats["tail"]["frames"] = tail.into();
+        let mut t = measure(&data, c, (&last(&means), &last(&draws)), split, a.draw.noise, fps)?;
+        t.frames = Some(tail);
+        t.carry_limit = a.draw.carry_limit.0;
+        stats.tail = Some(Box::new(t));
     }
-    stats["carry_limit"] = a.draw.carry_limit.0.into();
+    stats.carry_limit = a.draw.carry_limit.0;
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
-    let gen_stats: MotionStats = serde_json::from_value(stats["samples"].clone())?;
+    let gen_stats = &stats.samples;
     let channels = plot_channels(&data);
     let panels = reps
         .iter()
@@ -145,27 +148,27 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
             &Figure { title, fps, panels, channels: &channels, names: &data.space.names },
         )?;
     }
-    let r = stats["reference"].clone();
-    let ratio = |k: &str| {
-        r[k].as_f64()
-            .map_or(String::new(), |v| format!(" ({:.2}x the {split:?} takes)", gen_stats_get(&stats, k) / v))
+    let r = stats.reference.as_ref();
+    let ratio = |of: fn(&MotionStats) -> f64| {
+        r.map_or(String::new(), |r| format!(" ({:.2}x the {split:?} takes)", of(gen_stats) / of(r)))
     };
-    let b = &stats["body"];
-    let lean = match (b["samples"]["lean_mean"].as_f64(), b["reference"]["lean_mean"].as_f64()) {
-        (Some(g), Some(r)) => format!(
-            "; lean {g:.1} deg (the {split:?} takes' {r:.1}), {:.1}% of frames past {FALLEN_DEGREES} deg ({:.1}%)",
-            100.0 * b["samples"]["fallen_share"].as_f64().unwrap_or(f64::NAN),
-            100.0 * b["reference"]["fallen_share"].as_f64().unwrap_or(f64::NAN)
+    let lean = match stats.body.as_ref().and_then(|b| Some((b.samples.as_ref()?, &b.reference))) {
+        Some((g, r)) => format!(
+            "; lean {:.1} deg (the {split:?} takes' {:.1}), {:.1}% of frames past {FALLEN_DEGREES} deg ({:.1}%)",
+            g.lean_mean,
+            r.lean_mean,
+            100.0 * g.fallen_share,
+            100.0 * r.fallen_share
         ),
-        _ => String::new(),
+        None => String::new(),
     };
-    let energy = match stats["reference"]["band_energy"].as_array() {
-        Some(re) => {
+    let energy = match r {
+        Some(r) => {
             let parts: Vec<String> = gen_stats
                 .band_energy
                 .iter()
-                .zip(re)
-                .map(|(g, r)| format!("{:.2}x", g / r.as_f64().unwrap_or(f64::NAN)))
+                .zip(&r.band_energy)
+                .map(|(g, r)| format!("{:.2}x", g / r))
                 .collect();
             format!("; band energy {} of the {split:?} windows'", parts.join(", "))
         }
@@ -178,9 +181,9 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         reps.len(),
         a.draw.out.display(),
         gen_stats.speed,
-        ratio("speed"),
+        ratio(|m| m.speed),
         gen_stats.variance,
-        ratio("variance")
+        ratio(|m| m.variance)
     ))
 }
 
@@ -224,7 +227,7 @@ fn measure(
     split: Split,
     noise: bool,
     fps: f64,
-) -> Result<serde_json::Value> {
+) -> Result<MotionRecord> {
     let frames = means.first().map_or(0, |x| x.nrows());
     let reference = reference_windows(data, split, frames)?;
     // Energies also by blocks of the training windows' length: a drift grows over them, a start-up shows in the
@@ -259,38 +262,37 @@ fn measure(
                             .map(|p| BodyStats::of(&joints, &scale, &views(&p), fps)))
                     };
                     let (m, d) = (of(means)?, of(draws)?);
-                    serde_json::json!({
-                        "scale": scale,
-                        "up": heading.up.to_string(),
-                        "samples": if noise { &d } else { &m },
-                        "means": m,
-                        "draws": d,
-                        "reference": BodyStats::of(&joints, &scale, &views(&ref_pos), fps),
+                    let reference = BodyStats::of(&joints, &scale, &views(&ref_pos), fps);
+                    Some(BodyRecord {
+                        up: heading.up.to_string(),
+                        samples: if noise { d.clone() } else { m.clone() },
+                        means: m,
+                        draws: d,
+                        reference,
+                        scale,
                     })
                 }
-                None => serde_json::Value::Null,
+                None => None,
             }
         }
-        _ => serde_json::Value::Null,
+        _ => None,
     };
-    let gen_stats = if noise { &draw_stats } else { &mean_stats };
     // `samples` are the frames written; `means` and `draws` both kinds, for the report.
-    Ok(serde_json::json!({
-        "samples": gen_stats,
-        "means": mean_stats,
-        "draws": draw_stats,
-        "reference": ref_stats,
-        "noise": noise,
-        "body": body,
-    }))
+    Ok(MotionRecord {
+        samples: if noise { draw_stats.clone() } else { mean_stats.clone() },
+        means: Some(mean_stats),
+        draws: Some(draw_stats),
+        reference: ref_stats,
+        noise,
+        body,
+        tail: None,
+        frames: None,
+        carry_limit: None,
+    })
 }
 
 /// Runs sampling.
 pub fn run(a: &Args) -> Result<()> {
     let c = RunConfig::load(&a.run)?;
     with_model!(c.model(), M => sample::<M>(a, &c))
-}
-
-fn gen_stats_get(stats: &serde_json::Value, k: &str) -> f64 {
-    stats["samples"][k].as_f64().unwrap_or(f64::NAN)
 }

@@ -6,38 +6,29 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use mosyn_data::{Split, Take};
-use serde_json::Value;
+use mosyn_train::MetricsLine;
 
 use super::RunFiles;
+use super::results::Results;
+use super::stat::Stat;
 use crate::animate::{Actor, View, animate};
 use crate::plot::{Chart, Figure, Series, band_panels, curves, filmstrip, plot};
+use crate::records::{PredictionRecord, read};
 use crate::run::RunConfig;
-
-fn mean_of(v: &Value) -> Option<f64> {
-    let vals: Vec<f64> = v["values"].as_array()?.iter().filter_map(Value::as_f64).collect();
-    (!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64)
-}
 
 /// Error against horizon at every predicted frame (40 ms apart in the protocol's labels: frame 24 is "1000 ms"):
 /// the average over actions of each row's mean and best continuations, and zero velocity.
-pub fn error_vs_horizon(dir: &Path, res: &Value) -> Result<Vec<(String, String)>> {
+pub fn error_vs_horizon(dir: &Path, res: &Results) -> Result<Vec<(String, String)>> {
     let frame_ms = 40.0;
-    let line = |name: String, e: &Value| -> Series {
-        let pts = e
-            .as_array()
-            .into_iter()
-            .flatten()
-            .enumerate()
-            .filter_map(|(i, s)| Some(((i + 1) as f64 * frame_ms, mean_of(s)?)))
-            .collect();
-        (name, pts)
+    let line = |name: String, e: &[Stat]| -> Series {
+        (name, e.iter().enumerate().map(|(i, s)| ((i + 1) as f64 * frame_ms, s.mean)).collect())
     };
-    let mut series = vec![line("zero velocity".into(), &res["zero_velocity"]["average"])];
+    let zv = res.zero_velocity.as_ref().map(|z| &z.average[..]).unwrap_or_default();
+    let mut series = vec![line("zero velocity".into(), zv)];
     let mut best = Vec::new();
-    for r in res["rows"].as_array().into_iter().flatten() {
-        let n = format!("{} k={}", r["model"].as_str().unwrap_or("?"), r["bands"]);
-        series.push(line(n.clone(), &r["prediction"]["mean"]["average"]));
-        best.push(line(n, &r["prediction"]["best"]["average"]));
+    for r in &res.rows {
+        series.push(line(r.name(), &r.prediction.mean.average));
+        best.push(line(r.name(), &r.prediction.best.average));
     }
     best.insert(0, series[0].clone());
     let rel = "figures/error_vs_horizon.png";
@@ -70,13 +61,11 @@ pub fn training_curves(dir: &Path, runs: &[RunFiles]) -> Result<Vec<(String, Str
         let Ok(text) = std::fs::read_to_string(&path) else { continue };
         let (mut loss, mut valid) = (Vec::new(), Vec::new());
         for (i, l) in text.lines().enumerate() {
-            let v: Value =
-                serde_json::from_str(l).with_context(|| format!("{}: line {}", path.display(), i + 1))?;
-            let step = v["step"].as_f64().unwrap_or(0.0);
-            match v["kind"].as_str() {
-                Some("step") => loss.extend(v["loss"].as_f64().map(|y| (step, y))),
-                Some("epoch") => valid.extend(v["valid"]["sequence_elbo"].as_f64().map(|y| (step, y))),
-                _ => {}
+            let line =
+                MetricsLine::parse(l).with_context(|| format!("{}: line {}", path.display(), i + 1))?;
+            match line {
+                MetricsLine::Step(s) => loss.push((s.step as f64, s.loss)),
+                MetricsLine::Epoch(e) => valid.extend(e.valid.map(|v| (e.step as f64, v.sequence_elbo))),
             }
         }
         let rel = format!("figures/curves_{}.png", r.id);
@@ -221,14 +210,9 @@ fn animations(dir: &Path, r: &RunFiles) -> Result<Vec<(String, String)>> {
         if !(truth.is_file() && pred.is_file()) {
             continue;
         }
-        let info = p.join("prediction.json");
-        let record: Option<Value> =
-            std::fs::read_to_string(&info).ok().and_then(|t| serde_json::from_str(&t).ok());
-        let context = record.as_ref().and_then(|v| v["context"].as_u64()).map(|c| c as usize);
-        let name = record
-            .as_ref()
-            .and_then(|v| v["take"].as_str().map(str::to_string))
-            .unwrap_or_else(|| "a test take".into());
+        let record: Option<PredictionRecord> = read(&p.join("prediction.json"))?;
+        let context = record.as_ref().map(|r| r.context);
+        let name = record.map_or_else(|| "a test take".into(), |r| r.take);
         let mut actors = Vec::new();
         for (file, label, after) in
             [(&truth, "ground truth", "what followed"), (&pred, "prediction 1", "predicted")]

@@ -4,68 +4,43 @@
 
 use std::fmt::Write as _;
 
-use serde_json::Value;
-
-use super::Stat;
-
-fn stat(v: &Value) -> Option<Stat> {
-    let values: Vec<f64> = v["values"].as_array()?.iter().filter_map(Value::as_f64).collect();
-    Stat::of(values)
-}
-
-fn show(v: &Value, d: usize) -> String {
-    stat(v).map_or_else(|| "—".to_string(), |s| s.show(d))
-}
-
-fn name(row: &Value) -> String {
-    format!("{} k={}", row["model"].as_str().unwrap_or("?"), row["bands"])
-}
-
-fn model_label(m: &str) -> &str {
-    match m {
-        "latent-ode" => "latent ODE",
-        "vrnn" => "VRNN",
-        "storn" => "STORN",
-        other => other,
-    }
-}
+use super::results::{Length, Movement, Results, Row};
+use super::stat::{Stat, show};
 
 /// The reported horizons' indices into the 25 per-frame errors, and their labels in ms.
-fn horizons(res: &Value) -> (Vec<usize>, Vec<u64>) {
-    let frames = res["reported_frames"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as usize)).collect())
-        .unwrap_or_default();
-    let ms = res["reported_ms"]
-        .as_array()
-        .map(|a| a.iter().filter_map(Value::as_u64).collect())
-        .unwrap_or_default();
-    (frames, ms)
+fn horizons(res: &Results) -> (&[usize], &[u32]) {
+    (&res.reported_frames, &res.reported_ms)
 }
 
-fn error_table(out: &mut String, res: &Value, pick: impl Fn(&Value) -> Option<Value>, zv: Option<&Value>) {
+/// A table of errors at the reported horizons: zero velocity's (`zv`), then every row's that `pick` gives.
+fn error_table(
+    out: &mut String,
+    res: &Results,
+    pick: impl Fn(&Row) -> Option<&Vec<Stat>>,
+    zv: Option<&Vec<Stat>>,
+) {
     let (frames, ms) = horizons(res);
     let head: Vec<String> = ms.iter().map(|m| format!("{m} ms")).collect();
     let _ = writeln!(out, "| method | {} |", head.join(" | "));
     let _ = writeln!(out, "|---|{}", "---:|".repeat(ms.len()));
-    let line = |label: String, e: &Value| -> String {
-        let cells: Vec<String> = frames.iter().map(|&f| show(&e[f], 3)).collect();
+    let line = |label: String, e: &[Stat]| -> String {
+        let cells: Vec<String> = frames.iter().map(|&f| show(e.get(f), 3)).collect();
         format!("| {label} | {} |", cells.join(" | "))
     };
     if let Some(z) = zv {
         let _ = writeln!(out, "{}", line("zero velocity".into(), z));
     }
-    for row in res["rows"].as_array().into_iter().flatten() {
+    for row in &res.rows {
         if let Some(e) = pick(row) {
-            let _ = writeln!(out, "{}", line(name(row), &e));
+            let _ = writeln!(out, "{}", line(row.name(), e));
         }
     }
     out.push('\n');
 }
 
-/// Mean of a row's averaged error at reported horizon index `h`.
-fn avg_stat(row: &Value, which: &str, frame: usize) -> Option<Stat> {
-    stat(&row["prediction"][which]["average"][frame])
+/// A row's averaged mean-prediction error at reported horizon index `frame`.
+fn avg_stat(row: &Row, frame: usize) -> Option<&Stat> {
+    row.prediction.mean.average.get(frame)
 }
 
 /// `y ± s vs x ± s`.
@@ -86,30 +61,29 @@ fn against(y: &Stat, x: &Stat, higher_is_better: bool) -> String {
 }
 
 /// Observations computed from the numbers: what beat what, and what did not.
-fn observations(res: &Value) -> Vec<String> {
-    let rows: Vec<&Value> = res["rows"].as_array().map(|a| a.iter().collect()).unwrap_or_default();
+fn observations(res: &Results) -> Vec<String> {
+    let rows = &res.rows;
     let mut obs = Vec::new();
-    let elbo = |r: &Value| stat(&r["test"]["sequence_elbo"]);
+    let elbo = |r: &Row| r.test.sequence_elbo.clone();
     if let Some(best) = rows.iter().filter(|r| elbo(r).is_some()).max_by(|a, b| {
         elbo(a).map(|s| s.mean).unwrap_or(f64::MIN).total_cmp(&elbo(b).map(|s| s.mean).unwrap_or(f64::MIN))
     }) {
-        let base = stat(&best["test"]["gaussian_baseline"]).map_or(String::new(), |g| {
+        let base = best.test.gaussian_baseline.as_ref().map_or(String::new(), |g| {
             format!(" (the per-dimension Gaussian of the training frames scores {:.3})", g.mean)
         });
         obs.push(format!(
             "Highest test sequence ELBO: {} ({} nats per frame-dimension){base}.",
-            name(best),
-            show(&best["test"]["sequence_elbo"], 3)
+            best.name(),
+            show(best.test.sequence_elbo.as_ref(), 3)
         ));
     }
     // Bands or not, per model.
     let (frames, ms) = horizons(res);
-    let mut models: Vec<&str> = rows.iter().filter_map(|r| r["model"].as_str()).collect();
+    let mut models: Vec<_> = rows.iter().map(|r| r.model).collect();
     models.dedup();
     for m in models {
-        let of = |k: u64| rows.iter().find(|r| r["model"] == m && r["bands"].as_u64() == Some(k)).copied();
-        let mut ks: Vec<u64> =
-            rows.iter().filter(|r| r["model"] == m).filter_map(|r| r["bands"].as_u64()).collect();
+        let of = |k: usize| rows.iter().find(|r| r.model == m && r.bands == k);
+        let mut ks: Vec<usize> = rows.iter().filter(|r| r.model == m).map(|r| r.bands).collect();
         ks.sort_unstable();
         let (Some(&lo), Some(&hi)) = (ks.first(), ks.last()) else { continue };
         if lo == hi {
@@ -120,26 +94,22 @@ fn observations(res: &Value) -> Vec<String> {
         if let (Some(x), Some(y)) = (elbo(a), elbo(b)) {
             parts.push(format!("sequence ELBO {} ({})", pair(&y, &x), against(&y, &x, true)));
         }
-        for (&f, &t) in frames.iter().zip(&ms) {
-            if let (Some(x), Some(y)) = (avg_stat(a, "mean", f), avg_stat(b, "mean", f)) {
-                parts.push(format!("error at {t} ms {} ({})", pair(&y, &x), against(&y, &x, false)));
+        for (&f, &t) in frames.iter().zip(ms) {
+            if let (Some(x), Some(y)) = (avg_stat(a, f), avg_stat(b, f)) {
+                parts.push(format!("error at {t} ms {} ({})", pair(y, x), against(y, x, false)));
             }
         }
         // Samples: limbs bent past the data (lower is better) and the base band's energy (nearer 1 is better),
         // at 128 frames and at the end of the long samples.
-        for (prefix, label) in
-            [("generation", "128-frame samples"), ("generation_long_tail", "the long samples' last frames")]
+        for (length, label) in
+            [(Length::Medium, "128-frame samples"), (Length::LongTail, "the long samples' last frames")]
         {
-            let (ga, gb) = (&a[sample_key(a, prefix)], &b[sample_key(b, prefix)]);
-            let pct = |s: Stat| Stat { mean: 100.0 * s.mean, std: 100.0 * s.std, values: vec![] };
-            if let (Some(x), Some(y)) =
-                (stat(&ga["body"]["odd_bend_share"]), stat(&gb["body"]["odd_bend_share"]))
-            {
-                let (x, y) = (pct(x), pct(y));
+            let (ga, gb) = (a.judged(length), b.judged(length));
+            if let (Some(x), Some(y)) = (&ga.body.odd_bend_share.sample, &gb.body.odd_bend_share.sample) {
+                let (x, y) = (x.percent(), y.percent());
                 parts.push(format!("odd bends in {label} {}% ({})", pair(&y, &x), against(&y, &x, false)));
             }
-            if let (Some(x), Some(y)) = (stat(&ga["band_energy_ratio"][0]), stat(&gb["band_energy_ratio"][0]))
-            {
+            if let (Some(x), Some(y)) = (ga.band_energy_ratio.first(), gb.band_energy_ratio.first()) {
                 let nearer = if (y.mean.ln().abs() - x.mean.ln().abs()).abs() < 0.05 {
                     "as near the data"
                 } else if y.mean.ln().abs() < x.mean.ln().abs() {
@@ -147,19 +117,19 @@ fn observations(res: &Value) -> Vec<String> {
                 } else {
                     "nearer the data without"
                 };
-                parts.push(format!("base-band energy of {label} {}x ({nearer})", pair(&y, &x)));
+                parts.push(format!("base-band energy of {label} {}x ({nearer})", pair(y, x)));
             }
         }
-        obs.push(format!("{} with {hi} bands against {lo}: {}.", model_label(m), parts.join("; ")));
+        obs.push(format!("{} with {hi} bands against {lo}: {}.", m.label(), parts.join("; ")));
     }
     // Against zero velocity: better only where the mean over seeds plus its spread is below it.
-    let zv = &res["zero_velocity"]["average"];
-    for (&f, &t) in frames.iter().zip(&ms) {
-        let Some(z) = stat(&zv[f]).map(|s| s.mean) else { continue };
+    let zv = res.zero_velocity.as_ref().map(|z| &z.average[..]).unwrap_or_default();
+    for (&f, &t) in frames.iter().zip(ms) {
+        let Some(z) = zv.get(f).map(|s| s.mean) else { continue };
         let (mut beat, mut near) = (Vec::new(), Vec::new());
-        for r in &rows {
-            let Some(e) = avg_stat(r, "mean", f) else { continue };
-            let text = format!("{} ({:.3} ± {:.3})", name(r), e.mean, e.std);
+        for r in rows {
+            let Some(e) = avg_stat(r, f) else { continue };
+            let text = format!("{} ({:.3} ± {:.3})", r.name(), e.mean, e.std);
             if e.mean + e.std < z {
                 beat.push(text);
             } else if e.mean - e.std < z {
@@ -179,17 +149,16 @@ fn observations(res: &Value) -> Vec<String> {
     }
     // Generation: for the VRNN and STORN the frames they fed back (their draws), for the latent ODE its means
     // (its draws add independent noise to every frame).
-    for (prefix, what) in [
-        ("generation", "samples"),
-        ("generation_long", "long samples"),
-        ("generation_long_tail", "the long samples' last frames"),
-        ("generation_short", "samples at the training windows' length"),
+    for (length, what) in [
+        (Length::Medium, "samples"),
+        (Length::Long, "long samples"),
+        (Length::LongTail, "the long samples' last frames"),
+        (Length::Short, "samples at the training windows' length"),
     ] {
         let (mut like, mut unlike) = (Vec::new(), Vec::new());
-        for r in &rows {
-            let g = &r[sample_key(r, prefix)];
-            let Some(v) = verdict(g) else { continue };
-            let text = format!("{} ({})", name(r), v.1);
+        for r in rows {
+            let Some(v) = verdict(r.judged(length)) else { continue };
+            let text = format!("{} ({})", r.name(), v.1);
             if v.0 { like.push(text) } else { unlike.push(text) }
         }
         if !like.is_empty() {
@@ -207,57 +176,36 @@ fn observations(res: &Value) -> Vec<String> {
     obs
 }
 
-/// The key of a row's generation statistics that its samples are judged by: the draws for the VRNN and STORN
-/// (what they fed back), the means for the latent ODE.
-fn sample_key(row: &Value, prefix: &str) -> String {
-    if row["model"] == "latent-ode" { prefix.to_string() } else { format!("{prefix}_draws") }
-}
-
-/// Whether generation statistics `g` are like the data's, and the figures that say so: the lean within 2x of
-/// the test windows' mean lean; at most 2x their share of frames past 45 degrees, of frames with a limb bent
-/// past the training data's range, of frames with a foot through the floor and of still frames (or under 5% of
-/// frames); planted feet sliding at most 2x as fast as theirs; speed, variance and every band's energy within
-/// 2x.
-fn verdict(g: &Value) -> Option<(bool, String)> {
-    let (sp, va) = (stat(&g["speed_ratio"])?, stat(&g["variance_ratio"])?);
-    let e: Vec<f64> = g["band_energy_ratio"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| stat(v).map(|s| s.mean)).collect())
-        .unwrap_or_default();
+/// Whether generated frames `g` are like the data, and the figures that say so: the lean within 2x of the
+/// test windows' mean lean; at most 2x their share of frames past 45 degrees, of frames with a limb bent past
+/// the training data's range, of frames with a foot through the floor and of still frames (or under 5% of
+/// frames); planted feet sliding at most 2x as fast as theirs; jitter at most 2x theirs; speed, variance and
+/// every band's energy within 2x.
+fn verdict(g: &Movement) -> Option<(bool, String)> {
+    let (sp, va) = (g.speed_ratio.as_ref()?, g.variance_ratio.as_ref()?);
+    let e: Vec<f64> = g.band_energy_ratio.iter().map(|s| s.mean).collect();
     let within = |x: f64| (0.5..=2.0).contains(&x);
-    let b = &g["body"];
-    let mean = |k: &str| stat(&b[k]).map(|s| s.mean);
+    let b = &g.body;
     // A share of frames is like the data's when it is at most twice theirs, or under 5%.
     let share_ok = |x: f64, r: f64| x <= (2.0 * r).max(0.05);
-    let lean =
-        match (mean("lean_mean"), mean("lean_mean_ref"), mean("fallen_share"), mean("fallen_share_ref")) {
-            (Some(l), Some(lr), Some(f), Some(fr)) => Some((
-                within(l / lr) && share_ok(f, fr),
-                format!(
-                    "lean {l:.0} deg against {lr:.0}, {:.0}% past 45 deg against {:.0}%, ",
-                    100.0 * f,
-                    100.0 * fr
-                ),
-            )),
-            _ => None,
-        };
-    let bends = match (mean("odd_bend_share"), mean("odd_bend_share_ref")) {
-        (Some(o), Some(or)) => {
-            Some((share_ok(o, or), format!("{:.0}% odd bends against {:.0}%, ", 100.0 * o, 100.0 * or)))
-        }
+    let lean = match (b.lean_mean.means(), b.fallen_share.means()) {
+        (Some((l, lr)), Some((f, fr))) => Some((
+            within(l / lr) && share_ok(f, fr),
+            format!(
+                "lean {l:.0} deg against {lr:.0}, {:.0}% past 45 deg against {:.0}%, ",
+                100.0 * f,
+                100.0 * fr
+            ),
+        )),
         _ => None,
     };
+    let bends = b.odd_bend_share.means().map(|(o, or)| {
+        (share_ok(o, or), format!("{:.0}% odd bends against {:.0}%, ", 100.0 * o, 100.0 * or))
+    });
     // Feet: through the floor in at most twice the data's share of frames (or under 5%), planted feet sliding
     // at most twice as fast as the data's; frozen poses in at most twice its share of frames (or under 5%).
-    let feet = match (
-        mean("below_floor_share"),
-        mean("below_floor_share_ref"),
-        mean("foot_slide"),
-        mean("foot_slide_ref"),
-        mean("still_share"),
-        mean("still_share_ref"),
-    ) {
-        (Some(f), Some(fr), Some(sl), Some(slr), Some(st), Some(st_ref)) => Some((
+    let feet = match (b.below_floor_share.means(), b.foot_slide.means(), b.still_share.means()) {
+        (Some((f, fr)), Some((sl, slr)), Some((st, st_ref))) => Some((
             share_ok(f, fr) && sl <= 2.0 * slr && share_ok(st, st_ref),
             format!(
                 "{:.0}% of frames below the floor against {:.0}%, planted feet sliding {:.2} against {:.2} body \
@@ -273,10 +221,7 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
         _ => None,
     };
     // Trembling: the joints' acceleration energy over their velocity energy at most twice the data's.
-    let jitter = match (mean("jitter"), mean("jitter_ref")) {
-        (Some(j), Some(jr)) => Some((j <= 2.0 * jr, format!("jitter {j:.2} against {jr:.2}, "))),
-        _ => None,
-    };
+    let jitter = b.jitter.means().map(|(j, jr)| (j <= 2.0 * jr, format!("jitter {j:.2} against {jr:.2}, ")));
     let body_ok = [&lean, &bends, &feet, &jitter].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
     let ok = body_ok && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
     Some((
@@ -296,8 +241,9 @@ fn verdict(g: &Value) -> Option<(bool, String)> {
 
 /// What a viewer sees of the samples, for every row and sample length: the lean, falls, feet through the floor
 /// or sliding, stillness; the samples' figure against the test windows'.
-fn body_table(out: &mut String, rows: &[Value], s: &Value) {
-    if !rows.iter().any(|r| !r["generation_draws"]["body"]["lean_mean"].is_null()) {
+fn body_table(out: &mut String, res: &Results) {
+    let (rows, s) = (&res.rows, &res.experiment.settings);
+    if !rows.iter().any(|r| r.generation.medium.draws.body.lean_mean.sample.is_some()) {
         return;
     }
     let _ = writeln!(
@@ -317,35 +263,35 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
     );
     let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let lengths = [
-        ("generation", format!("{}", s["gen_frames"])),
-        ("generation_long", format!("{}", s["gen_long_frames"])),
-        ("generation_long_tail", format!("last {} of {}", s["gen_tail_frames"], s["gen_long_frames"])),
+        (Length::Medium, format!("{}", s.gen_frames)),
+        (Length::Long, format!("{}", s.gen_long_frames)),
+        (Length::LongTail, format!("last {} of {}", s.gen_tail_frames, s.gen_long_frames)),
     ];
     for r in rows {
-        for (prefix, frames) in &lengths {
-            let b = &r[sample_key(r, prefix)]["body"];
-            if b["lean_mean"].is_null() {
+        for (length, frames) in &lengths {
+            let b = &r.judged(*length).body;
+            if b.lean_mean.sample.is_none() {
                 continue;
             }
-            let pair = |k: &str, pct: bool| {
-                let f = |v: &Value| {
-                    stat(v).map_or("—".to_string(), |x| {
+            let pair = |c: &super::results::Compared, pct: bool| {
+                let f = |v: &Option<Stat>| {
+                    v.as_ref().map_or("—".to_string(), |x| {
                         if pct { format!("{:.1}%", 100.0 * x.mean) } else { format!("{:.2}", x.mean) }
                     })
                 };
-                format!("{} / {}", f(&b[k]), f(&b[format!("{k}_ref")]))
+                format!("{} / {}", f(&c.sample), f(&c.reference))
             };
             let _ = writeln!(
                 out,
                 "| {} | {frames} | {} | {} | {} | {} | {} | {} | {} |",
-                name(r),
-                pair("lean_mean", false),
-                pair("fallen_share", true),
-                pair("below_floor_share", true),
-                pair("foot_slide", false),
-                pair("still_share", true),
-                pair("odd_bend_share", true),
-                pair("jitter", false)
+                r.name(),
+                pair(&b.lean_mean, false),
+                pair(&b.fallen_share, true),
+                pair(&b.below_floor_share, true),
+                pair(&b.foot_slide, false),
+                pair(&b.still_share, true),
+                pair(&b.odd_bend_share, true),
+                pair(&b.jitter, false)
             );
         }
     }
@@ -353,13 +299,14 @@ fn body_table(out: &mut String, rows: &[Value], s: &Value) {
 }
 
 /// The whole report.
-pub fn report(res: &Value, figures: &[(String, String)]) -> String {
-    let exp = &res["experiment"];
+pub fn report(res: &Results, figures: &[(String, String)]) -> String {
+    let exp = &res.experiment;
     let mut out = String::new();
-    let preset = exp["preset"].as_str().unwrap_or("?");
+    let preset = if exp.preset.is_empty() { "?" } else { &exp.preset };
     let _ = writeln!(out, "# mosyn experiment: `{preset}`\n");
-    let s = &exp["settings"];
-    let rows = res["rows"].as_array().cloned().unwrap_or_default();
+    let s = &exp.settings;
+    let rows = &res.rows;
+    let checksums: Vec<String> = res.data_checksums.iter().map(|c| format!("`{c}`")).collect();
     let _ = writeln!(
         out,
         "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}); git revision `{}`; {}; \
@@ -367,21 +314,16 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          better); prediction errors are the CMU protocol's Euler-angle error (lower is better). `k=1` is the \
          model without decomposition. Values are mean ± sample standard deviation over seeds.\n",
         rows.len(),
-        exp["runs"].as_array().map_or(0, Vec::len),
-        s["steps"],
-        exp["data"].as_str().unwrap_or("embedded fixtures/cmu"),
-        res["data_checksums"].as_array().map_or("?".into(), |a| a
-            .iter()
-            .filter_map(Value::as_str)
-            .map(|c| format!("`{c}`"))
-            .collect::<Vec<_>>()
-            .join(", ")),
-        exp["git_revision"].as_str().unwrap_or("?"),
-        match exp["slurm"]["job_id"].as_str() {
+        exp.runs.len(),
+        s.steps,
+        exp.data.as_ref().map_or("embedded fixtures/cmu".to_string(), |d| d.display().to_string()),
+        checksums.join(", "),
+        if exp.git_revision.is_empty() { "?" } else { &exp.git_revision },
+        match exp.slurm.as_ref().and_then(|s| s.job_id.as_deref()) {
             Some(job) => format!("as Slurm job array {job}"),
-            None => format!("{} at a time", exp["jobs"]),
+            None => format!("{} at a time", exp.jobs),
         },
-        exp["wall_seconds"].as_f64().unwrap_or(0.0),
+        exp.wall_seconds,
     );
     let _ = writeln!(out, "## Observations\n");
     for o in observations(res) {
@@ -390,38 +332,35 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     out.push('\n');
 
     let _ = writeln!(out, "## Likelihood on the test takes\n");
-    let spaces: Vec<&str> =
-        res["model_spaces"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
-    if !spaces.is_empty() {
+    if !res.model_spaces.is_empty() {
         let _ = writeln!(
             out,
             "Model space: {}. Likelihoods are comparable only within one model space: another representation, \
              root frame or floor models other numbers (docs/data.md, \"The root\").\n",
-            spaces.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+            res.model_spaces.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
         );
     }
     let _ = writeln!(
         out,
         "| model | sequence ELBO (Eq. 4) | IWAE({}) | band ELBO | KL per band (nats/window) | active units per band | Gaussian baseline |",
-        s["iwae"]
+        s.iwae
     );
     let _ = writeln!(out, "|---|---:|---:|---:|---|---|---:|");
-    for r in &rows {
-        let t = &r["test"];
-        let kl: Vec<String> = t["band_kl"].as_array().into_iter().flatten().map(|v| show(v, 1)).collect();
-        let au: Vec<String> =
-            t["active_units"].as_array().into_iter().flatten().map(|v| show(v, 1)).collect();
+    for r in rows {
+        let t = &r.test;
+        let kl: Vec<String> = t.band_kl.iter().map(|v| v.show(1)).collect();
+        let au: Vec<String> = t.active_units.iter().map(|v| v.show(1)).collect();
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {} (of {}) | {} |",
-            name(r),
-            show(&t["sequence_elbo"], 3),
-            show(&t["iwae"], 3),
-            show(&t["band_elbo"], 3),
+            r.name(),
+            show(t.sequence_elbo.as_ref(), 3),
+            show(t.iwae.as_ref(), 3),
+            show(t.band_elbo.as_ref(), 3),
             kl.join(" / "),
             au.join(" / "),
-            t["latent_units"],
-            show(&t["gaussian_baseline"], 3)
+            t.latent_units.map_or("—".to_string(), |u| u.to_string()),
+            show(t.gaussian_baseline.as_ref(), 3)
         );
     }
     out.push('\n');
@@ -431,50 +370,33 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          (the bands' Gaussians added, Eq. 4) and IWAE are.\n"
     );
 
-    let p = &res["protocol"];
-    let samples = rows.first().map_or(Value::Null, |r| r["prediction"]["samples"].clone());
+    let samples =
+        rows.first().and_then(|r| r.prediction.samples).map_or("—".to_string(), |n| n.to_string());
+    let protocol = |f: fn(&mosyn_eval::protocol::Protocol) -> usize| {
+        res.protocol.as_ref().map_or("—".to_string(), |p| f(p).to_string())
+    };
     let _ = writeln!(
         out,
         "## Prediction: the CMU motion-prediction protocol\n\n{} windows per action, {} context frames, {} predicted \
          (60 frames/s; 30 frames/s models see every 2nd context frame and are interpolated). Average over the \
          actions with a test file; absent: {}.\n",
-        p["windows"],
-        p["context"],
-        p["horizon"],
-        res["absent_actions"].as_array().map_or("none".into(), |a| a
-            .iter()
-            .filter_map(Value::as_str)
-            .collect::<Vec<_>>()
-            .join(", "))
+        protocol(|p| p.windows),
+        protocol(|p| p.context),
+        protocol(|p| p.horizon),
+        res.absent_actions.join(", ")
     );
+    let zv = res.zero_velocity.as_ref();
     let _ = writeln!(out, "### Mean of {samples} continuations\n");
-    error_table(
-        &mut out,
-        res,
-        |r| Some(r["prediction"]["mean"]["average"].clone()),
-        Some(&res["zero_velocity"]["average"]),
-    );
+    error_table(&mut out, res, |r| Some(&r.prediction.mean.average), zv.map(|z| &z.average));
     let _ = writeln!(
         out,
         "### Best of {samples} continuations (per window, the one with the least mean error)\n"
     );
-    error_table(
-        &mut out,
-        res,
-        |r| Some(r["prediction"]["best"]["average"].clone()),
-        Some(&res["zero_velocity"]["average"]),
-    );
-    let actions: Vec<String> =
-        res["zero_velocity"]["actions"].as_object().map(|m| m.keys().cloned().collect()).unwrap_or_default();
+    error_table(&mut out, res, |r| Some(&r.prediction.best.average), zv.map(|z| &z.average));
     let _ = writeln!(out, "### Per action, mean prediction\n");
-    for a in &actions {
+    for a in zv.map(|z| z.actions.keys().collect::<Vec<_>>()).unwrap_or_default() {
         let _ = writeln!(out, "**{a}**\n");
-        error_table(
-            &mut out,
-            res,
-            |r| Some(r["prediction"]["mean"]["actions"][a].clone()),
-            Some(&res["zero_velocity"]["actions"][a]),
-        );
+        error_table(&mut out, res, |r| r.prediction.mean.actions.get(a), zv.and_then(|z| z.actions.get(a)));
     }
 
     let _ = writeln!(
@@ -487,15 +409,15 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     let head: Vec<String> = ms.iter().map(|m| format!("MPJPE {m} ms")).collect();
     let _ = writeln!(out, "| method | NPSS | {} |", head.join(" | "));
     let _ = writeln!(out, "|---|---:|{}", "---:|".repeat(ms.len()));
-    let mm = |e: &Value| frames.iter().map(|&f| show(&e[f], 1)).collect::<Vec<_>>().join(" | ");
+    let mm = |e: &[Stat]| frames.iter().map(|&f| show(e.get(f), 1)).collect::<Vec<_>>().join(" | ");
     let _ = writeln!(
         out,
         "| zero velocity | {} | {} |",
-        res["zero_velocity_npss"].as_f64().map_or("—".into(), |v| format!("{v:.3}")),
-        mm(&res["zero_velocity_mpjpe"]["average"])
+        res.zero_velocity_npss.map_or("—".into(), |v| format!("{v:.3}")),
+        mm(res.zero_velocity_mpjpe.as_ref().map(|z| &z.average[..]).unwrap_or_default())
     );
-    for r in &rows {
-        let _ = writeln!(out, "| {} | {} | {} |", name(r), show(&r["npss"], 3), mm(&r["mpjpe"]["average"]));
+    for r in rows {
+        let _ = writeln!(out, "| {} | {} | {} |", r.name(), show(r.npss.as_ref(), 3), mm(&r.mpjpe.average));
     }
     out.push('\n');
 
@@ -504,25 +426,25 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         out,
         "MMADE / MMFDE: the best sample's ADE / FDE against every pseudo ground truth, the futures of the test windows \
          (all actions) whose last context frame is within {} of this window's, averaged.\n",
-        res["mm_threshold"]
+        res.mm_threshold.map_or("—".to_string(), |t| format!("{t:?}"))
     );
     let _ = writeln!(
         out,
         "| model | APD (higher: more diverse) | ADE | FDE | MMADE | MMFDE | pseudo ground truths per window |"
     );
     let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
-    for r in &rows {
-        let st = &r["stochastic"];
+    for r in rows {
+        let st = &r.stochastic;
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {} | {} |",
-            name(r),
-            show(&st["apd"], 3),
-            show(&st["ade"], 3),
-            show(&st["fde"], 3),
-            show(&st["mmade"], 3),
-            show(&st["mmfde"], 3),
-            show(&st["pseudo_per_window"], 1)
+            r.name(),
+            show(st.apd.as_ref(), 3),
+            show(st.ade.as_ref(), 3),
+            show(st.fde.as_ref(), 3),
+            show(st.mmade.as_ref(), 3),
+            show(st.mmfde.as_ref(), 3),
+            show(st.pseudo_per_window.as_ref(), 1)
         );
     }
     out.push('\n');
@@ -531,7 +453,7 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
         out,
         "## Generation: {} unconditional samples of {} frames against the test windows\n\nRatios of the samples' \
          statistic to the test data's (1 = like the data; below 1: too still, above: too lively).\n",
-        s["gen_n"], s["gen_frames"]
+        s.gen_n, s.gen_frames
     );
     let _ = writeln!(
         out,
@@ -539,7 +461,7 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          what `mosyn sample` writes by default) and the **ancestral draws** (`--noise`: the frames the VRNN and \
          STORN fed back while generating; for the latent ODE, each frame drawn from its Gaussian).\n"
     );
-    match res["carry_limit"].as_f64() {
+    match res.carry_limit {
         Some(l) => {
             let _ = writeln!(
                 out,
@@ -556,36 +478,33 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
             );
         }
     }
-    let table = |out: &mut String, means: &str, draws: &str| {
+    let table = |out: &mut String, length: Length| {
         let _ = writeln!(
             out,
             "| model | speed (means) | variance (means) | band energy (means) | speed (draws) | variance (draws) | \
              band energy (draws) |"
         );
         let _ = writeln!(out, "|---|---:|---:|---|---:|---:|---|");
-        for r in &rows {
-            let cells = |g: &Value| {
-                let e: Vec<String> =
-                    g["band_energy_ratio"].as_array().into_iter().flatten().map(|v| show(v, 2)).collect();
+        for r in rows {
+            let cells = |g: &Movement| {
+                let e: Vec<String> = g.band_energy_ratio.iter().map(|v| v.show(2)).collect();
                 format!(
                     "{} | {} | {}",
-                    show(&g["speed_ratio"], 2),
-                    show(&g["variance_ratio"], 2),
+                    show(g.speed_ratio.as_ref(), 2),
+                    show(g.variance_ratio.as_ref(), 2),
                     e.join(" / ")
                 )
             };
-            let _ = writeln!(out, "| {} | {} | {} |", name(r), cells(&r[means]), cells(&r[draws]));
+            let k = r.generation.at(length);
+            let _ = writeln!(out, "| {} | {} | {} |", r.name(), cells(&k.means), cells(&k.draws));
         }
         out.push('\n');
     };
-    table(&mut out, "generation", "generation_draws");
-    body_table(&mut out, &rows, s);
-    let block = rows.iter().find_map(|r| r["generation_draws"]["block"].as_u64());
-    let n_blocks = rows
-        .iter()
-        .map(|r| r["generation_draws"]["band_energy_by_block_ratio"].as_array().map_or(0, Vec::len))
-        .max()
-        .unwrap_or(0);
+    table(&mut out, Length::Medium);
+    body_table(&mut out, res);
+    let block = rows.iter().find_map(|r| r.generation.medium.draws.block);
+    let n_blocks =
+        rows.iter().map(|r| r.generation.medium.draws.band_energy_by_block_ratio.len()).max().unwrap_or(0);
     if let (Some(block), true) = (block, n_blocks > 1) {
         let _ = writeln!(
             out,
@@ -593,55 +512,47 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
              windows' length), against the same frames of the test windows (mean over seeds; base / textures). A \
              drift grows from block to block; a start that is too still shows in the first:\n"
         );
-        let heads: Vec<String> = (0..n_blocks)
-            .map(|b| format!("frames {}-{}", b as u64 * block, (b as u64 + 1) * block - 1))
-            .collect();
+        let heads: Vec<String> =
+            (0..n_blocks).map(|b| format!("frames {}-{}", b * block, (b + 1) * block - 1)).collect();
         let _ = writeln!(out, "| model | {} |", heads.join(" | "));
         let _ = writeln!(out, "|---|{}", "---|".repeat(n_blocks));
-        for r in &rows {
-            let blocks =
-                r["generation_draws"]["band_energy_by_block_ratio"].as_array().cloned().unwrap_or_default();
+        for r in rows {
+            let blocks = &r.generation.medium.draws.band_energy_by_block_ratio;
             let cells: Vec<String> = (0..n_blocks)
                 .map(|b| {
-                    blocks.get(b).and_then(Value::as_array).map_or_else(
+                    blocks.get(b).map_or_else(
                         || "—".to_string(),
                         |bands| {
-                            bands
-                                .iter()
-                                .map(|v| {
-                                    stat(v).map_or_else(|| "—".to_string(), |s| format!("{:.2}", s.mean))
-                                })
-                                .collect::<Vec<_>>()
-                                .join(" / ")
+                            bands.iter().map(|s| format!("{:.2}", s.mean)).collect::<Vec<_>>().join(" / ")
                         },
                     )
                 })
                 .collect();
-            let _ = writeln!(out, "| {} | {} |", name(r), cells.join(" | "));
+            let _ = writeln!(out, "| {} | {} |", r.name(), cells.join(" | "));
         }
         out.push('\n');
     }
-    if rows.iter().any(|r| !r["generation_short"]["speed_ratio"].is_null()) {
+    if rows.iter().any(|r| r.generation.short.means.speed_ratio.is_some()) {
         let _ = writeln!(
             out,
             "The same models' samples at {} frames, the training windows' length (a model that drifts away from \
              the data only beyond the horizon it was trained on reads closer to 1 here):\n",
-            s["gen_short_frames"]
+            s.gen_short_frames
         );
-        table(&mut out, "generation_short", "generation_short_draws");
+        table(&mut out, Length::Short);
     }
 
-    if rows.iter().any(|r| !r["generation_long"]["speed_ratio"].is_null()) {
+    if rows.iter().any(|r| r.generation.long.means.speed_ratio.is_some()) {
         let _ = writeln!(
             out,
             "Long samples of {} frames, whole and their last {} frames (each against test windows of that \
              length): a model whose motion drifts with time reads far from 1 in the last frames.\n",
-            s["gen_long_frames"], s["gen_tail_frames"]
+            s.gen_long_frames, s.gen_tail_frames
         );
         let _ = writeln!(out, "Whole samples:\n");
-        table(&mut out, "generation_long", "generation_long_draws");
-        let _ = writeln!(out, "Their last {} frames:\n", s["gen_tail_frames"]);
-        table(&mut out, "generation_long_tail", "generation_long_tail_draws");
+        table(&mut out, Length::Long);
+        let _ = writeln!(out, "Their last {} frames:\n", s.gen_tail_frames);
+        table(&mut out, Length::LongTail);
     }
 
     let _ = writeln!(
@@ -651,7 +562,7 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
          predictions of the walking test take are in `runs/<run>/predict/` and of the jumping one in \
          `runs/<run>/predict_jumping/` (first seed). The figures below animate each first seed's first sample \
          and its first prediction of both takes beside the ground truth (`mosyn render` draws any of the files).\n",
-        s["gen_write"].as_u64().map_or("—".to_string(), |w| w.to_string())
+        s.gen_write
     );
 
     if !figures.is_empty() {
@@ -664,24 +575,15 @@ pub fn report(res: &Value, figures: &[(String, String)]) -> String {
     let _ = writeln!(out, "## Runs\n");
     let _ = writeln!(out, "| run | training (s) | all its commands (s) |");
     let _ = writeln!(out, "|---|---:|---:|");
-    let cmds = exp["commands"].as_array().cloned().unwrap_or_default();
-    for run in exp["runs"].as_array().into_iter().flatten() {
-        let id = run["id"].as_str().unwrap_or("?");
-        let mine: Vec<&Value> = cmds.iter().filter(|c| c["run"] == id).collect();
-        let train =
-            mine.iter().find(|c| c["step"] == "train").and_then(|c| c["seconds"].as_f64()).unwrap_or(0.0);
-        let all: f64 = mine.iter().filter_map(|c| c["seconds"].as_f64()).sum();
-        let _ = writeln!(out, "| {id} | {train:.1} | {all:.1} |");
+    for run in &exp.runs {
+        let mine: Vec<_> = exp.commands.iter().filter(|c| c.run == run.id).collect();
+        let train = mine.iter().find(|c| c.step == "train").map_or(0.0, |c| c.seconds);
+        let all: f64 = mine.iter().map(|c| c.seconds).sum();
+        let _ = writeln!(out, "| {} | {train:.1} | {all:.1} |", run.id);
     }
     let _ = writeln!(out, "\nThe commands, as run (each with `RAYON_NUM_THREADS=1`):\n\n```");
-    for c in &cmds {
-        let _ = writeln!(
-            out,
-            "{}  # {:.1} s{}",
-            c["command"].as_str().unwrap_or("?"),
-            c["seconds"].as_f64().unwrap_or(0.0),
-            if c["ok"] == true { "" } else { ", FAILED" }
-        );
+    for c in &exp.commands {
+        let _ = writeln!(out, "{}  # {:.1} s{}", c.command, c.seconds, if c.ok { "" } else { ", FAILED" });
     }
     let _ = writeln!(out, "```");
     out

@@ -1,0 +1,83 @@
+//! `motion_stats.json` (`mosyn sample`): how the samples move against the test windows of their length, in
+//! model space and as a viewer sees their bodies, for both the means and the draws.
+
+use mosyn_eval::body::{BodyScale, BodyStats};
+use mosyn_train::MotionStats;
+
+/// Which frames of a model's Gaussians: their means or ancestral draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionKind {
+    /// The mean of every frame's Gaussian.
+    Means,
+    /// The frames drawn (for the VRNN and STORN, what they fed back).
+    Draws,
+}
+
+/// What `mosyn sample` writes (and, as `tail`, the same of the samples' last frames).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MotionRecord {
+    /// The frames written: the means, or the draws with `--noise`.
+    pub samples: MotionStats,
+    /// The means' (`None` in files from before both kinds were recorded, whose `samples` are the means).
+    #[serde(default)]
+    pub means: Option<MotionStats>,
+    /// The draws'.
+    #[serde(default)]
+    pub draws: Option<MotionStats>,
+    /// The reference windows' (`None` when there are none of that length).
+    pub reference: Option<MotionStats>,
+    /// Whether the frames written are the draws.
+    #[serde(default)]
+    pub noise: bool,
+    /// What a viewer sees (`None` for a layout without a head and feet).
+    #[serde(default)]
+    pub body: Option<BodyRecord>,
+    /// The same of every sample's last [`MotionRecord::frames`] frames (`--tail`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tail: Option<Box<MotionRecord>>,
+    /// Frames measured, in a `tail`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<usize>,
+    /// The carry limit the samples were drawn with (`None`: as learned).
+    #[serde(default)]
+    pub carry_limit: Option<f64>,
+}
+
+impl MotionRecord {
+    /// The statistics of one kind of frames.
+    pub fn of(&self, kind: MotionKind) -> Option<&MotionStats> {
+        match kind {
+            MotionKind::Means => self.means.as_ref().or(Some(&self.samples)),
+            MotionKind::Draws => self.draws.as_ref(),
+        }
+    }
+}
+
+/// The bodies of the samples and of the reference windows, from forward kinematics.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BodyRecord {
+    /// The floor, height and joint bends the statistics are measured against.
+    pub scale: BodyScale,
+    /// The data's vertical.
+    pub up: String,
+    /// The frames written.
+    pub samples: Option<BodyStats>,
+    /// The means'.
+    #[serde(default)]
+    pub means: Option<BodyStats>,
+    /// The draws'.
+    #[serde(default)]
+    pub draws: Option<BodyStats>,
+    /// The reference windows'.
+    pub reference: BodyStats,
+}
+
+impl BodyRecord {
+    /// The statistics of one kind of frames.
+    pub fn of(&self, kind: MotionKind) -> Option<&BodyStats> {
+        match kind {
+            MotionKind::Means => self.means.as_ref().or(self.samples.as_ref()),
+            MotionKind::Draws => self.draws.as_ref(),
+        }
+    }
+}
