@@ -82,17 +82,12 @@ impl ElboError {
         if let ElboError::Tensor(inner) = self {
             return Arc::try_unwrap(inner).unwrap_or_else(|a| candle_core::Error::Msg(a.to_string()));
         }
-        candle_core::Error::Io(std::io::Error::other(self))
+        carry_in_candle(self)
     }
 
     /// The `ElboError` inside a candle error, looking through context and backtrace wrappers.
     pub fn find(e: &candle_core::Error) -> Option<&ElboError> {
-        match e {
-            candle_core::Error::Io(io) => io.get_ref()?.downcast_ref::<ElboError>(),
-            candle_core::Error::WithBacktrace { inner, .. } => ElboError::find(inner),
-            candle_core::Error::Context { inner, .. } => ElboError::find(inner),
-            _ => None,
-        }
+        find_in_candle(e)
     }
 
     /// [`ElboError::Shape`] of `op`, as a candle error.
@@ -103,6 +98,25 @@ impl ElboError {
     /// [`ElboError::Dtype`] of `op`, as a candle error.
     pub fn dtype(op: impl Into<String>, got: impl std::fmt::Debug) -> candle_core::Error {
         ElboError::Dtype { op: op.into(), got: format!("{got:?}") }.into_candle()
+    }
+}
+
+/// `e` inside a `candle_core::Error` that displays as `e`'s one-line message and that [`find_in_candle`] gets
+/// back: candle's `Io` variant around `std::io::Error::other(e)`, the only candle variant that holds a
+/// downcastable error and shows its `Display`. How the contract's errors and the layers' travel through candle's
+/// ops.
+pub fn carry_in_candle<E: std::error::Error + Send + Sync + 'static>(e: E) -> candle_core::Error {
+    candle_core::Error::Io(std::io::Error::other(e))
+}
+
+/// The `E` that [`carry_in_candle`] put inside a candle error, looking through context and backtrace wrappers.
+pub fn find_in_candle<E: std::error::Error + 'static>(e: &candle_core::Error) -> Option<&E> {
+    match e {
+        candle_core::Error::Io(io) => io.get_ref()?.downcast_ref::<E>(),
+        candle_core::Error::WithBacktrace { inner, .. } | candle_core::Error::Context { inner, .. } => {
+            find_in_candle(inner)
+        }
+        _ => None,
     }
 }
 

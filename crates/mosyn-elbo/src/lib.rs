@@ -42,7 +42,7 @@ mod rng;
 mod terms;
 
 pub use batch::{BandBatch, BandedWindows};
-pub use error::ElboError;
+pub use error::{ElboError, carry_in_candle, find_in_candle};
 pub use model::{
     BandElbo, BandGaussians, ElboCtx, ModelConfig, active_units, check_config, check_non_negative, iwae_bound,
 };

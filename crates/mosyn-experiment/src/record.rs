@@ -143,6 +143,13 @@ mod tests {
         let old = r#"{"preset": "quick", "settings": {"steps": 600}, "runs": [{"id": "storn-k1-s2", "model": "storn", "bands": 1, "seed": 2}], "commands": []}"#;
         let r: ExperimentRecord = serde_json::from_str(old).unwrap();
         assert_eq!((r.settings.steps, r.settings.gen_long_frames, r.runs[0].seed), (600, 0, 2));
+        // The quick experiment's whole record (80526c1) writes back field for field.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/runs/experiment-80526c1.json");
+        let text = std::fs::read_to_string(path).unwrap();
+        let r: ExperimentRecord = serde_json::from_str(&text).unwrap();
+        assert_eq!((r.runs.len(), r.commands.len(), r.settings.steps), (18, 121, 1500));
+        let written: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(serde_json::to_value(&r).unwrap(), written);
         let bad = r#"{"runs": [{"id": "x", "model": "lstm", "bands": 1, "seed": 1}]}"#;
         assert!(serde_json::from_str::<ExperimentRecord>(bad).unwrap_err().to_string().contains("lstm"));
     }

@@ -4,7 +4,7 @@
 //! the KL), the bands in parallel at more than one thread ([`crate::per_band`]), and the forward pass's caches
 //! kept for the backward pass. The VRNN and STORN crates implement the kernel.
 
-use mosyn_elbo::ElboError;
+use crate::NnError;
 use std::any::Any;
 use std::sync::Mutex;
 
@@ -153,7 +153,7 @@ impl<K: BandElboKernel> CustomOp3 for ElboOp<K> {
                 storage_slice(s2, l2, Some(nx), op, "bands")?,
                 storage_slice(s3, l3, Some(ne), op, "noise")?,
             )),
-            _ => return Err(ElboError::dtype(op, candle_core::backend::BackendStorage::dtype(s1))),
+            _ => return Err(NnError::dtype(op, candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(2 * k)))
     }
@@ -169,7 +169,7 @@ impl<K: BandElboKernel> CustomOp3 for ElboOp<K> {
         let gp = match p.dtype() {
             DType::F32 => self.bwd_t::<f32>(p, x, eps, grad)?,
             DType::F64 => self.bwd_t::<f64>(p, x, eps, grad)?,
-            other => return Err(ElboError::dtype(K::NAME, other)),
+            other => return Err(NnError::dtype(K::NAME, other)),
         };
         Ok((Some(gp), None, None))
     }

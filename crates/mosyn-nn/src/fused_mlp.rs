@@ -2,7 +2,7 @@
 //! hand-written backward: the form of an ODE field evaluated hundreds of times per solve, where one graph node
 //! per evaluation instead of ten is most of the cost. Same results as [`super::BandMlp::forward`].
 
-use mosyn_elbo::ElboError;
+use crate::NnError;
 use std::any::Any;
 use std::sync::{Arc, Mutex};
 
@@ -31,7 +31,7 @@ impl FusedBandMlp {
     /// Packs `mlp`'s parameters; `linear` (`(K, in, in)`, treated as a constant) is added as `x A`. Build it once
     /// per solve: gradients reach the MLP's variables through the packing.
     pub fn new(mlp: &BandMlp, linear: Option<&Tensor>) -> Result<FusedBandMlp> {
-        let first = mlp.layers.first().ok_or_else(|| ElboError::shape("fused MLP", "no layers"))?;
+        let first = mlp.layers.first().ok_or_else(|| NnError::shape("fused MLP", "no layers"))?;
         let (k, d_in, _) = first.weight.dims3()?;
         let mut widths = vec![d_in];
         let mut parts = Vec::new();
@@ -43,7 +43,7 @@ impl FusedBandMlp {
         if let Some(a) = linear
             && (a.dims() != [k, d_in, d_in] || widths.last() != Some(&d_in))
         {
-            return Err(ElboError::shape(
+            return Err(NnError::shape(
                 "fused MLP",
                 format!("linear part {:?} for widths {widths:?}", a.dims()),
             ));
@@ -54,7 +54,7 @@ impl FusedBandMlp {
             Some(a) => Some(Arc::new(match packed.dtype() {
                 DType::F32 => f32::storage(values::<f32>(a)?),
                 DType::F64 => f64::storage(values::<f64>(a)?),
-                other => return Err(ElboError::dtype("fused MLP", other)),
+                other => return Err(NnError::dtype("fused MLP", other)),
             })),
         };
         Ok(FusedBandMlp { packed, linear, widths, k, act: mlp.act })
@@ -67,7 +67,7 @@ impl FusedBandMlp {
         let (k, d) = (dims.first().copied().unwrap_or(0), dims.last().copied().unwrap_or(0));
         if dims.len() < 3 || k != self.k || d != self.widths[0] {
             let message = format!("input {:?} for {} bands of width {}", x.dims(), self.k, self.widths[0]);
-            return Err(ElboError::shape("fused MLP", message));
+            return Err(NnError::shape("fused MLP", message));
         }
         let n = dims[1..dims.len() - 1].iter().product();
         let mut out_dims = dims.to_vec();
@@ -226,7 +226,7 @@ impl CustomOp2 for FusedOp {
                 storage_slice::<f64>(s1, l1, None, op, "input")?,
                 storage_slice(s2, l2, None, op, "parameters")?,
             )?,
-            _ => return Err(ElboError::dtype("fused MLP", candle_core::backend::BackendStorage::dtype(s1))),
+            _ => return Err(NnError::dtype("fused MLP", candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(self.out_dims.clone())))
     }
@@ -241,7 +241,7 @@ impl CustomOp2 for FusedOp {
         let (gx, gp) = match packed.dtype() {
             DType::F32 => self.run_bwd::<f32>(x, packed, grad_res)?,
             DType::F64 => self.run_bwd::<f64>(x, packed, grad_res)?,
-            other => return Err(ElboError::dtype("fused MLP", other)),
+            other => return Err(NnError::dtype("fused MLP", other)),
         };
         Ok((self.input_grad.then_some(gx), Some(gp)))
     }

@@ -6,8 +6,8 @@
 //!
 //! The data gets no gradient; the raw output and the carry get exact ones.
 
+use crate::NnError;
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::ElboError;
 
 use crate::gaussian_nll::{Carried, Head};
 use crate::real::Real;
@@ -32,7 +32,7 @@ pub fn gaussian_head_log_density_carry(
     {
         let message =
             format!("raw {:?}, data {:?}, carry {:?}, {n} rows a frame", raw.dims(), x.dims(), carry.dims());
-        return Err(ElboError::shape("gaussian carry head", message));
+        return Err(NnError::shape("gaussian carry head", message));
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     // Band-major `(K, 1, 2D)` as `(2K, 1, D)`: every band's `c`, then every band's `a` (what [`Carried`] reads).
@@ -92,7 +92,7 @@ impl CustomOp3 for CarryOp {
                     Some(self.carried(storage_slice::<f64>(s3, l3, Some(nd), OP, "carry")?, x)),
                 ))
             }
-            _ => return Err(ElboError::dtype(OP, candle_core::backend::BackendStorage::dtype(s1))),
+            _ => return Err(NnError::dtype(OP, candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(h.k)))
     }
@@ -121,7 +121,7 @@ impl CustomOp3 for CarryOp {
         let (gr, gc) = match raw.dtype() {
             DType::F32 => run::<f32>(*self, (raw, x, c, grad))?,
             DType::F64 => run::<f64>(*self, (raw, x, c, grad))?,
-            other => return Err(ElboError::dtype(OP, other)),
+            other => return Err(NnError::dtype(OP, other)),
         };
         Ok((Some(gr), None, Some(gc)))
     }

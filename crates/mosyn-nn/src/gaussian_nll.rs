@@ -6,8 +6,8 @@
 //!
 //! The data gets no gradient (it must not be tracked); the raw output gets the exact one.
 
+use crate::NnError;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
-use mosyn_elbo::ElboError;
 
 use crate::real::Real;
 
@@ -21,10 +21,7 @@ use mosyn_elbo::gaussian::LN_2PI;
 pub fn gaussian_head_log_density(raw: &Tensor, x: &Tensor, floor: f64) -> Result<Tensor> {
     let (k, m, w) = raw.dims3()?;
     if x.dims() != [k, m, w / 2] || w % 2 != 0 {
-        return Err(ElboError::shape(
-            "gaussian head",
-            format!("raw {:?} for data {:?}", raw.dims(), x.dims()),
-        ));
+        return Err(NnError::shape("gaussian head", format!("raw {:?} for data {:?}", raw.dims(), x.dims())));
     }
     let x = x.detach().to_dtype(raw.dtype())?.contiguous()?;
     raw.contiguous()?.apply_op2(&x, HeadOp(Head { k, m, d: w / 2, n: 1, floor }))
@@ -220,7 +217,7 @@ impl CustomOp2 for HeadOp {
                 storage_slice::<f64>(s2, l2, Some(n), op, "data")?,
                 None,
             )),
-            _ => return Err(ElboError::dtype(op, candle_core::backend::BackendStorage::dtype(s1))),
+            _ => return Err(NnError::dtype(op, candle_core::backend::BackendStorage::dtype(s1))),
         };
         Ok((out, Shape::from(h.k)))
     }
@@ -245,7 +242,7 @@ impl CustomOp2 for HeadOp {
         let g = match raw.dtype() {
             DType::F32 => run::<f32>(self.0, raw, x, grad)?,
             DType::F64 => run::<f64>(self.0, raw, x, grad)?,
-            other => return Err(ElboError::dtype("gaussian head", other)),
+            other => return Err(NnError::dtype("gaussian head", other)),
         };
         Ok((Some(g), None))
     }

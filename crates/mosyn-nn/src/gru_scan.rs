@@ -5,7 +5,7 @@
 //!
 //! Gradients flow to the hidden weights and to the input gates (and through those to whatever made them).
 
-use mosyn_elbo::ElboError;
+use crate::NnError;
 use std::any::Any;
 use std::sync::Mutex;
 
@@ -39,7 +39,7 @@ pub fn band_gru_scan_gates(hidden: &BandLinear, gi: &Tensor, reverse: bool) -> R
     let h = g / 3;
     if g % 3 != 0 || hidden.weight.dims() != [k, h, g] {
         let message = format!("input gates {:?} for hidden weights {:?}", gi.dims(), hidden.weight.dims());
-        return Err(ElboError::shape("band_gru_scan", message));
+        return Err(NnError::shape("band_gru_scan", message));
     }
     let dtype = hidden.weight.dtype();
     let packed = Tensor::cat(&[hidden.weight.flatten_all()?, hidden.bias.flatten_all()?], 0)?;
@@ -332,10 +332,7 @@ impl CustomOp2 for ScanOp {
                 storage_slice::<f64>(s2, l2, Some(ng), OP, "gates")?,
             ),
             _ => {
-                return Err(ElboError::dtype(
-                    "band-gru-scan",
-                    candle_core::backend::BackendStorage::dtype(s1),
-                ));
+                return Err(NnError::dtype("band-gru-scan", candle_core::backend::BackendStorage::dtype(s1)));
             }
         };
         Ok((out, Shape::from((dm.k, dm.t, dm.b, dm.h))))
@@ -351,7 +348,7 @@ impl CustomOp2 for ScanOp {
         let (gp, gg) = match params.dtype() {
             DType::F32 => self.run_bwd::<f32>(params, gates, grad)?,
             DType::F64 => self.run_bwd::<f64>(params, gates, grad)?,
-            other => return Err(ElboError::dtype("band-gru-scan", other)),
+            other => return Err(NnError::dtype("band-gru-scan", other)),
         };
         Ok((Some(gp), Some(gg)))
     }

@@ -33,6 +33,7 @@
 
 mod activation;
 mod band_elbo_op;
+mod error;
 mod fast_math;
 mod fused_mlp;
 mod gaussian_carry;
@@ -51,6 +52,7 @@ pub mod recurrent;
 mod storage;
 
 pub use activation::{Activation, fast_tanh};
+pub use error::NnError;
 pub use fused_mlp::FusedBandMlp;
 pub use gaussian_carry::gaussian_head_log_density_carry;
 pub use gaussian_nll::gaussian_head_log_density;

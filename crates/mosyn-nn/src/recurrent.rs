@@ -2,8 +2,8 @@
 //! per-band map is one batched matmul, then time, then sequences), Gaussian heads, and the band and sequence
 //! ELBO terms from per-frame Gaussians.
 
+use crate::NnError;
 use candle_core::{DType, Result, Tensor};
-use mosyn_elbo::ElboError;
 
 use crate::{gaussian_head_log_density, gaussian_head_log_density_carry};
 use mosyn_elbo::BandBatch;
@@ -218,7 +218,7 @@ pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -
     }
     let (k, t, n, d) = xs.dims4()?;
     if scales.len() != k {
-        return Err(ElboError::shape("noisy frames", format!("{} noise scales for {k} bands", scales.len())));
+        return Err(NnError::shape("noisy frames", format!("{} noise scales for {k} bands", scales.len())));
     }
     let xs = xs.detach().contiguous()?;
     let flat = xs.flatten_all()?;
@@ -233,7 +233,7 @@ pub fn data_and_noisy_frames(xs: &Tensor, scales: &[f64], rng: &mut SeededRng) -
             (k, 2 * t, n, d),
             xs.device(),
         )?,
-        other => return Err(ElboError::dtype("noisy frames", other)),
+        other => return Err(NnError::dtype("noisy frames", other)),
     };
     Ok(out)
 }

@@ -1,8 +1,8 @@
 //! Candle storage seen as slices and ndarray matrices: a custom op's input as contiguous values, row-major
 //! views and transposed copies.
 
+use crate::NnError;
 use candle_core::{CpuStorage, Layout, Result, Tensor};
-use mosyn_elbo::ElboError;
 use ndarray::ArrayView2;
 
 use crate::real::Real;
@@ -34,14 +34,11 @@ pub fn storage_slice<'a, T: Real>(
     what: &str,
 ) -> Result<&'a [T]> {
     let Some(v) = T::slice(s) else {
-        return Err(ElboError::dtype(
-            format!("{op}: {what}"),
-            candle_core::backend::BackendStorage::dtype(s),
-        ));
+        return Err(NnError::dtype(format!("{op}: {what}"), candle_core::backend::BackendStorage::dtype(s)));
     };
     match l.contiguous_offsets() {
         Some((a, b)) if len.is_none_or(|n| b - a == n) => Ok(&v[a..b]),
-        _ => Err(ElboError::shape(op, format!("{what} not contiguous or of the wrong size"))),
+        _ => Err(NnError::shape(op, format!("{what} not contiguous or of the wrong size"))),
     }
 }
 

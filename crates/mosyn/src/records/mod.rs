@@ -31,11 +31,11 @@ pub fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>> {
 mod tests {
     use super::*;
 
-    /// The records of a run written before these types existed (`fixtures/runs/records-3885896`, a quick
+    /// The records of a run written before these types existed (`fixtures/runs/records-80526c1`, a quick
     /// experiment's VRNN k=3) read back, and write back field for field (a tail now also names its carry limit).
     #[test]
     fn records_written_before_keep_loading() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs/records-3885896");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs/records-80526c1");
         fn back<T: serde::de::DeserializeOwned + serde::Serialize>(path: &Path) -> (T, serde_json::Value) {
             let r: T = read(path).unwrap_or_else(|e| panic!("{e:#}")).expect("there");
             let json = serde_json::to_value(&r).unwrap();
@@ -45,7 +45,10 @@ mod tests {
             serde_json::from_str(&std::fs::read_to_string(dir.join(f)).unwrap()).unwrap()
         };
         let (eval, json) = back::<EvalRecord>(&dir.join("eval.json"));
-        assert_eq!((eval.model, eval.bands, eval.test.latent_units), (mosyn_experiment::ModelKind::Vrnn, 3, Some(8)));
+        assert_eq!(
+            (eval.model, eval.bands, eval.test.latent_units),
+            (mosyn_experiment::ModelKind::Vrnn, 3, Some(8))
+        );
         assert_eq!(json, written("eval.json"));
         let (bench, json) = back::<BenchmarkRecord>(&dir.join("benchmark.json"));
         assert_eq!(json, written("benchmark.json"));
@@ -57,7 +60,10 @@ mod tests {
         let (motion, mut json) = back::<MotionRecord>(&dir.join("motion_stats.json"));
         let tail = motion.tail.as_ref().expect("a tail");
         assert_eq!((tail.frames, motion.carry_limit), (Some(128), Some(0.985)));
-        assert!(motion.of(MotionKind::Draws).is_some() && motion.body.as_ref().unwrap().of(MotionKind::Means).is_some());
+        assert!(
+            motion.of(MotionKind::Draws).is_some()
+                && motion.body.as_ref().unwrap().of(MotionKind::Means).is_some()
+        );
         json["tail"].as_object_mut().unwrap().remove("carry_limit");
         assert_eq!(json, written("motion_stats.json"));
         let (p, json) = back::<PredictionRecord>(&dir.join("prediction.json"));
