@@ -16,6 +16,7 @@ use crate::{cargo, root};
 /// What a preset fixes.
 #[derive(Debug, Clone, Copy)]
 pub struct Preset {
+    /// The preset's name (`--preset`, the default output folder, `experiment.json`).
     name: &'static str,
     /// Training steps per run.
     steps: usize,
@@ -130,10 +131,35 @@ pub const PRESETS: [Preset; 4] = [
     },
 ];
 
+/// The experiment presets by name (`--preset`); [`PRESETS`] holds what each sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PresetName {
+    /// CI's: about a minute.
+    Smoke,
+    /// README's main command: about 14 minutes on 2 cores.
+    Quick,
+    /// Under an hour on 2 cores.
+    Standard,
+    /// The paper-sized models: hours.
+    Full,
+}
+
+impl PresetName {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PresetName::Smoke => "smoke",
+            PresetName::Quick => "quick",
+            PresetName::Standard => "standard",
+            PresetName::Full => "full",
+        }
+    }
+}
+
 /// The command line's choices.
 #[derive(Debug, Clone)]
 pub struct Options {
-    pub preset: String,
+    pub preset: PresetName,
     pub data: Option<PathBuf>,
     pub models: Vec<ModelKind>,
     pub bands: Vec<usize>,
@@ -357,8 +383,8 @@ struct Grid {
 fn grid(o: &Options) -> Result<Grid, String> {
     let p = *PRESETS
         .iter()
-        .find(|p| p.name == o.preset)
-        .ok_or_else(|| format!("unknown preset '{}': expected smoke, quick, standard or full", o.preset))?;
+        .find(|p| p.name == o.preset.name())
+        .ok_or_else(|| format!("no preset '{}'", o.preset.name()))?;
     if o.bands.is_empty() || o.bands.contains(&0) {
         return Err("--bands needs band counts of at least 1".into());
     }

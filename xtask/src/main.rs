@@ -60,8 +60,8 @@ enum Task {
     Experiment {
         /// smoke (CI, about a minute), quick (README's main command, about 14 minutes on 2 cores), standard (under
         /// an hour), full (the paper-sized models, hours).
-        #[arg(long, default_value = "quick", value_parser = ["smoke", "quick", "standard", "full"])]
-        preset: String,
+        #[arg(long, value_enum, default_value_t = experiment::PresetName::Quick)]
+        preset: experiment::PresetName,
         /// Data folder in the CMU layout (default: the embedded set).
         #[arg(long)]
         data: Option<PathBuf>,
@@ -85,8 +85,8 @@ enum Task {
         out: Option<PathBuf>,
         /// Where the runs go: local (this machine, --jobs at a time) or slurm (one job array, submitted with
         /// sbatch; docs/cluster.md).
-        #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
-        launcher: String,
+        #[arg(long, value_enum, default_value_t = Launcher::Local)]
+        launcher: Launcher,
         /// The cluster's choices (with --launcher slurm).
         #[command(flatten)]
         slurm: slurm::SlurmOptions,
@@ -95,6 +95,15 @@ enum Task {
         #[arg(long, value_name = "DIR", conflicts_with_all = ["preset", "out", "launcher"])]
         report: Option<PathBuf>,
     },
+}
+
+/// Where the runs of an experiment go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Launcher {
+    /// This machine, `--jobs` at a time.
+    Local,
+    /// One Slurm job array, submitted with sbatch.
+    Slurm,
 }
 
 /// `s` as a JSON string literal.
@@ -166,7 +175,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
     eprintln!("==> experiment: cargo xtask experiment --preset smoke");
     let t = Instant::now();
     experiment::experiment(&experiment::Options {
-        preset: "smoke".into(),
+        preset: experiment::PresetName::Smoke,
         data: None,
         models: ModelKind::ALL.to_vec(),
         bands: vec![1, 3],
@@ -208,7 +217,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         out,
         jobs,
         steps,
-        slurm: (launcher == "slurm").then_some(slurm),
+        slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),
     })
 }

@@ -9,7 +9,6 @@
 
 use std::io::BufWriter;
 use std::path::Path;
-use std::str::FromStr;
 
 use anyhow::{Context, Result, bail};
 use mosyn_data::{Heading, Reference, Take, Vertical};
@@ -19,8 +18,8 @@ use rayon::prelude::*;
 
 use crate::plot::ensure_font;
 
-/// A camera direction, orthographic, along the data's horizontal axes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A camera direction, orthographic, along the data's horizontal axes (`--views front,side`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum View {
     /// Looking along the second horizontal axis (for Y-up data: from +Z, x to the right).
     Front,
@@ -28,37 +27,14 @@ pub enum View {
     Side,
 }
 
-impl FromStr for View {
-    type Err = String;
-    fn from_str(s: &str) -> Result<View, String> {
-        match s {
-            "front" => Ok(View::Front),
-            "side" => Ok(View::Side),
-            _ => Err(format!("unknown view '{s}': expected front or side")),
-        }
-    }
-}
-
 impl View {
-    fn name(self) -> &'static str {
+    /// The view's name on the command line and in captions.
+    pub fn name(self) -> &'static str {
         match self {
             View::Front => "front",
             View::Side => "side",
         }
     }
-}
-
-/// Views from a comma-separated list (`front,side`), each at most once.
-pub fn parse_views(s: &str) -> Result<Vec<View>, String> {
-    let mut out = Vec::new();
-    for part in s.split(',').map(str::trim) {
-        let v: View = part.parse()?;
-        if out.contains(&v) {
-            return Err(format!("view '{part}' is named twice"));
-        }
-        out.push(v);
-    }
-    Ok(out)
 }
 
 /// One body in the animation: a row of the figure.

@@ -162,7 +162,10 @@ fn bad_input_gets_one_line_and_no_gif() {
     let bad_bvh = d.join("bad.bvh");
     std::fs::write(&bad_bvh, "HIERARCHY\nROOT Hips\n{\n").unwrap();
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (vec![s(&walking()).into(), "--views".into(), "front,top".into()], "unknown view 'top'"),
+        (
+            vec![s(&walking()).into(), "--views".into(), "front,top".into()],
+            "invalid value 'top' for '--views",
+        ),
         (vec![s(&walking()).into(), "--views".into(), "side,side".into()], "named twice"),
         (vec![s(&bad_bvh).into()], "bad.bvh"),
         (vec![s(&d.join("missing.bvh")).into()], "missing.bvh"),

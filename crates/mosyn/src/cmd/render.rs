@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use mosyn_data::{Heading, Layout, Reference, Take, read_csv, read_matrix};
 use ndarray::{Array2, s};
 
-use crate::animate::{Actor, animate, parse_views};
+use crate::animate::{Actor, View, animate};
 use crate::run::RunConfig;
 
 /// Arguments of `render`.
@@ -23,9 +23,9 @@ pub struct Args {
     /// take); the same kinds of file as INPUT.
     #[arg(long)]
     pub compare: Option<PathBuf>,
-    /// Camera views, comma-separated: front, side.
-    #[arg(long, default_value = "front,side")]
-    pub views: String,
+    /// Camera views, comma-separated, each at most once.
+    #[arg(long, value_delimiter = ',', default_value = "front,side")]
+    pub views: Vec<View>,
     /// Frames per second of the takes (default: each file's own; a GIF shows at most 50 frames per second, so
     /// faster takes play every n-th frame in real time).
     #[arg(long)]
@@ -170,7 +170,10 @@ pub fn check_gif_out(out: &Path) -> Result<()> {
 /// Runs the render.
 pub fn run(a: &Args) -> Result<()> {
     check_gif_out(&a.out)?;
-    let views = parse_views(&a.views).map_err(|e| anyhow::anyhow!("--views: {e}"))?;
+    let views = &a.views;
+    if let Some(v) = views.iter().enumerate().find_map(|(i, v)| views[..i].contains(v).then_some(v)) {
+        anyhow::bail!("--views: view '{}' is named twice", v.name());
+    }
     if let Some(f) = a.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
         bail!("--fps must be a positive number of frames per second, got {f}");
     }
@@ -187,7 +190,7 @@ pub fn run(a: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| files.iter().map(|f| file_label(f)).collect::<Vec<_>>().join(" | "));
     let t = std::time::Instant::now();
-    let anim = animate(&a.out, &title, &actors, &views, a.fps)?;
+    let anim = animate(&a.out, &title, &actors, views, a.fps)?;
     crate::emit(&format!(
         "{}: {} frames at {} frames/s, {}x{} pixels, rendered in {:.2} s\n",
         a.out.display(),
