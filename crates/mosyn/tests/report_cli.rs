@@ -1,0 +1,75 @@
+//! `mosyn report` on an experiment folder built from records written by an earlier revision
+//! (`fixtures/runs/records-80526c1`, `vrnn-80526c1.json`): it reads them as the typed records and writes
+//! `results.json` and `report.md`; a record that is not one, or a model it does not know, gets one line naming
+//! its file, and nothing of the report is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mosyn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mosyn")).args(args).output().unwrap()
+}
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs")
+}
+
+/// An experiment of one run (the quick experiment's `vrnn-k3-s1` at 80526c1), in a fresh folder.
+fn experiment(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mosyn-report-cli-{}", std::process::id())).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = dir.join("runs/vrnn-k3-s1");
+    let records = fixtures().join("records-80526c1");
+    for sub in ["samples", "samples_long"] {
+        std::fs::create_dir_all(run.join(sub)).unwrap();
+        std::fs::copy(records.join("motion_stats.json"), run.join(sub).join("motion_stats.json")).unwrap();
+    }
+    for f in ["eval.json", "benchmark.json", "summary.json"] {
+        std::fs::copy(records.join(f), run.join(f)).unwrap();
+    }
+    std::fs::copy(fixtures().join("vrnn-80526c1.json"), run.join("config.json")).unwrap();
+    let exp = r#"{"preset": "quick", "git_revision": "80526c1", "jobs": 1, "wall_seconds": 60.0,
+        "settings": {"steps": 1500, "iwae": 16, "gen_n": 128, "gen_frames": 128, "gen_long_frames": 512, "gen_tail_frames": 128},
+        "runs": [{"id": "vrnn-k3-s1", "model": "vrnn", "bands": 3, "seed": 1}],
+        "commands": [{"run": "vrnn-k3-s1", "step": "train", "command": "mosyn train ...", "seconds": 50.0, "ok": true}]}"#;
+    std::fs::write(dir.join("experiment.json"), exp).unwrap();
+    dir
+}
+
+fn one_line_naming(out: &Output, file: &str) {
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains(file), "{err}");
+}
+
+#[test]
+fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
+    let dir = experiment("good");
+    let out = mosyn(&["report", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let row = &results["rows"][0];
+    assert_eq!((row["model"].as_str(), row["bands"].as_u64()), (Some("vrnn"), Some(3)));
+    assert!(row["prediction"]["mean"]["average"].as_array().is_some_and(|a| a.len() == 25));
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("| vrnn k=3 |") && md.contains("### Mean of 50 continuations"), "{md}");
+    assert!(md.contains("| vrnn k=3 | 128 | 27.78 / 17.51 |"), "the body table reads the draws: {md}");
+
+    // A truncated eval.json: one line naming it, and no report.
+    let bad = experiment("bad-eval");
+    let eval = bad.join("runs/vrnn-k3-s1/eval.json");
+    let text = std::fs::read_to_string(&eval).unwrap();
+    std::fs::write(&eval, &text[..text.len() / 2]).unwrap();
+    one_line_naming(&mosyn(&["report", bad.to_str().unwrap()]), "eval.json");
+    assert!(!bad.join("report.md").exists() && !bad.join("results.json").exists());
+
+    // A model the record does not know.
+    let bad = experiment("bad-model");
+    let path = bad.join("experiment.json");
+    let text = std::fs::read_to_string(&path).unwrap().replace(r#""model": "vrnn""#, r#""model": "lstm""#);
+    std::fs::write(&path, text).unwrap();
+    one_line_naming(&mosyn(&["report", bad.to_str().unwrap()]), "experiment.json");
+    assert!(!bad.join("report.md").exists());
+}
