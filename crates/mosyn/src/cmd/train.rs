@@ -99,7 +99,8 @@ pub struct Args {
     /// Seed of weights, batches and noise.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Model size preset: small, paper, seed (latent-ode); small, dvae, large (vrnn, storn).
+    /// Model size preset: small, paper, seed (latent-ode); small, dvae, large (vrnn, storn). With --config, the
+    /// fields its model_config names are laid over the preset's.
     #[arg(long, value_enum)]
     pub preset: Option<Preset>,
     /// A JSON run configuration (any of the fields of config.json); flags override it.
@@ -126,13 +127,28 @@ fn typed(f: RunConfigFile, source: &Path) -> Result<RunConfig> {
     RunConfig::try_from(f).map_err(|e| anyhow::anyhow!("{}: {e}", source.display()))
 }
 
-/// The run configuration from defaults, preset, config file and flags (in that order of precedence).
+/// The run configuration from defaults, preset, config file and flags (in that order of precedence). With
+/// `--preset`, the fields the file's `model_config` names are laid over the preset's (a file that names only
+/// `input_noise` gets every other setting from the preset, not the serde defaults that old runs read as).
 fn build_config(a: &Args) -> Result<RunConfig> {
-    let mut c = match &a.config {
-        Some(p) => typed(read_config_file(p)?, p)?,
-        None => RunConfig::default(),
+    let Some(p) = &a.config else {
+        let mut c = RunConfig::default();
+        apply_flags(&mut c, a)?;
+        return Ok(c);
     };
+    let file = read_config_file(p)?;
+    let named = file.model_config.as_object().cloned().unwrap_or_default();
+    let mut c = typed(file, p)?;
+    let file_model = c.model();
     apply_flags(&mut c, a)?;
+    if a.preset.is_some() && c.model() == file_model && !named.is_empty() {
+        let mut merged = c.model_config.to_json();
+        if let Some(m) = merged.as_object_mut() {
+            m.extend(named);
+        }
+        c.model_config = ModelConfig::from_json(c.model(), merged)
+            .with_context(|| format!("{}: model_config over the preset", p.display()))?;
+    }
     Ok(c)
 }
 
@@ -384,4 +400,38 @@ pub fn run(a: &Args) -> Result<()> {
         c
     };
     with_model!(c.model(), M => train::<M>(a, c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosyn_vrnn::VrnnConfig;
+
+    /// `--preset` with a `--config` whose model_config names one field: that field from the file, every other
+    /// from the preset; without `--preset` the file reads as written (what it leaves out at the serde defaults
+    /// that runs made before a field read as); another `--model` takes the preset alone.
+    #[test]
+    fn a_preset_fills_what_the_config_file_leaves_out() {
+        let dir = std::env::temp_dir().join(format!("mosyn-train-preset-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("c.json");
+        std::fs::write(&file, r#"{"model": "vrnn", "model_config": {"input_noise": 0.0}}"#).unwrap();
+        let args = |preset, model| Args {
+            config: Some(file.clone()),
+            preset,
+            model,
+            out: dir.join("run"),
+            ..Args::default()
+        };
+        for (preset, base) in [(Preset::Small, VrnnConfig::default()), (Preset::Dvae, VrnnConfig::dvae())] {
+            let c = build_config(&args(Some(preset), None)).unwrap();
+            assert_eq!(c.model_config, ModelConfig::Vrnn(VrnnConfig { input_noise: 0.0, ..base }), "{preset:?}");
+        }
+        let c = build_config(&args(None, None)).unwrap();
+        let ModelConfig::Vrnn(v) = c.model_config else { panic!("a vrnn file gives a vrnn") };
+        assert!(v.input_noise == 0.0 && !v.residual && !v.carry, "read as written: {v:?}");
+        let c = build_config(&args(Some(Preset::Small), Some(ModelKind::Storn))).unwrap();
+        assert_eq!(c.model_config, ModelConfig::preset(ModelKind::Storn, Preset::Small).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
