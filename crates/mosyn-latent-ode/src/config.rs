@@ -94,6 +94,13 @@ pub struct LatentOdeConfig {
     /// before the field read 1, as they were trained.
     #[serde(default = "whole_window")]
     pub observed_fraction: f64,
+    /// The posterior is of the state at the last frame the encoder reads, not at the first: the GRU reads the
+    /// bands forwards in time, and the path is solved backwards from that frame to reconstruct what was seen
+    /// and forwards to continue it. A prediction then starts from a state encoded where the context ends,
+    /// instead of one integrated through the whole context. Unconditional samples start from a prior draw at
+    /// frame 0, as before. Configurations written before the field read `false`, as they were trained.
+    #[serde(default)]
+    pub latent_at_end: bool,
 }
 
 fn whole_window() -> f64 {
@@ -131,6 +138,7 @@ impl Default for LatentOdeConfig {
             adjoint: false,
             anchored_prediction: true,
             observed_fraction: 0.6,
+            latent_at_end: true,
         }
     }
 }

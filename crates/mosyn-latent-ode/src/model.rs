@@ -159,11 +159,16 @@ impl LatentOde {
         }
     }
 
-    /// `q(z0^j)` for every band: `(mu, logvar)`, each `(K, B, L)`. The GRU reads each band backwards in time.
+    /// `q(z^j)` for every band: `(mu, logvar)`, each `(K, B, L)`, of the state at the frame
+    /// [`Self::anchor`] names. The GRU reads each band backwards in time (towards the first frame), or with
+    /// `latent_at_end` forwards (towards the last).
     pub fn encode(&self, bands: &Tensor) -> Result<(Tensor, Tensor)> {
         let x = bands.permute((1, 2, 0, 3))?.contiguous()?; // (K, T, B, D)
-        // The fused scan (one op, hand-written backward); entry 0 is the state after reading x_0 last.
-        let h = band_gru_scan(&self.encoder, &x, true)?.narrow(1, 0, 1)?.squeeze(1)?;
+        // The fused scan (one op, hand-written backward); entry t is the state after reading x_t.
+        let at_end = self.cfg.latent_at_end;
+        let states = band_gru_scan(&self.encoder, &x, !at_end)?;
+        let last = if at_end { states.dim(1)? - 1 } else { 0 };
+        let h = states.narrow(1, last, 1)?.squeeze(1)?;
         let post = self.posterior.forward(&h)?;
         let l = self.cfg.latent;
         Ok((post.narrow(2, 0, l)?, post.narrow(2, l, l)?))
@@ -173,13 +178,23 @@ impl LatentOde {
     /// sequences): `(N, K, frames, D)` Gaussians. With `z0` drawn from the prior this is [`BandElbo::generate`]; other
     /// `z0` (interpolations, encodings) decode the same way.
     pub fn generate_from(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<BandGaussians> {
-        self.decode(&self.solve(z0, frames, fps)?)
+        self.decode(&self.solve(z0, 0, frames, fps)?)
     }
 
-    /// The reconstruction of each window from its posterior mean `z0`: `(B, K, T, D)` Gaussians.
+    /// The reconstruction of each window from its posterior mean: `(B, K, T, D)` Gaussians.
     pub fn reconstruct(&self, batch: &BandBatch) -> Result<BandGaussians> {
         let (mu, _) = self.encode(&batch.bands)?;
-        self.decode(&self.solve(&mu, batch.frames(), batch.fps)?)
+        self.decode(&self.solve(&mu, self.anchor(batch.frames()), batch.frames(), batch.fps)?)
+    }
+
+    /// The frame whose state the encoder gives after reading `seen` frames: the first, or with
+    /// `latent_at_end` the last.
+    pub fn anchor(&self, seen: usize) -> usize {
+        if self.cfg.latent_at_end {
+            seen.saturating_sub(1)
+        } else {
+            0
+        }
     }
 
     /// `z0 = mu + exp(logvar / 2) eps`, `s` draws per window (window-major), `(K, B s, L)`.
@@ -191,21 +206,36 @@ impl LatentOde {
         Ok((z0, eps))
     }
 
-    /// The latent path at `frames` frames of `fps`: `(T, K, N, L)`.
-    fn solve(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<Tensor> {
-        let ts: Vec<f64> = (0..frames).map(|i| i as f64 / fps * self.cfg.time_scale).collect();
+    /// The latent path at `frames` frames of `fps` through the state `z` at frame `anchor`: `(T, K, N, L)`,
+    /// solved backwards from `anchor` to frame 0 and forwards from it to the last frame.
+    fn solve(&self, z: &Tensor, anchor: usize, frames: usize, fps: f64) -> Result<Tensor> {
+        let time = |i: usize| i as f64 / fps * self.cfg.time_scale;
+        let ahead = self.solve_times(z, &(anchor..frames).map(time).collect::<Vec<_>>())?;
+        if anchor == 0 {
+            return Ok(ahead);
+        }
+        let nfe = self.nfe.get();
+        let behind = self.solve_times(z, &(0..=anchor).rev().map(time).collect::<Vec<_>>())?; // anchor .. 0
+        self.nfe.set(self.nfe.get() + nfe);
+        let order: Vec<u32> = (1..=anchor as u32).rev().collect(); // frames 0 .. anchor - 1
+        let order = Tensor::from_vec(order, anchor, z.device())?;
+        Tensor::cat(&[behind.index_select(&order, 0)?, ahead], 0)
+    }
+
+    /// The latent states at the times `ts` (increasing or decreasing) from `z` at `ts[0]`: `(ts.len(), K, N, L)`.
+    fn solve_times(&self, z0: &Tensor, ts: &[f64]) -> Result<Tensor> {
         let opts = self.solve_options();
         if self.cfg.adjoint {
-            let sol = odeint_adjoint(self.dynamics.clone(), z0, &ts, &opts, &AdjointOptions::default())?;
+            let sol = odeint_adjoint(self.dynamics.clone(), z0, ts, &opts, &AdjointOptions::default())?;
             self.nfe.set(sol.stats.nfe);
             return Ok(sol.ys);
         }
         let sol = if let Learned::Free { mlp, norm_preserving } = &self.dynamics.learned {
             // The free field as one op per evaluation (parameters packed once per solve).
             let fused = FusedBandMlp::new(mlp, self.dynamics.rotation.as_ref())?;
-            odeint(&FusedDynamics(fused, *norm_preserving), z0, &ts, &opts)?
+            odeint(&FusedDynamics(fused, *norm_preserving), z0, ts, &opts)?
         } else {
-            odeint(self.dynamics.as_ref(), z0, &ts, &opts)?
+            odeint(self.dynamics.as_ref(), z0, ts, &opts)?
         };
         self.nfe.set(sol.stats.nfe);
         Ok(sol.ys)
@@ -244,7 +274,7 @@ impl LatentOde {
         };
         let (mu, logvar) = self.encode(&batch.bands.narrow(2, 0, seen)?)?;
         let (z0, _) = self.sample(&mu, &logvar, s, ctx)?;
-        let g = self.decode(&self.solve(&z0, batch.frames(), batch.fps)?)?;
+        let g = self.decode(&self.solve(&z0, self.anchor(seen), batch.frames(), batch.fps)?)?;
         Ok((g, mu, logvar, z0))
     }
 
@@ -335,7 +365,8 @@ impl BandElbo for LatentOde {
     fn log_weights(&self, batch: &BandBatch, samples: usize, ctx: &mut ElboCtx) -> Result<Tensor> {
         let (mu, logvar) = self.encode(&batch.bands)?;
         let (z0, eps) = self.sample(&mu, &logvar, samples, ctx)?;
-        let g = self.decode(&self.solve(&z0, batch.frames(), batch.fps)?)?;
+        let t = batch.frames();
+        let g = self.decode(&self.solve(&z0, self.anchor(t), t, batch.fps)?)?;
         let (m, v) = g.combined()?;
         let x = repeat_each(&batch.x, 0, samples)?;
         let log_px = log_density(&x, &m, &v)?.sum((1, 2))?; // (N)
@@ -364,7 +395,7 @@ impl BandElbo for LatentOde {
         let (mu, logvar) = self.encode(&context.bands)?;
         let (z0, _) = self.sample(&mu, &logvar, samples, ctx)?;
         let c = context.frames();
-        let g = self.decode(&self.solve(&z0, c + horizon, context.fps)?)?;
+        let g = self.decode(&self.solve(&z0, self.anchor(c), c + horizon, context.fps)?)?;
         let mut mean = g.mean.narrow(2, c, horizon)?;
         if self.cfg.anchored_prediction && c > 0 {
             // (B s, K, 1, D): the last observed band values against the path's decoding of that frame.
@@ -423,7 +454,7 @@ mod tests {
             let mut ctx = ElboCtx::eval(9);
             let (mu, logvar) = model.encode(&batch.bands)?;
             let (z0, _) = model.sample(&mu, &logvar, s, &mut ctx)?;
-            let path = model.generate_from(&z0, c + h, fps)?.mean; // (B s, K, c + h, D)
+            let path = model.decode(&model.solve(&z0, model.anchor(c), c + h, fps)?)?.mean; // (B s, K, c + h, D)
             let mut want = path.narrow(2, c, h)?;
             if anchored {
                 let seen = repeat_each(&batch.bands.narrow(2, c - 1, 1)?, 0, s)?;
@@ -432,6 +463,30 @@ mod tests {
             let diff = (pred - want)?.abs()?.max_all()?.to_scalar::<f64>()?;
             assert!(diff < 1e-12, "anchored {anchored}: {diff}");
         }
+        Ok(())
+    }
+
+    /// A path through the state at a later frame passes through it there, and its earlier frames are where the
+    /// flow from its first frame goes: solving forwards from frame 0 comes back to the state (to RK4's error).
+    #[test]
+    fn a_path_solved_backwards_and_forwards_passes_through_its_anchor() -> Result<()> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(2);
+        // RK4 at 20 steps a frame: at one step a frame its error at 4 Hz is a few percent of the move.
+        let cfg =
+            LatentOdeConfig { latent_at_end: true, latent: 4, step: 1.0 / 600.0, ..LatentOdeConfig::default() };
+        let model = LatentOde::new(&cfg, &spec, 3, ParamStore::new(5).var_builder(DType::F64, &dev))?;
+        let z = ElboCtx::eval(2).rng.normal_tensor((2, 3, 4), DType::F64, &dev)?; // (K, N, L)
+        let (anchor, frames, fps) = (5, 9, 30.0);
+        assert_eq!(model.anchor(6), anchor);
+        let path = model.solve(&z, anchor, frames, fps)?; // (T, K, N, L)
+        assert_eq!(path.dims(), [frames, 2, 3, 4]);
+        let gap = |a: &Tensor, b: &Tensor| -> Result<f64> { (a - b)?.abs()?.max_all()?.to_scalar::<f64>() };
+        assert_eq!(gap(&path.get(anchor)?, &z)?, 0.0);
+        let again = model.solve(&path.get(0)?, 0, frames, fps)?;
+        let moved = gap(&path.get(0)?, &z)?;
+        let err = gap(&again, &path)?;
+        assert!(moved > 1e-3 && err < 1e-6 * moved, "moved {moved}, forwards again {err}");
         Ok(())
     }
 
@@ -534,7 +589,7 @@ mod tests {
         assert!(cfg.hamiltonian && !cfg.norm_preserving);
         let model = LatentOde::new(&cfg, &spec, 5, ParamStore::new(4).var_builder(DType::F64, &dev))?;
         let z0 = ElboCtx::eval(3).rng.normal_tensor((2, 3, cfg.latent), DType::F64, &dev)?;
-        let zs = model.solve(&z0, 60, 30.0)?; // (T, K, N, L)
+        let zs = model.solve(&z0, 0, 60, 30.0)?; // (T, K, N, L)
         let energy = |t: usize| -> Result<Tensor> {
             Ok(model.dynamics.energy(&zs.get(t)?)?.expect("a Hamiltonian field has an energy"))
         };
@@ -569,7 +624,7 @@ mod tests {
             };
             let model = LatentOde::new(&cfg, &spec, 5, ParamStore::new(4).var_builder(DType::F64, &dev))?;
             let z0 = ElboCtx::eval(3).rng.normal_tensor((2, 3, cfg.latent), DType::F64, &dev)?;
-            let zs = model.solve(&z0, 60, 30.0)?; // (T, K, N, L)
+            let zs = model.solve(&z0, 0, 60, 30.0)?; // (T, K, N, L)
             let norms = zs.sqr()?.sum(3)?.sqrt()?; // (T, K, N)
             let first = norms.get(0)?.unsqueeze(0)?;
             let rel =
