@@ -176,7 +176,8 @@ impl LatentOde {
 
     /// The motion that starts from the latents `z0` (`(K, N, L)`: every band's initial latent for `N`
     /// sequences): `(N, K, frames, D)` Gaussians. With `z0` drawn from the prior this is [`BandElbo::generate`]; other
-    /// `z0` (interpolations, encodings) decode the same way.
+    /// `z0` (interpolations) decode the same way. An encoding is of the state at the frame [`Self::anchor`] names,
+    /// which [`Self::reconstruct`] decodes.
     pub fn generate_from(&self, z0: &Tensor, frames: usize, fps: f64) -> Result<BandGaussians> {
         self.decode(&self.solve(z0, 0, frames, fps)?)
     }
@@ -190,11 +191,7 @@ impl LatentOde {
     /// The frame whose state the encoder gives after reading `seen` frames: the first, or with
     /// `latent_at_end` the last.
     pub fn anchor(&self, seen: usize) -> usize {
-        if self.cfg.latent_at_end {
-            seen.saturating_sub(1)
-        } else {
-            0
-        }
+        if self.cfg.latent_at_end { seen.saturating_sub(1) } else { 0 }
     }
 
     /// `z0 = mu + exp(logvar / 2) eps`, `s` draws per window (window-major), `(K, B s, L)`.
@@ -473,8 +470,12 @@ mod tests {
         let dev = Device::Cpu;
         let spec = BandSpec::with_bands(2);
         // RK4 at 20 steps a frame: at one step a frame its error at 4 Hz is a few percent of the move.
-        let cfg =
-            LatentOdeConfig { latent_at_end: true, latent: 4, step: 1.0 / 600.0, ..LatentOdeConfig::default() };
+        let cfg = LatentOdeConfig {
+            latent_at_end: true,
+            latent: 4,
+            step: 1.0 / 600.0,
+            ..LatentOdeConfig::default()
+        };
         let model = LatentOde::new(&cfg, &spec, 3, ParamStore::new(5).var_builder(DType::F64, &dev))?;
         let z = ElboCtx::eval(2).rng.normal_tensor((2, 3, 4), DType::F64, &dev)?; // (K, N, L)
         let (anchor, frames, fps) = (5, 9, 30.0);

@@ -425,7 +425,11 @@ mod tests {
         };
         for (preset, base) in [(Preset::Small, VrnnConfig::default()), (Preset::Dvae, VrnnConfig::dvae())] {
             let c = build_config(&args(Some(preset), None)).unwrap();
-            assert_eq!(c.model_config, ModelConfig::Vrnn(VrnnConfig { input_noise: 0.0, ..base }), "{preset:?}");
+            assert_eq!(
+                c.model_config,
+                ModelConfig::Vrnn(VrnnConfig { input_noise: 0.0, ..base }),
+                "{preset:?}"
+            );
         }
         let c = build_config(&args(None, None)).unwrap();
         let ModelConfig::Vrnn(v) = c.model_config else { panic!("a vrnn file gives a vrnn") };
