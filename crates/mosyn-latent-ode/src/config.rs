@@ -98,8 +98,9 @@ pub struct LatentOdeConfig {
     /// bands forwards in time, and the path is solved backwards from that frame to reconstruct what was seen
     /// and forwards to continue it. A prediction then starts from a state encoded where the context ends,
     /// instead of one integrated through the whole context. Unconditional samples start from a prior draw at
-    /// frame 0, as before. Configurations written before the field read `false`, as they were trained.
-    #[serde(default)]
+    /// frame 0, as before. Configurations written before the field read `false`, as they were trained, and it is
+    /// written only when on (so that they read and write as they were).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub latent_at_end: bool,
 }
 

@@ -362,6 +362,7 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/runs");
         let cases = [
             ("latent-ode-d6ad511.json", ModelKind::LatentOde),
+            ("latent-ode-e35c9eb.json", ModelKind::LatentOde),
             ("vrnn-37510af.json", ModelKind::Vrnn),
             ("storn-37510af.json", ModelKind::Storn),
             ("vrnn-bb1c9a6.json", ModelKind::Vrnn),
@@ -383,6 +384,15 @@ mod tests {
             (floor("vrnn-37510af.json"), floor("vrnn-80526c1.json")),
             (mosyn_data::Floor::Stored, mosyn_data::Floor::Level)
         );
+        // The latent ODE's posterior at the first frame before e35c9eb, at the last seen frame from it.
+        let at_end = |file: &str| {
+            let text = std::fs::read_to_string(dir.join(file)).unwrap();
+            match serde_json::from_str::<RunConfig>(&text).unwrap().model_config {
+                ModelConfig::LatentOde(c) => c.latent_at_end,
+                other => panic!("{other:?}"),
+            }
+        };
+        assert_eq!((at_end("latent-ode-d6ad511.json"), at_end("latent-ode-e35c9eb.json")), (false, true));
         let old = r#"{"model": "vrnn", "model_config": {"hidden": 8, "latent": 2}}"#;
         let c: RunConfig = serde_json::from_str(old).unwrap();
         match &c.model_config {
