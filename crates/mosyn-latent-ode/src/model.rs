@@ -207,25 +207,25 @@ impl LatentOde {
     /// solved backwards from `anchor` to frame 0 and forwards from it to the last frame.
     fn solve(&self, z: &Tensor, anchor: usize, frames: usize, fps: f64) -> Result<Tensor> {
         let time = |i: usize| i as f64 / fps * self.cfg.time_scale;
-        let ahead = self.solve_times(z, &(anchor..frames).map(time).collect::<Vec<_>>())?;
+        let (ahead, nfe) = self.solve_times(z, &(anchor..frames).map(time).collect::<Vec<_>>())?;
         if anchor == 0 {
+            self.nfe.set(nfe);
             return Ok(ahead);
         }
-        let nfe = self.nfe.get();
-        let behind = self.solve_times(z, &(0..=anchor).rev().map(time).collect::<Vec<_>>())?; // anchor .. 0
-        self.nfe.set(self.nfe.get() + nfe);
-        let order: Vec<u32> = (1..=anchor as u32).rev().collect(); // frames 0 .. anchor - 1
-        let order = Tensor::from_vec(order, anchor, z.device())?;
+        // anchor, anchor - 1, .. 0; its first state is `z` itself, which `ahead` holds.
+        let (behind, nfe_behind) = self.solve_times(z, &(0..=anchor).rev().map(time).collect::<Vec<_>>())?;
+        self.nfe.set(nfe + nfe_behind);
+        let order = Tensor::from_vec((1..=anchor as u32).rev().collect(), anchor, z.device())?; // frames 0 .. anchor - 1
         Tensor::cat(&[behind.index_select(&order, 0)?, ahead], 0)
     }
 
-    /// The latent states at the times `ts` (increasing or decreasing) from `z` at `ts[0]`: `(ts.len(), K, N, L)`.
-    fn solve_times(&self, z0: &Tensor, ts: &[f64]) -> Result<Tensor> {
+    /// The latent states at the times `ts` (increasing or decreasing) from `z` at `ts[0]`, `(ts.len(), K, N, L)`,
+    /// and the field evaluations they took.
+    fn solve_times(&self, z0: &Tensor, ts: &[f64]) -> Result<(Tensor, usize)> {
         let opts = self.solve_options();
         if self.cfg.adjoint {
             let sol = odeint_adjoint(self.dynamics.clone(), z0, ts, &opts, &AdjointOptions::default())?;
-            self.nfe.set(sol.stats.nfe);
-            return Ok(sol.ys);
+            return Ok((sol.ys, sol.stats.nfe));
         }
         let sol = if let Learned::Free { mlp, norm_preserving } = &self.dynamics.learned {
             // The free field as one op per evaluation (parameters packed once per solve).
@@ -234,8 +234,7 @@ impl LatentOde {
         } else {
             odeint(self.dynamics.as_ref(), z0, ts, &opts)?
         };
-        self.nfe.set(sol.stats.nfe);
-        Ok(sol.ys)
+        Ok((sol.ys, sol.stats.nfe))
     }
 
     /// Per-band Gaussians of the latent path: `(N, K, T, D)` means and variances.
