@@ -102,6 +102,23 @@ pub struct LatentOdeConfig {
     /// written only when on (so that they read and write as they were).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub latent_at_end: bool,
+    /// The texture bands' oscillator range (bands after the base; [`Self::oscillator_hz`] is then the base
+    /// band's). A texture is the part of the motion a smoothing pass takes out, so it moves faster than the
+    /// base: with box3 at 30 frames/s and 3 bands the first texture's response `H (1 - H)` peaks at 6 Hz and the
+    /// second's `1 - H` passes everything above 10 Hz, where the base band's range, half of it below 1 Hz, has no
+    /// oscillator.
+    /// `[1.5, 5]` in every preset: 5 Hz is as fast as RK4 at one step a frame keeps a rotation (its amplitude
+    /// falls 0.75% a step; at 8 Hz, 10%). `None`: the base band's range, as configurations written before the
+    /// field were trained; written only when set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub texture_oscillator_hz: Option<[f64; 2]>,
+    /// The oscillators are integrated exactly: the solver integrates the latent in the frame that turns with
+    /// them (Lawson's integrating factor) and only the learned part of the field by its steps. Without it, RK4 at
+    /// one step a frame shrinks a rotation's amplitude by `|R(i w h)|` a step: 0.2% at 4 Hz, 0.75% at 5 Hz, so
+    /// over a 512-frame sample the fast latents die out (to 0.4 and 0.05 of their size). On in every preset;
+    /// configurations written before the field read off, and it is written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub exact_oscillators: bool,
 }
 
 fn whole_window() -> f64 {
@@ -140,11 +157,19 @@ impl Default for LatentOdeConfig {
             anchored_prediction: true,
             observed_fraction: 0.6,
             latent_at_end: true,
+            texture_oscillator_hz: Some([1.5, 5.0]),
+            exact_oscillators: true,
         }
     }
 }
 
 impl LatentOdeConfig {
+    /// Per band (`bands` of them, the base first), the range of its oscillators in Hz (`[0, 0]`: none).
+    pub fn oscillator_ranges(&self, bands: usize) -> Vec<[f64; 2]> {
+        let texture = self.texture_oscillator_hz.unwrap_or(self.oscillator_hz);
+        (0..bands).map(|j| if j == 0 { self.oscillator_hz } else { texture }).collect()
+    }
+
     /// The paper's stated sizes (Sec. 4.3): hidden 128, latent 96 per band (use with 3 bands).
     pub fn paper() -> Self {
         LatentOdeConfig {
@@ -208,14 +233,17 @@ impl ModelConfig for LatentOdeConfig {
                 "latent-ode: hamiltonian and norm_preserving exclude each other (set one false)".into()
             );
         }
-        let [lo, hi] = self.oscillator_hz;
-        let off = lo == 0.0 && hi == 0.0;
-        let on = lo > 0.0 && hi >= lo && hi.is_finite();
-        if !(off || on) {
-            return Err(format!(
-                "latent-ode: oscillator_hz must be [0, 0] or 0 < lo <= hi, got {:?}",
-                self.oscillator_hz
-            ));
+        let ranges = [
+            ("oscillator_hz", Some(self.oscillator_hz)),
+            ("texture_oscillator_hz", self.texture_oscillator_hz),
+        ];
+        for (name, range) in ranges {
+            let Some([lo, hi]) = range else { continue };
+            let off = lo == 0.0 && hi == 0.0;
+            let on = lo > 0.0 && hi >= lo && hi.is_finite();
+            if !(off || on) {
+                return Err(format!("latent-ode: {name} must be [0, 0] or 0 < lo <= hi, got {:?}", [lo, hi]));
+            }
         }
         Ok(())
     }

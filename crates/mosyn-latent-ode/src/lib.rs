@@ -32,7 +32,9 @@
 mod config;
 mod hamiltonian;
 mod model;
+mod oscillators;
 
 pub use config::{LatentOdeConfig, OdeMethod};
 pub use hamiltonian::Hamiltonian;
 pub use model::{Dynamics, LatentOde};
+pub use oscillators::Oscillators;

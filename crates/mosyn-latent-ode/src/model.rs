@@ -17,14 +17,15 @@ use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, o
 
 use crate::config::{LatentOdeConfig, OdeMethod};
 use crate::hamiltonian::Hamiltonian;
+use crate::oscillators::Oscillators;
 
 /// The block-diagonal dynamics on `(K, N, L)`: per band `f_j(z) = z R_j^T + g_j(z)`, `R_j` fixed oscillators and
 /// `g_j` a free MLP or the field of a learned energy.
 #[derive(Debug, Clone)]
 pub struct Dynamics {
     learned: Learned,
-    /// `(K, L, L)`: `R_j^T`, or `None` without oscillators.
-    rotation: Option<Tensor>,
+    /// The `R_j`, or `None` without oscillators.
+    rotation: Option<Oscillators>,
 }
 
 /// The learned part of the field.
@@ -38,15 +39,51 @@ enum Learned {
 
 impl OdeFunc for Dynamics {
     fn eval(&self, _t: f64, z: &Tensor) -> Result<Tensor> {
-        let (m, norm_preserving) = match &self.learned {
-            Learned::Free { mlp, norm_preserving } => (mlp.forward(z)?, *norm_preserving),
-            Learned::Hamiltonian(h) => (h.field(z)?, false),
-        };
-        let f = match &self.rotation {
-            Some(r) => (z.matmul(r)? + m)?,
-            None => m,
-        };
-        if norm_preserving { tangent(&f, z) } else { Ok(f) }
+        let g = self.learned_field(z)?;
+        match &self.rotation {
+            Some(r) => z.matmul(r.generator())? + g,
+            None => Ok(g),
+        }
+    }
+}
+
+impl Dynamics {
+    /// `g_j(z)`, the field less the oscillators (with `norm_preserving`, its tangent part: the rotations are
+    /// tangent already).
+    fn learned_field(&self, z: &Tensor) -> Result<Tensor> {
+        match &self.learned {
+            Learned::Free { mlp, norm_preserving: true } => tangent(&mlp.forward(z)?, z),
+            Learned::Free { mlp, .. } => mlp.forward(z),
+            Learned::Hamiltonian(h) => h.field(z),
+        }
+    }
+}
+
+/// [`Dynamics`] in the frame that turns with its oscillators from time `t0` (Lawson's integrating factor):
+/// `u(t) = z(t) exp(-(t - t0) R^T)` solves `du/dt = g(u E) E^T` with `E = exp((t - t0) R^T)`, so a solver
+/// integrates only the learned part and the rotations are exact at any step; `z = u E` at the output times.
+struct Turning {
+    dynamics: Arc<Dynamics>,
+    t0: f64,
+}
+
+impl Turning {
+    fn oscillators(&self) -> &Oscillators {
+        self.dynamics.rotation.as_ref().expect("a turning frame has oscillators")
+    }
+}
+
+impl OdeFunc for Turning {
+    fn eval(&self, t: f64, u: &Tensor) -> Result<Tensor> {
+        let e = self.oscillators().flow(&[t - self.t0])?.squeeze(0)?;
+        let g = self.dynamics.learned_field(&u.matmul(&e)?)?;
+        g.matmul(&e.transpose(1, 2)?)
+    }
+}
+
+impl AdjointOdeFunc for Turning {
+    fn params(&self) -> Vec<Tensor> {
+        self.dynamics.params()
     }
 }
 
@@ -56,7 +93,7 @@ impl Dynamics {
         let Learned::Hamiltonian(h) = &self.learned else { return Ok(None) };
         let e = h.energy(z)?;
         Ok(Some(match &self.rotation {
-            Some(r) => (e + h.quadratic_energy(z, r)?)?,
+            Some(r) => (e + h.quadratic_energy(z, r.generator())?)?,
             None => e,
         }))
     }
@@ -77,30 +114,6 @@ fn tangent(f: &Tensor, z: &Tensor) -> Result<Tensor> {
     let zz = (z.sqr()?.sum_keepdim(2)? + 1e-6)?;
     let fz = (f * z)?.sum_keepdim(2)?;
     f - z.broadcast_mul(&(fz / zz)?)?
-}
-
-/// `R^T` for `k` bands of latent size `l`: 2x2 rotation blocks `[[0, -w], [w, 0]]` with `w` log-spaced over
-/// `[lo, hi]` Hz (converted to radians per ODE time unit), the same in every band; an odd last latent is left out.
-fn oscillators(
-    k: usize,
-    l: usize,
-    hz: [f64; 2],
-    time_scale: f64,
-    dtype: DType,
-    device: &Device,
-) -> Result<Tensor> {
-    let pairs = l / 2;
-    let mut r = vec![0.0f64; l * l];
-    for p in 0..pairs {
-        let f = if pairs == 1 { hz[0] } else { hz[0] * (hz[1] / hz[0]).powf(p as f64 / (pairs - 1) as f64) };
-        let w = std::f64::consts::TAU * f / time_scale;
-        let (a, b) = (2 * p, 2 * p + 1);
-        // R = [[0, -w], [w, 0]] on (a, b); we store R^T for z R^T.
-        r[a * l + b] = w;
-        r[b * l + a] = -w;
-    }
-    let one = Tensor::from_vec(r, (1, l, l), device)?.to_dtype(dtype)?;
-    one.broadcast_as((k, l, l))?.contiguous()
 }
 
 impl AdjointOdeFunc for Dynamics {
@@ -223,13 +236,25 @@ impl LatentOde {
     /// and the field evaluations they took.
     fn solve_times(&self, z0: &Tensor, ts: &[f64]) -> Result<(Tensor, usize)> {
         let opts = self.solve_options();
+        if let (true, Some(osc)) = (self.cfg.exact_oscillators, &self.dynamics.rotation) {
+            let turning = Turning { dynamics: self.dynamics.clone(), t0: ts[0] };
+            let (us, nfe) = if self.cfg.adjoint {
+                let sol = odeint_adjoint(Arc::new(turning), z0, ts, &opts, &AdjointOptions::default())?;
+                (sol.ys, sol.stats.nfe)
+            } else {
+                let sol = odeint(&turning, z0, ts, &opts)?;
+                (sol.ys, sol.stats.nfe)
+            };
+            let spans: Vec<f64> = ts.iter().map(|t| t - ts[0]).collect();
+            return Ok((us.matmul(&osc.flow(&spans)?)?, nfe));
+        }
         if self.cfg.adjoint {
             let sol = odeint_adjoint(self.dynamics.clone(), z0, ts, &opts, &AdjointOptions::default())?;
             return Ok((sol.ys, sol.stats.nfe));
         }
         let sol = if let Learned::Free { mlp, norm_preserving } = &self.dynamics.learned {
             // The free field as one op per evaluation (parameters packed once per solve).
-            let fused = FusedBandMlp::new(mlp, self.dynamics.rotation.as_ref())?;
+            let fused = FusedBandMlp::new(mlp, self.dynamics.rotation.as_ref().map(Oscillators::generator))?;
             odeint(&FusedDynamics(fused, *norm_preserving), z0, ts, &opts)?
         } else {
             odeint(self.dynamics.as_ref(), z0, ts, &opts)?
@@ -328,11 +353,13 @@ impl BandElbo for LatentOde {
                         norm_preserving: cfg.norm_preserving,
                     }
                 },
-                rotation: if cfg.oscillator_hz == [0.0, 0.0] {
-                    None
-                } else {
-                    Some(oscillators(k, l, cfg.oscillator_hz, cfg.time_scale, vb.dtype(), vb.device())?)
-                },
+                rotation: Oscillators::new(
+                    l,
+                    &cfg.oscillator_ranges(k),
+                    cfg.time_scale,
+                    vb.dtype(),
+                    vb.device(),
+                )?,
             }),
             decoder: BandMlp::new(k, &dec_widths, cfg.activation, vb.pp("decoder"))?,
             raw_var,
@@ -426,6 +453,74 @@ impl BandElbo for LatentOde {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The model's dynamics with a zero learned field, or a random one, and oscillators over `ranges`.
+    fn dynamics(ranges: &[[f64; 2]], zero: bool) -> Result<(LatentOde, Tensor)> {
+        let dev = Device::Cpu;
+        let spec = BandSpec::with_bands(ranges.len());
+        let cfg = LatentOdeConfig {
+            latent: 4,
+            ode_hidden: 6,
+            oscillator_hz: ranges[0],
+            texture_oscillator_hz: ranges.get(1).copied(),
+            ..LatentOdeConfig::default()
+        };
+        let store = ParamStore::new(5);
+        let vb = if zero { VarBuilder::zeros(DType::F64, &dev) } else { store.var_builder(DType::F64, &dev) };
+        let model = LatentOde::new(&cfg, &spec, 3, vb)?;
+        let z0 = Tensor::from_vec(
+            (0..ranges.len() * 8).map(|i| (i as f64 * 0.7).sin()).collect(),
+            (ranges.len(), 2, 4),
+            &dev,
+        )?;
+        Ok((model, z0))
+    }
+
+    /// Per band and pair, `|z_2p|^2 + |z_2p+1|^2`, `(K, N, L/2)`.
+    fn pair_norms(z: &Tensor) -> Result<Tensor> {
+        let (k, n, l) = z.dims3()?;
+        z.sqr()?.reshape((k, n, l / 2, 2))?.sum(3)
+    }
+
+    /// With the oscillators exact, a pure rotation (the learned field zero) keeps every pair's amplitude over 512
+    /// frames at 5 Hz, where plain RK4 at one step a frame loses 95% of it; and with a learned field the turning
+    /// frame's path (RK4 at 20 steps a frame), forwards and backwards, is the plain field's solved by dopri5 at
+    /// tight tolerances.
+    #[test]
+    fn exact_oscillators_keep_fast_rotations() -> Result<()> {
+        let ranges = [[0.25, 4.0], [4.0, 5.0]];
+        let (mut model, z0) = dynamics(&ranges, true)?;
+        let fps = 30.0;
+        let amplitude = |model: &LatentOde| -> Result<Vec<f32>> {
+            let zs = model.solve(&z0, 0, 512, fps)?;
+            let ratio = (pair_norms(&zs.get(511)?)? / pair_norms(&z0)?)?;
+            ratio.flatten_all()?.to_dtype(DType::F32)?.to_vec1()
+        };
+        for r in amplitude(&model)? {
+            assert!((r - 1.0).abs() < 1e-9, "exact: {r}");
+        }
+        model.cfg.exact_oscillators = false;
+        let lossy = amplitude(&model)?;
+        // Band 1's second pair turns at 5 Hz: (|R(i w h)|^2)^511 with w h = 2 pi 5 / 30.
+        assert!(lossy.iter().any(|&r| r < 0.01), "plain RK4: {lossy:?}");
+
+        let (mut model, z0) = dynamics(&ranges, false)?;
+        model.cfg.step = 1.0 / 600.0;
+        let exact = model.solve(&z0, 5, 12, fps)?;
+        (model.cfg.exact_oscillators, model.cfg.method) = (false, OdeMethod::Dopri5);
+        (model.cfg.rtol, model.cfg.atol) = (1e-10, 1e-11);
+        let plain = model.solve(&z0, 5, 12, fps)?;
+        let d = (exact - &plain)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
+        assert!(d < 1e-7, "turning frame against the plain solve: {d}");
+        // The learned field does move the path off the pure rotation, so the agreement is not the rotation's.
+        let osc = model.dynamics.rotation.as_ref().unwrap();
+        let spans: Vec<f64> = (0..12).map(|i| (i as f64 - 5.0) / fps).collect();
+        let rotated =
+            z0.unsqueeze(0)?.broadcast_as((12, 2, 2, 4))?.contiguous()?.matmul(&osc.flow(&spans)?)?;
+        let off = (plain - rotated)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
+        assert!(off > 1e-3, "the learned field barely moves the path: {off}");
+        Ok(())
+    }
 
     /// An anchored prediction is the decoded path shifted so that it passes through each band's last observed
     /// value: `x^j_c-1 + (μ^j_c+i - μ^j_c-1)` for the same latent draws; without the anchor it is the path.
