@@ -47,6 +47,9 @@ fn step(method: OdeMethod, case: &str, bencher: divan::Bencher<'_, '_>) {
         hamiltonian: false,
         norm_preserving: true,
         ode_layers: layers,
+        // The oscillators the peer integrates: every band's over the same range, stepped by the solver.
+        texture_oscillator_hz: None,
+        exact_oscillators: false,
         ..base
     };
     let store = ParamStore::new(1);

@@ -61,22 +61,32 @@ impl Dynamics {
 
 /// [`Dynamics`] in the frame that turns with its oscillators from time `t0` (Lawson's integrating factor):
 /// `u(t) = z(t) exp(-(t - t0) R^T)` solves `du/dt = g(u E) E^T` with `E = exp((t - t0) R^T)`, so a solver
-/// integrates only the learned part and the rotations are exact at any step; `z = u E` at the output times.
+/// integrates only the learned part and the rotations are exact at any step; `z = u E` at the output times. A
+/// free field's MLP is evaluated by the fused op (`fused`, without the rotation) except under the adjoint.
 struct Turning {
     dynamics: Arc<Dynamics>,
     t0: f64,
+    fused: Option<FusedBandMlp>,
 }
 
 impl Turning {
     fn oscillators(&self) -> &Oscillators {
         self.dynamics.rotation.as_ref().expect("a turning frame has oscillators")
     }
+
+    fn learned_field(&self, z: &Tensor) -> Result<Tensor> {
+        match (&self.fused, &self.dynamics.learned) {
+            (Some(f), Learned::Free { norm_preserving: true, .. }) => tangent(&f.forward(z)?, z),
+            (Some(f), _) => f.forward(z),
+            (None, _) => self.dynamics.learned_field(z),
+        }
+    }
 }
 
 impl OdeFunc for Turning {
     fn eval(&self, t: f64, u: &Tensor) -> Result<Tensor> {
         let e = self.oscillators().flow(&[t - self.t0])?.squeeze(0)?;
-        let g = self.dynamics.learned_field(&u.matmul(&e)?)?;
+        let g = self.learned_field(&u.matmul(&e)?)?;
         g.matmul(&e.transpose(1, 2)?)
     }
 }
@@ -237,12 +247,17 @@ impl LatentOde {
     fn solve_times(&self, z0: &Tensor, ts: &[f64]) -> Result<(Tensor, usize)> {
         let opts = self.solve_options();
         if let (true, Some(osc)) = (self.cfg.exact_oscillators, &self.dynamics.rotation) {
-            let turning = Turning { dynamics: self.dynamics.clone(), t0: ts[0] };
+            let (dynamics, t0) = (self.dynamics.clone(), ts[0]);
             let (us, nfe) = if self.cfg.adjoint {
+                let turning = Turning { dynamics, t0, fused: None };
                 let sol = odeint_adjoint(Arc::new(turning), z0, ts, &opts, &AdjointOptions::default())?;
                 (sol.ys, sol.stats.nfe)
             } else {
-                let sol = odeint(&turning, z0, ts, &opts)?;
+                let fused = match &self.dynamics.learned {
+                    Learned::Free { mlp, .. } => Some(FusedBandMlp::new(mlp, None)?),
+                    Learned::Hamiltonian(_) => None,
+                };
+                let sol = odeint(&Turning { dynamics, t0, fused }, z0, ts, &opts)?;
                 (sol.ys, sol.stats.nfe)
             };
             let spans: Vec<f64> = ts.iter().map(|t| t - ts[0]).collect();
@@ -455,7 +470,7 @@ mod tests {
     use super::*;
 
     /// The model's dynamics with a zero learned field, or a random one, and oscillators over `ranges`.
-    fn dynamics(ranges: &[[f64; 2]], zero: bool) -> Result<(LatentOde, Tensor)> {
+    fn dynamics(ranges: &[[f64; 2]], zero: bool, hamiltonian: bool) -> Result<(LatentOde, Tensor)> {
         let dev = Device::Cpu;
         let spec = BandSpec::with_bands(ranges.len());
         let cfg = LatentOdeConfig {
@@ -463,6 +478,8 @@ mod tests {
             ode_hidden: 6,
             oscillator_hz: ranges[0],
             texture_oscillator_hz: ranges.get(1).copied(),
+            hamiltonian,
+            norm_preserving: !hamiltonian,
             ..LatentOdeConfig::default()
         };
         let store = ParamStore::new(5);
@@ -489,7 +506,7 @@ mod tests {
     #[test]
     fn exact_oscillators_keep_fast_rotations() -> Result<()> {
         let ranges = [[0.25, 4.0], [4.0, 5.0]];
-        let (mut model, z0) = dynamics(&ranges, true)?;
+        let (mut model, z0) = dynamics(&ranges, true, true)?;
         let fps = 30.0;
         let amplitude = |model: &LatentOde| -> Result<Vec<f32>> {
             let zs = model.solve(&z0, 0, 512, fps)?;
@@ -504,21 +521,24 @@ mod tests {
         // Band 1's second pair turns at 5 Hz: (|R(i w h)|^2)^511 with w h = 2 pi 5 / 30.
         assert!(lossy.iter().any(|&r| r < 0.01), "plain RK4: {lossy:?}");
 
-        let (mut model, z0) = dynamics(&ranges, false)?;
-        model.cfg.step = 1.0 / 600.0;
-        let exact = model.solve(&z0, 5, 12, fps)?;
-        (model.cfg.exact_oscillators, model.cfg.method) = (false, OdeMethod::Dopri5);
-        (model.cfg.rtol, model.cfg.atol) = (1e-10, 1e-11);
-        let plain = model.solve(&z0, 5, 12, fps)?;
-        let d = (exact - &plain)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
-        assert!(d < 1e-7, "turning frame against the plain solve: {d}");
-        // The learned field does move the path off the pure rotation, so the agreement is not the rotation's.
-        let osc = model.dynamics.rotation.as_ref().unwrap();
-        let spans: Vec<f64> = (0..12).map(|i| (i as f64 - 5.0) / fps).collect();
-        let rotated =
-            z0.unsqueeze(0)?.broadcast_as((12, 2, 2, 4))?.contiguous()?.matmul(&osc.flow(&spans)?)?;
-        let off = (plain - rotated)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
-        assert!(off > 1e-3, "the learned field barely moves the path: {off}");
+        // The Hamiltonian field, and the free norm-preserving one (the fused op in the turning frame).
+        for hamiltonian in [true, false] {
+            let (mut model, z0) = dynamics(&ranges, false, hamiltonian)?;
+            model.cfg.step = 1.0 / 600.0;
+            let exact = model.solve(&z0, 5, 12, fps)?;
+            (model.cfg.exact_oscillators, model.cfg.method) = (false, OdeMethod::Dopri5);
+            (model.cfg.rtol, model.cfg.atol) = (1e-10, 1e-11);
+            let plain = model.solve(&z0, 5, 12, fps)?;
+            let d = (exact - &plain)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
+            assert!(d < 1e-7, "hamiltonian {hamiltonian}: turning frame against the plain solve: {d}");
+            // The learned field moves the path off the pure rotation, so the agreement is not the rotation's.
+            let osc = model.dynamics.rotation.as_ref().unwrap();
+            let spans: Vec<f64> = (0..12).map(|i| (i as f64 - 5.0) / fps).collect();
+            let z = z0.unsqueeze(0)?.broadcast_as((12, 2, 2, 4))?.contiguous()?;
+            let off =
+                (plain - z.matmul(&osc.flow(&spans)?)?)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()?;
+            assert!(off > 1e-3, "hamiltonian {hamiltonian}: the learned field barely moves the path: {off}");
+        }
         Ok(())
     }
 
