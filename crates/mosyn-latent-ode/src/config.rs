@@ -107,9 +107,10 @@ pub struct LatentOdeConfig {
     /// base: with box3 at 30 frames/s and 3 bands the first texture's response `H (1 - H)` peaks at 6 Hz and the
     /// second's `1 - H` passes everything above 10 Hz, where the base band's range, half of it below 1 Hz, has no
     /// oscillator.
-    /// `[1.5, 5]` in every preset: 5 Hz is as fast as RK4 at one step a frame keeps a rotation (its amplitude
-    /// falls 0.75% a step; at 8 Hz, 10%). `None`: the base band's range, as configurations written before the
-    /// field were trained; written only when set.
+    /// `[1.5, 5]` in every preset: without `exact_oscillators`, 5 Hz is about as fast as RK4 at one step a frame
+    /// keeps a rotation (its amplitude falls 0.75% a step; at 8 Hz, 10%); with them, the finest texture over
+    /// `[4, 12]` made samples shake (jitter 3.7x the data's, quick settings, 3 seeds). `None`: the base band's
+    /// range, as configurations written before the field were trained; written only when set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub texture_oscillator_hz: Option<[f64; 2]>,
     /// The oscillators are integrated exactly: the solver integrates the latent in the frame that turns with

@@ -62,31 +62,27 @@ impl Dynamics {
 /// [`Dynamics`] in the frame that turns with its oscillators from time `t0` (Lawson's integrating factor):
 /// `u(t) = z(t) exp(-(t - t0) R^T)` solves `du/dt = g(u E) E^T` with `E = exp((t - t0) R^T)`, so a solver
 /// integrates only the learned part and the rotations are exact at any step; `z = u E` at the output times. A
-/// free field's MLP is evaluated by the fused op (`fused`, without the rotation) except under the adjoint.
+/// free field's MLP is evaluated by the fused op (`fused`, built without the rotation) except under the adjoint.
 struct Turning {
     dynamics: Arc<Dynamics>,
     t0: f64,
-    fused: Option<FusedBandMlp>,
+    fused: Option<FusedDynamics>,
 }
 
 impl Turning {
     fn oscillators(&self) -> &Oscillators {
         self.dynamics.rotation.as_ref().expect("a turning frame has oscillators")
     }
-
-    fn learned_field(&self, z: &Tensor) -> Result<Tensor> {
-        match (&self.fused, &self.dynamics.learned) {
-            (Some(f), Learned::Free { norm_preserving: true, .. }) => tangent(&f.forward(z)?, z),
-            (Some(f), _) => f.forward(z),
-            (None, _) => self.dynamics.learned_field(z),
-        }
-    }
 }
 
 impl OdeFunc for Turning {
     fn eval(&self, t: f64, u: &Tensor) -> Result<Tensor> {
         let e = self.oscillators().flow(&[t - self.t0])?.squeeze(0)?;
-        let g = self.learned_field(&u.matmul(&e)?)?;
+        let z = u.matmul(&e)?;
+        let g = match &self.fused {
+            Some(f) => f.eval(t, &z)?,
+            None => self.dynamics.learned_field(&z)?,
+        };
         g.matmul(&e.transpose(1, 2)?)
     }
 }
@@ -254,7 +250,9 @@ impl LatentOde {
                 (sol.ys, sol.stats.nfe)
             } else {
                 let fused = match &self.dynamics.learned {
-                    Learned::Free { mlp, .. } => Some(FusedBandMlp::new(mlp, None)?),
+                    Learned::Free { mlp, norm_preserving } => {
+                        Some(FusedDynamics(FusedBandMlp::new(mlp, None)?, *norm_preserving))
+                    }
                     Learned::Hamiltonian(_) => None,
                 };
                 let sol = odeint(&Turning { dynamics, t0, fused }, z0, ts, &opts)?;

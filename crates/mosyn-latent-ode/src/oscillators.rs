@@ -42,7 +42,7 @@ impl Oscillators {
                 omega.push(std::f64::consts::TAU * f / time_scale);
             }
         }
-        let generator = blocks(&omega, ranges.len(), latent, |w| [0.0, w])?;
+        let generator = blocks(&omega, ranges.len(), latent, |w| [0.0, w]);
         let generator =
             Tensor::from_vec(generator, (ranges.len(), latent, latent), device)?.to_dtype(dtype)?;
         Ok(Some(Oscillators { omega, latent, generator }))
@@ -60,7 +60,7 @@ impl Oscillators {
         let l = self.latent;
         let mut all = Vec::with_capacity(spans.len() * k * l * l);
         for &s in spans {
-            all.extend(blocks(&self.omega, k, l, |w| [(w * s).cos(), (w * s).sin()])?);
+            all.extend(blocks(&self.omega, k, l, |w| [(w * s).cos(), (w * s).sin()]));
         }
         Tensor::from_vec(all, (spans.len(), k, l, l), self.generator.device())?
             .to_dtype(self.generator.dtype())
@@ -69,7 +69,7 @@ impl Oscillators {
 
 /// `K` block-diagonal `L x L` matrices, row-major: for pair `p` of band `j` with rate `w`, `entry(w) = [d, o]`
 /// gives the block `[[d, o], [-o, d]]`; an unpaired last latent gets `entry(0)[0]`.
-fn blocks(omega: &[f64], k: usize, l: usize, entry: impl Fn(f64) -> [f64; 2]) -> Result<Vec<f64>> {
+fn blocks(omega: &[f64], k: usize, l: usize, entry: impl Fn(f64) -> [f64; 2]) -> Vec<f64> {
     let pairs = l / 2;
     let mut m = vec![0.0f64; k * l * l];
     for j in 0..k {
@@ -86,7 +86,7 @@ fn blocks(omega: &[f64], k: usize, l: usize, entry: impl Fn(f64) -> [f64; 2]) ->
             band[(l - 1) * l + (l - 1)] = entry(0.0)[0];
         }
     }
-    Ok(m)
+    m
 }
 
 #[cfg(test)]
