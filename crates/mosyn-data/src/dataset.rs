@@ -10,6 +10,7 @@ use crate::collection::{Collection, split_by_take};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::hinge::Hinges;
+use crate::mirror::Mirror;
 use crate::repr::{Representation, decode, encode, feature_names};
 use crate::root::{Anchor, Floor, Heading, RootFrame};
 use crate::take::{Layout, Take};
@@ -63,6 +64,14 @@ pub struct DatasetConfig {
     /// Configurations written before the choice read as `false` (whole takes), as they were trained.
     #[serde(default)]
     pub encode_windows: bool,
+    /// Train on every training take and its mirror image ([`Mirror`]: left and right exchanged across the
+    /// skeleton's sagittal plane), twice the training windows; validation and test takes are not mirrored.
+    /// Everything fitted to the training takes (the root's heading frame, the hinge axes, the normalisation) is
+    /// fitted on the recorded takes alone, so the model space, and so the likelihoods, are those of the same
+    /// configuration without mirroring. Needs expmap rows on a skeleton whose halves mirror each other (the CMU
+    /// set). Off by default and for configurations written before it; written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirror: bool,
 }
 
 fn world_root() -> RootFrame {
@@ -93,6 +102,7 @@ impl Default for DatasetConfig {
             split_seed: 0,
             skip_frames: 0,
             encode_windows: true,
+            mirror: false,
         }
     }
 }
@@ -131,6 +141,9 @@ pub struct ModelTake {
     /// The take's stored values after downsampling (frames x stored columns), which windows are converted
     /// from when [`DatasetConfig::encode_windows`] is set.
     pub values: Array2<f64>,
+    /// A recorded take's mirror image ([`DatasetConfig::mirror`]), not a recording: statistics of the
+    /// training data (a baseline, the bends a body made) leave it out.
+    pub mirrored: bool,
 }
 
 /// Which part of a dataset.
@@ -228,7 +241,7 @@ impl Dataset {
                 })
                 .collect()
         };
-        let (train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
+        let (mut train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
         let heading = match config.root.reference() {
             None => None,
             Some(h) => Some(
@@ -236,6 +249,12 @@ impl Dataset {
                     .levelled(config.floor == Floor::Level),
             ),
         };
+        let recorded = train.len();
+        if config.mirror {
+            let mirror = Mirror::of(&layout).map_err(|e| Error::invalid(&root, e.to_string()))?;
+            let mirrored = train.iter().map(|t| mirror.take(t)).collect::<Result<Vec<_>>>()?;
+            train.extend(mirrored);
+        }
         let prepare = |takes: Vec<Take>| -> Result<Vec<(Take, Array2<f64>)>> {
             takes
                 .into_iter()
@@ -254,7 +273,7 @@ impl Dataset {
         // whole takes (also when no training take is as long as a window).
         let own: Vec<Array2<f64>> = if config.encode_windows {
             let mut out = Vec::new();
-            for (t, _) in &train {
+            for (t, _) in &train[..recorded] {
                 for start in starts(t.values.nrows(), config.window, config.stride) {
                     let v = t.values.slice(s![start..start + config.window, ..]);
                     out.push(features(heading.as_ref(), &t.layout, v, repr)?);
@@ -265,30 +284,35 @@ impl Dataset {
             Vec::new()
         };
         let views: Vec<ArrayView2<'_, f64>> = if own.is_empty() {
-            train.iter().map(|(_, f)| f.view()).collect()
+            train[..recorded].iter().map(|(_, f)| f.view()).collect()
         } else {
             own.iter().map(|f| f.view()).collect()
         };
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
         drop(own);
         let hinges = match layout {
-            Layout::Expmap(_) => Hinges::fit(&train.iter().map(|(t, _)| t.values.view()).collect::<Vec<_>>()),
+            Layout::Expmap(_) => {
+                Hinges::fit(&train[..recorded].iter().map(|(t, _)| t.values.view()).collect::<Vec<_>>())
+            }
             _ => Hinges::default(),
         };
-        let to_model = |v: Vec<(Take, Array2<f64>)>| -> Result<Vec<ModelTake>> {
+        let to_model = |v: Vec<(Take, Array2<f64>)>, recorded: usize| -> Result<Vec<ModelTake>> {
             v.into_iter()
-                .map(|(t, f)| {
+                .enumerate()
+                .map(|(i, (t, f))| {
                     Ok(ModelTake {
                         x: space.to_model(f.view())?,
                         name: t.name,
                         labels: t.labels,
                         fps: t.fps,
                         values: t.values,
+                        mirrored: i >= recorded,
                     })
                 })
                 .collect()
         };
-        let (train, valid, test) = (to_model(train)?, to_model(valid)?, to_model(test)?);
+        let (train, valid, test) =
+            (to_model(train, recorded)?, to_model(valid, usize::MAX)?, to_model(test, usize::MAX)?);
         Ok(Dataset { config, layout, space, hinges, heading, train, valid, test })
     }
 
@@ -304,6 +328,13 @@ impl Dataset {
     /// Every window of the configured length and stride in a split; takes shorter than a window give none.
     pub fn windows(&self, split: Split) -> Vec<WindowRef> {
         window_starts(self.split(split), self.config.window, self.config.stride)
+    }
+
+    /// [`Self::windows`] of the recorded takes alone (without [`DatasetConfig::mirror`]'s images): what
+    /// statistics of the data, rather than training, read.
+    pub fn recorded_windows(&self, split: Split) -> Vec<WindowRef> {
+        let takes = self.split(split);
+        self.windows(split).into_iter().filter(|w| !takes[w.take].mirrored).collect()
     }
 
     /// The frames of one window (window x dims), as the model is given them.

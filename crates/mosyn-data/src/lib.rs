@@ -7,6 +7,7 @@
 //! - [`root`]: the root in its heading frame (height and tilt absolute, turning and steps per frame), following the
 //!   root itself or the body's lowest joint.
 //! - [`hinge`]: the one-axis joints of an expmap skeleton, and written poses kept to their axes.
+//! - [`Mirror`]: a take reflected left for right (training-set augmentation).
 //! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
 //!   [`embedded`]: windows of the embedded CMU set.
 //!
@@ -43,6 +44,7 @@ mod features;
 pub mod fk;
 pub mod hinge;
 mod manifest;
+mod mirror;
 mod npy;
 pub mod paths;
 mod repr;
@@ -64,6 +66,7 @@ pub use expmap_skeleton::ExpmapSkeleton;
 pub use expmap_text::{format_expmap_text, parse_expmap_text, read_expmap_text};
 pub use features::FeatureSpace;
 pub use manifest::Manifest;
+pub use mirror::Mirror;
 pub use npy::{read_array3, read_matrix, write_array3, write_matrix};
 pub use repr::{Representation, decode, encode, feature_names, feature_width};
 pub use root::{Anchor, Floor, Heading, Reference, RootFrame, Vertical};

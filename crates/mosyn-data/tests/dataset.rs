@@ -321,3 +321,67 @@ fn windows_are_converted_on_their_own() {
     let (a, b) = (std_of(&d, "rhumerus.euler_1"), std_of(&whole, "rhumerus.euler_1"));
     assert!(a < 0.5 * b, "rhumerus.euler_1 std {a} against the whole takes' {b}");
 }
+
+/// `mirror` adds every training take's mirror image (and so twice the training windows) and nothing else: the
+/// held-out takes, the root's frame, the hinge axes and the normalisation (so the model space) are those of the
+/// recorded takes; the mirrored take's windows decode to its mirrored rows. A layout it cannot mirror is refused
+/// in one line.
+#[test]
+fn mirrored_training_takes() {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let config = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
+    let plain = Dataset::build(c.clone(), config.clone()).unwrap();
+    let mirrored = Dataset::build(c, DatasetConfig { mirror: true, ..config }).unwrap();
+    let n = plain.train.len();
+    assert_eq!(mirrored.train.len(), 2 * n);
+    assert_eq!(mirrored.windows(Split::Train).len(), 2 * plain.windows(Split::Train).len());
+    for (a, b) in mirrored.train[n..].iter().zip(&plain.train) {
+        assert_eq!(a.name, format!("{}~mirrored", b.name));
+        assert_eq!(a.labels, b.labels);
+    }
+    for s in [Split::Valid, Split::Test] {
+        assert_eq!(mirrored.split(s).len(), plain.split(s).len());
+        assert!(mirrored.split(s).iter().all(|t| !t.name.ends_with("~mirrored")));
+    }
+    assert_eq!(mirrored.heading, plain.heading);
+    assert_eq!(mirrored.hinges, plain.hinges);
+    assert_eq!(mirrored.space, plain.space);
+    assert!(
+        mirrored.train[..n].iter().all(|t| !t.mirrored) && mirrored.train[n..].iter().all(|t| t.mirrored)
+    );
+    assert_eq!(mirrored.recorded_windows(Split::Train), plain.windows(Split::Train));
+    // A mirrored window goes back to its rows through the model space.
+    let m = mosyn_data::Mirror::of(&mirrored.layout).unwrap();
+    let rows = m.rows(plain.train[0].values.slice(ndarray::s![..32, ..])).unwrap();
+    let x = mirrored.span(Split::Train, n, 0, 32).unwrap();
+    let back = mirrored.to_take("w", 30.0, x.view()).unwrap();
+    let pos = |v: &ndarray::Array2<f64>| mirrored.layout.positions(v.view()).unwrap();
+    let (a, b) = (pos(&back.values), pos(&rows));
+    // The decoded window starts at heading 0 on the level floor: compare what no rigid motion changes, the
+    // distance of every joint from every other in every frame (the recorded rows' differ: the skeleton is not
+    // exactly symmetric).
+    let apart = |a: &ndarray::Array3<f64>, b: &ndarray::Array3<f64>| {
+        let (frames, joints, _) = a.dim();
+        let mut err = 0.0f64;
+        for f in 0..frames {
+            for i in 0..joints {
+                for j in 0..i {
+                    let d = |p: &ndarray::Array3<f64>| {
+                        (0..3).map(|c| (p[[f, i, c]] - p[[f, j, c]]).powi(2)).sum::<f64>().sqrt()
+                    };
+                    err = err.max((d(a) - d(b)).abs());
+                }
+            }
+        }
+        err
+    };
+    let err = apart(&a, &b);
+    let recorded = apart(&pos(&plain.train[0].values.slice(ndarray::s![..32, ..]).to_owned()), &b);
+    assert!(recorded > 1.0, "{recorded}");
+    assert!(err < 1e-6, "{err}");
+    let Some(dir) = common::shared("bandai-namco-1") else { return };
+    let bvh =
+        DatasetConfig { mirror: true, downsample: 2, window: 32, stride: 16, ..DatasetConfig::default() };
+    let e = Dataset::build(load_collection(&dir).unwrap(), bvh).unwrap_err().to_string();
+    assert!(e.contains("mirroring needs expmap") && !e.contains('\n'), "{e}");
+}
