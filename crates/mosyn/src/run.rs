@@ -345,9 +345,12 @@ impl RunConfig {
     }
 }
 
-/// Every window of a split, owned.
+/// Every window of a split's recorded takes (not the training takes' mirror images), owned.
 pub fn windows(d: &Dataset, split: Split) -> Result<Vec<Array2<f64>>> {
-    Ok(d.windows(split).into_iter().map(|w| d.window(split, w)).collect::<mosyn_data::Result<_>>()?)
+    Ok(d.recorded_windows(split)
+        .into_iter()
+        .map(|w| d.window(split, w))
+        .collect::<mosyn_data::Result<_>>()?)
 }
 
 #[cfg(test)]

@@ -253,8 +253,10 @@ fn measure(
             let parents = data.layout.parents().unwrap_or_default();
             match BodyJoints::from_names(&names, parents, heading.joint, heading.up) {
                 Some(joints) => {
-                    // How far joints bend: over the training takes, the poses the model learned from.
-                    let train: Vec<Array2<f64>> = data.train.iter().map(|t| t.x.clone()).collect();
+                    // How far joints bend: over the recorded training takes (their mirror images, if the
+                    // run was trained on them too, would widen a joint's range by its counterpart's).
+                    let train: Vec<Array2<f64>> =
+                        data.train.iter().filter(|t| !t.mirrored).map(|t| t.x.clone()).collect();
                     let poses = positions(&skeleton_takes(data, fps, &train)?).unwrap_or_default();
                     let scale = BodyScale::of(&joints, &views(&ref_pos), &views(&poses));
                     let of = |xs: &[Array2<f64>]| -> Result<Option<BodyStats>> {

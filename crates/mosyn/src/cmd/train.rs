@@ -72,6 +72,10 @@ pub struct Args {
     /// Frames between windows.
     #[arg(long)]
     pub stride: Option<usize>,
+    /// Also train on every training take's mirror image (left and right exchanged): twice the training
+    /// windows. Expmap rows on a symmetric skeleton (the CMU set) only.
+    #[arg(long)]
+    pub mirror: bool,
     /// Windows per step.
     #[arg(long)]
     pub batch: Option<usize>,
@@ -187,6 +191,9 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     }
     if let Some(v) = a.stride {
         d.stride = v;
+    }
+    if a.mirror {
+        d.mirror = true;
     }
     if let Some(v) = a.bands {
         c.bands.bands = v;

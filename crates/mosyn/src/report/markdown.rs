@@ -309,7 +309,7 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     let checksums: Vec<String> = res.data_checksums.iter().map(|c| format!("`{c}`")).collect();
     let _ = writeln!(
         out,
-        "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}); git revision `{}`; {}; \
+        "{} rows (model x band count), {} runs, {} training steps each; data `{}` (checksum {}){}; git revision `{}`; {}; \
          wall time {:.0} s. Likelihoods are in nats per frame-dimension of the normalised model space (higher is \
          better); prediction errors are the CMU protocol's Euler-angle error (lower is better). `k=1` is the \
          model without decomposition. Values are mean ± sample standard deviation over seeds.\n",
@@ -318,6 +318,11 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
         s.steps,
         exp.data.as_ref().map_or("embedded fixtures/cmu".to_string(), |d| d.display().to_string()),
         checksums.join(", "),
+        if res.training_takes.is_empty() {
+            String::new()
+        } else {
+            format!(", trained on its {}", res.training_takes.iter().cloned().collect::<Vec<_>>().join(" / "))
+        },
         if exp.git_revision.is_empty() { "?" } else { &exp.git_revision },
         match exp.slurm.as_ref().and_then(|s| s.job_id.as_deref()) {
             Some(job) => format!("as Slurm job array {job}"),

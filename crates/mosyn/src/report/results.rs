@@ -385,6 +385,9 @@ pub struct Results {
     pub data_checksums: BTreeSet<String>,
     /// What the models model: the rotation representation, the root frame and the floor of each run's dataset.
     pub model_spaces: BTreeSet<String>,
+    /// What the runs trained on: `recorded takes`, or `recorded takes and their mirror images`
+    /// (`mosyn train --mirror`).
+    pub training_takes: BTreeSet<String>,
     /// The reported horizons' indices into the per-frame errors.
     pub reported_frames: Vec<usize>,
     /// Their labels, milliseconds.
@@ -444,6 +447,16 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                     mosyn_data::RootFrame::World => format!("{}, root frame world", d.representation),
                     root => format!("{}, root frame {root}, floor {}", d.representation, d.floor),
                 })
+            })
+            .collect(),
+        training_takes: runs
+            .iter()
+            .filter_map(|r| {
+                let mirrored = r.config.as_ref()?.dataset.mirror;
+                Some(
+                    if mirrored { "recorded takes and their mirror images" } else { "recorded takes" }
+                        .to_string(),
+                )
             })
             .collect(),
         reported_frames: first.map(|b| b.reported_frames.clone()).unwrap_or_default(),
