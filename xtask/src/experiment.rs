@@ -167,6 +167,8 @@ pub struct Options {
     pub out: Option<PathBuf>,
     pub jobs: Option<usize>,
     pub steps: Option<usize>,
+    /// Train on the recorded takes alone, without `mosyn train --mirror`.
+    pub no_mirror: bool,
     /// The Slurm launcher's choices; `None`: the runs go on this machine.
     pub slurm: Option<SlurmOptions>,
     /// The command line's arguments after `experiment` (written to `launch.args` for `--report DIR`).
@@ -206,6 +208,17 @@ fn cost(model: ModelKind, bands: usize) -> f64 {
     m * (0.1 + 0.3 * bands as f64)
 }
 
+/// Whether a model's runs also train on the training takes' mirror images (`mosyn train --mirror`). The VRNN and
+/// STORN do: on the recorded takes alone their validation ELBO peaks at about step 700 of the quick preset's 1500
+/// and falls after it, and with the mirror images it still rises at the end; the one-band models' mean
+/// prediction is then better at 80-560 ms beyond the seeds' spread, and STORN's bends past the training
+/// takes' range fall from 11% of frames to 2%. The latent ODE does not: its validation peak stays near step 350
+/// and its test likelihood (-1.42 -> -1.46 with 3 bands) and 1 s prediction (1.79 -> 1.82) get worse (quick
+/// settings, 3 seeds each; docs/training.md, "Mirrored takes").
+fn mirrored(model: ModelKind) -> bool {
+    model != ModelKind::LatentOde
+}
+
 /// The test take `<action>_1` of a CMU-layout data folder (the embedded set by default), for prediction
 /// figures and animations.
 fn test_take(data: Option<&Path>, action: &str) -> Option<PathBuf> {
@@ -234,6 +247,9 @@ fn commands(
     let mut train = s(&["train", "--model", r.model.name(), "--preset", size]);
     train.extend(s(&["--bands", &r.bands.to_string(), "--seed", &r.seed.to_string()]));
     train.extend(s(&["--steps", &steps.to_string(), "--window", &p.window.to_string(), "--out", &d]));
+    if mirrored(r.model) && !o.no_mirror {
+        train.push("--mirror".into());
+    }
     train.extend(data.clone());
     let mut eval = s(&["eval", &d, "--iwae", &p.iwae.to_string(), "--out", &format!("{d}/eval.json")]);
     eval.extend(data.clone());

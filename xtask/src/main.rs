@@ -77,6 +77,10 @@ enum Task {
         /// Training steps per run (default: the preset's).
         #[arg(long)]
         steps: Option<usize>,
+        /// Train on the recorded takes alone (by default the VRNN's and STORN's runs also train on their mirror
+        /// images, `mosyn train --mirror`; a data folder whose skeleton cannot be mirrored needs this).
+        #[arg(long)]
+        no_mirror: bool,
         /// Runs at a time, one thread each (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
@@ -183,6 +187,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
         out: None,
         jobs: None,
         steps: None,
+        no_mirror: false,
         slurm: None,
         args: Vec::new(),
     })?;
@@ -199,6 +204,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         bands,
         seeds,
         steps,
+        no_mirror,
         jobs,
         out,
         launcher,
@@ -217,6 +223,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         out,
         jobs,
         steps,
+        no_mirror,
         slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),
     })
