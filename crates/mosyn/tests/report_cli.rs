@@ -56,6 +56,18 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("| vrnn k=3 |") && md.contains("### Mean of 50 continuations"), "{md}");
     assert!(md.contains("| vrnn k=3 | 128 | 27.78 / 17.51 |"), "the body table reads the draws: {md}");
+    assert!(!md.contains("mirror images"), "a run of 80526c1 trained on the recorded takes: {md}");
+
+    // A run trained on the mirror images too (`dataset.mirror` in its config) is named as one.
+    let mirrored = experiment("mirrored");
+    let config = mirrored.join("runs/vrnn-k3-s1/config.json");
+    let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&config).unwrap()).unwrap();
+    c["dataset"]["mirror"] = serde_json::Value::Bool(true);
+    std::fs::write(&config, c.to_string()).unwrap();
+    let out = mosyn(&["report", mirrored.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(mirrored.join("report.md")).unwrap();
+    assert!(md.contains("(the `vrnn` runs trained on its training takes and their mirror images)"), "{md}");
 
     // A truncated eval.json: one line naming it, and no report.
     let bad = experiment("bad-eval");

@@ -318,10 +318,11 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
         s.steps,
         exp.data.as_ref().map_or("embedded fixtures/cmu".to_string(), |d| d.display().to_string()),
         checksums.join(", "),
-        if res.training_takes.is_empty() {
+        if res.mirrored.is_empty() {
             String::new()
         } else {
-            format!(", trained on its {}", res.training_takes.iter().cloned().collect::<Vec<_>>().join(" / "))
+            let models = res.mirrored.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ");
+            format!(" (the {models} runs trained on its training takes and their mirror images)")
         },
         if exp.git_revision.is_empty() { "?" } else { &exp.git_revision },
         match exp.slurm.as_ref().and_then(|s| s.job_id.as_deref()) {

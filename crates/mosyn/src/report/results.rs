@@ -385,9 +385,8 @@ pub struct Results {
     pub data_checksums: BTreeSet<String>,
     /// What the models model: the rotation representation, the root frame and the floor of each run's dataset.
     pub model_spaces: BTreeSet<String>,
-    /// What the runs trained on: `recorded takes`, or `recorded takes and their mirror images`
-    /// (`mosyn train --mirror`).
-    pub training_takes: BTreeSet<String>,
+    /// The models whose runs also trained on the training takes' mirror images (`mosyn train --mirror`).
+    pub mirrored: BTreeSet<String>,
     /// The reported horizons' indices into the per-frame errors.
     pub reported_frames: Vec<usize>,
     /// Their labels, milliseconds.
@@ -449,15 +448,10 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 })
             })
             .collect(),
-        training_takes: runs
+        mirrored: runs
             .iter()
-            .filter_map(|r| {
-                let mirrored = r.config.as_ref()?.dataset.mirror;
-                Some(
-                    if mirrored { "recorded takes and their mirror images" } else { "recorded takes" }
-                        .to_string(),
-                )
-            })
+            .filter(|r| r.config.as_ref().is_some_and(|c| c.dataset.mirror))
+            .map(|r| r.model.name().to_string())
             .collect(),
         reported_frames: first.map(|b| b.reported_frames.clone()).unwrap_or_default(),
         reported_ms: first.map(|b| b.reported_ms.clone()).unwrap_or_default(),
