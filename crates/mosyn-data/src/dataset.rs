@@ -68,8 +68,8 @@ pub struct DatasetConfig {
     /// skeleton's sagittal plane), twice the training windows; validation and test takes are not mirrored.
     /// Everything fitted to the training takes (the root's heading frame, the hinge axes, the normalisation) is
     /// fitted on the recorded takes alone, so the model space, and so the likelihoods, are those of the same
-    /// configuration without mirroring. Needs expmap rows on a skeleton whose halves mirror each other (the CMU
-    /// set). Off by default and for configurations written before it; written only when on.
+    /// configuration without mirroring. Needs a skeleton whose halves mirror each other at rest (the CMU set,
+    /// CMU BVH files). Off by default and for configurations written before it; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub mirror: bool,
 }

@@ -383,5 +383,5 @@ fn mirrored_training_takes() {
     let bvh =
         DatasetConfig { mirror: true, downsample: 2, window: 32, stride: 16, ..DatasetConfig::default() };
     let e = Dataset::build(load_collection(&dir).unwrap(), bvh).unwrap_err().to_string();
-    assert!(e.contains("mirroring needs expmap") && !e.contains('\n'), "{e}");
+    assert!(e.contains("cannot mirror the BVH skeleton") && !e.contains('\n'), "{e}");
 }

@@ -284,15 +284,17 @@ fn bad_training_options_are_one_line_errors() {
         assert!(err.contains(want), "{extra:?}: {err}");
         assert!(!out.join("model.safetensors").exists());
     }
-    // Mirroring needs expmap rows on a symmetric skeleton: a BVH folder is refused in one line, naming it.
+    // Mirroring needs a skeleton whose halves mirror each other at rest: a folder of Bandai BVH files (bones
+    // laid along joint frames that are not mirror images) is refused in one line, naming it.
     let bvh = dir("bvh-data");
     std::fs::create_dir_all(&bvh).unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/bvh/cmu_02_01_first120.bvh");
+    let root =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/bvh/bandai_walk_normal_001_first60.bvh");
     std::fs::copy(root, bvh.join("walk.bvh")).unwrap();
     let r = train(&out, "5", &["--mirror", "--data", s(&bvh)]);
     let err = String::from_utf8(r.stderr).unwrap();
     assert!(!r.status.success() && err.lines().count() == 1, "{err}");
-    assert!(err.contains("mirroring needs expmap") && err.contains(s(&bvh)), "{err}");
+    assert!(err.contains("cannot mirror the BVH skeleton") && err.contains(s(&bvh)), "{err}");
     assert!(!out.join("model.safetensors").exists());
     let r = mosyn(&["eval", "/no/such/run", "--out", "/tmp/never.json"]);
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("/no/such/run"));

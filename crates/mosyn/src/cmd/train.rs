@@ -73,7 +73,7 @@ pub struct Args {
     #[arg(long)]
     pub stride: Option<usize>,
     /// Also train on every training take's mirror image (left and right exchanged): twice the training
-    /// windows. Expmap rows on a symmetric skeleton (the CMU set) only.
+    /// windows. The skeleton's halves must mirror each other at rest (the CMU set and CMU BVH files do).
     #[arg(long)]
     pub mirror: bool,
     /// Windows per step.
