@@ -254,6 +254,30 @@ mod tests {
         Take::read(&root.join("test/walking/walking_1.txt.gz"), None).expect("the walking take reads")
     }
 
+    /// The body's height in joint positions `(frames, joints, 3)`: the spread of their y coordinates.
+    fn height(p: &ndarray::Array3<f64>) -> f64 {
+        let ys = p.slice(ndarray::s![.., .., 1]);
+        ys.fold(f64::MIN, |a, &b| a.max(b)) - ys.fold(f64::MAX, |a, &b| a.min(b))
+    }
+
+    /// The farthest any joint of `after` is from the reflection across x of its counterpart in `before`.
+    fn off_reflection(
+        before: &ndarray::Array3<f64>,
+        after: &ndarray::Array3<f64>,
+        counterpart: &[usize],
+    ) -> f64 {
+        let mut worst = 0.0f64;
+        for f in 0..before.dim().0 {
+            for (j, &c) in counterpart.iter().enumerate() {
+                for i in 0..3 {
+                    let want = if i == 0 { -before[[f, c, i]] } else { before[[f, c, i]] };
+                    worst = worst.max((after[[f, j, i]] - want).abs());
+                }
+            }
+        }
+        worst
+    }
+
     /// CMU's pairs are the l/r joints and its lateral axis is x; mirroring twice gives the rows back bitwise.
     #[test]
     fn cmu_pairs_by_name_and_mirrors_back() {
@@ -300,19 +324,9 @@ mod tests {
         let rows = m.rows(values).unwrap();
         let exact = expmap_positions(&reflected, rows.view()).unwrap();
         let own = expmap_positions(cmu, rows.view()).unwrap();
-        let ys = before.slice(ndarray::s![.., .., 1]);
-        let height = ys.fold(f64::MIN, |a, &b| a.max(b)) - ys.fold(f64::MAX, |a, &b| a.min(b));
-        let (mut worst, mut worst_own) = (0.0f64, 0.0f64);
-        for f in 0..before.dim().0 {
-            for j in 0..cmu.len() {
-                let c = m.counterpart[j];
-                for i in 0..3 {
-                    let want = if i == 0 { -before[[f, c, i]] } else { before[[f, c, i]] };
-                    worst = worst.max((exact[[f, j, i]] - want).abs());
-                    worst_own = worst_own.max((own[[f, j, i]] - want).abs());
-                }
-            }
-        }
+        let height = height(&before);
+        let worst = off_reflection(&before, &exact, &m.counterpart);
+        let worst_own = off_reflection(&before, &own, &m.counterpart);
         assert!(worst < 1e-9 * height, "mirrored skeleton: {worst}");
         assert!(worst_own > 1.0 && worst_own < 0.05 * height, "CMU skeleton: {worst_own}");
     }
@@ -328,49 +342,33 @@ mod tests {
     /// skeleton put every joint at the reflection of its counterpart, to 1e-9 of the body's size.
     #[test]
     fn bvh_channels_mirror_the_body() {
-        for take in [bvh_take("cmu_02_01_first120.bvh")] {
-            let Layout::Bvh(skeleton) = &take.layout else { panic!("{} is not BVH", take.name) };
-            let m = Mirror::of(&take.layout).unwrap();
-            assert_eq!(m.axis, 0, "{}", take.name);
-            let name = |j: usize| skeleton.joints[j].name.as_str();
-            let paired = m.counterpart.iter().enumerate().filter(|(j, c)| j != *c).count();
-            assert_eq!(paired, 2 * 12, "{}", take.name);
-            let pairs = [
-                ("LeftArm", "RightArm"),
-                ("LHipJoint", "RHipJoint"),
-                ("LThumb", "RThumb"),
-                ("Spine", "Spine"),
-            ];
-            for (a, b) in pairs {
-                let j = skeleton.joint_index(a).unwrap();
-                assert_eq!(name(m.counterpart[j]), b, "{}", take.name);
-            }
-            let before = take.positions().unwrap();
-            let ys = before.slice(ndarray::s![.., .., 1]);
-            let height = ys.fold(f64::MIN, |a, &b| a.max(b)) - ys.fold(f64::MAX, |a, &b| a.min(b));
-            let once = m.rows(take.values.view()).unwrap();
-            let twice = m.rows(once.view()).unwrap();
-            let back = take.layout.positions(twice.view()).unwrap();
-            let err = (&back - &before).iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            assert!(err < 1e-9 * height, "{}: twice moved a joint by {err}", take.name);
-            let mut reflected = (**skeleton).clone();
-            for (j, joint) in reflected.joints.iter_mut().enumerate() {
-                let c = &skeleton.joints[m.counterpart[j]];
-                joint.offset = [-c.offset[0], c.offset[1], c.offset[2]];
-            }
-            let after = Layout::Bvh(Arc::new(reflected)).positions(once.view()).unwrap();
-            let mut worst = 0.0f64;
-            for f in 0..before.dim().0 {
-                for j in 0..skeleton.len() {
-                    let c = m.counterpart[j];
-                    for i in 0..3 {
-                        let want = if i == 0 { -before[[f, c, i]] } else { before[[f, c, i]] };
-                        worst = worst.max((after[[f, j, i]] - want).abs());
-                    }
-                }
-            }
-            assert!(worst < 1e-9 * height, "{}: {worst} of {height}", take.name);
+        let take = bvh_take("cmu_02_01_first120.bvh");
+        let Layout::Bvh(skeleton) = &take.layout else { panic!("{} is not BVH", take.name) };
+        let m = Mirror::of(&take.layout).unwrap();
+        assert_eq!(m.axis, 0);
+        let paired = m.counterpart.iter().enumerate().filter(|(j, c)| j != *c).count();
+        assert_eq!(paired, 2 * 12);
+        for (a, b) in
+            [("LeftArm", "RightArm"), ("LHipJoint", "RHipJoint"), ("LThumb", "RThumb"), ("Spine", "Spine")]
+        {
+            let j = skeleton.joint_index(a).unwrap();
+            assert_eq!(skeleton.joints[m.counterpart[j]].name, b);
         }
+        let before = take.positions().unwrap();
+        let height = height(&before);
+        let once = m.rows(take.values.view()).unwrap();
+        let twice = m.rows(once.view()).unwrap();
+        let back = take.layout.positions(twice.view()).unwrap();
+        let err = (&back - &before).iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(err < 1e-9 * height, "twice moved a joint by {err}");
+        let mut reflected = (**skeleton).clone();
+        for (j, joint) in reflected.joints.iter_mut().enumerate() {
+            let c = &skeleton.joints[m.counterpart[j]];
+            joint.offset = [-c.offset[0], c.offset[1], c.offset[2]];
+        }
+        let after = Layout::Bvh(Arc::new(reflected)).positions(once.view()).unwrap();
+        let worst = off_reflection(&before, &after, &m.counterpart);
+        assert!(worst < 1e-9 * height, "{worst} of {height}");
     }
 
     /// Layouts that cannot be mirrored are refused by reason, in one line.
