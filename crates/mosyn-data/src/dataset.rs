@@ -72,7 +72,21 @@ pub struct DatasetConfig {
     /// CMU BVH files). Off by default and for configurations written before it; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub mirror: bool,
+    /// Cut every training take where its body root turns faster than this many degrees a second from one frame
+    /// to the next (after downsampling), and drop a frame between two such jumps: a recording glitch, not motion
+    /// (the CMU training takes flip their root by 80-156 degrees within one frame in places, where the root
+    /// turns by 9 degrees a frame at the 99th percentile). No training window spans a cut. Validation and test
+    /// takes, and everything fitted to the training takes (the heading frame, the normalisation, the hinge
+    /// axes), are as recorded, so the model space and the test windows are those of the same configuration
+    /// without the cut. `None` (the default, and configurations written before the choice): training takes as
+    /// recorded; written only when set (docs/data.md has what it changes in the quick experiment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cut_root_jumps: Option<f64>,
 }
+
+/// A limit for [`DatasetConfig::cut_root_jumps`]: 1000 degrees a second, 33 a frame at 30 frames/s (the CMU
+/// takes turn their root by 9 degrees a frame at the 99th percentile; their glitches flip it by 80-156).
+pub const ROOT_JUMP_DEGREES_PER_SECOND: f64 = 1000.0;
 
 fn world_root() -> RootFrame {
     RootFrame::World
@@ -103,6 +117,7 @@ impl Default for DatasetConfig {
             skip_frames: 0,
             encode_windows: true,
             mirror: false,
+            cut_root_jumps: None,
         }
     }
 }
@@ -123,8 +138,35 @@ impl DatasetConfig {
         if self.constant_tolerance.is_nan() || self.constant_tolerance < 0.0 {
             return bad("constant_tolerance must be >= 0");
         }
+        if self.cut_root_jumps.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+            return bad("cut_root_jumps must be a positive number of degrees a second");
+        }
         Ok(())
     }
+}
+
+/// `takes` cut where the body root turns faster than `rate` degrees a second between two frames
+/// ([`DatasetConfig::cut_root_jumps`]): each piece of two frames or more is a take named `<name>@<first frame>`
+/// (the first piece keeps the name).
+fn cut_at_root_jumps(takes: Vec<Take>, rate: f64) -> Result<Vec<Take>> {
+    let mut out = Vec::new();
+    for t in takes {
+        let limit = rate.to_radians() / t.fps;
+        let angles = crate::root::root_turn_angles(&t)?;
+        if angles.iter().all(|&a| a <= limit) {
+            out.push(t);
+            continue;
+        }
+        let mut start = 0;
+        for end in (1..=angles.len()).filter(|&i| angles[i - 1] > limit).chain([t.values.nrows()]) {
+            if end - start >= 2 {
+                let name = if start == 0 { t.name.clone() } else { format!("{}@{start}", t.name) };
+                out.push(Take { name, values: t.values.slice(s![start..end, ..]).to_owned(), ..t.clone() });
+            }
+            start = end;
+        }
+    }
+    Ok(out)
 }
 
 /// A take in model space.
@@ -242,10 +284,19 @@ impl Dataset {
                 .collect()
         };
         let (mut train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
+        // What is fitted to the training takes (the heading frame, the normalisation, the hinge axes) is fitted
+        // on the takes as recorded; the takes cut where the root jumps are only what training windows come from.
+        let uncut = match config.cut_root_jumps {
+            Some(rate) => {
+                let pieces = cut_at_root_jumps(train.clone(), rate)?;
+                Some(std::mem::replace(&mut train, pieces))
+            }
+            None => None,
+        };
         let heading = match config.root.reference() {
             None => None,
             Some(h) => Some(
-                Heading::fit(&layout, &train.iter().collect::<Vec<_>>(), h)?
+                Heading::fit(&layout, &uncut.as_ref().unwrap_or(&train).iter().collect::<Vec<_>>(), h)?
                     .levelled(config.floor == Floor::Level),
             ),
         };
@@ -265,6 +316,10 @@ impl Dataset {
                 .collect()
         };
         let (train, valid, test) = (prepare(train)?, prepare(valid)?, prepare(test)?);
+        let recorded_train: Vec<&Take> = match &uncut {
+            Some(takes) => takes.iter().collect(),
+            None => train[..recorded].iter().map(|(t, _)| t).collect(),
+        };
         let names = match &heading {
             Some(h) => h.feature_names(&layout, repr)?,
             None => feature_names(&layout, repr)?,
@@ -273,7 +328,7 @@ impl Dataset {
         // whole takes (also when no training take is as long as a window).
         let own: Vec<Array2<f64>> = if config.encode_windows {
             let mut out = Vec::new();
-            for (t, _) in &train[..recorded] {
+            for t in &recorded_train {
                 for start in starts(t.values.nrows(), config.window, config.stride) {
                     let v = t.values.slice(s![start..start + config.window, ..]);
                     out.push(features(heading.as_ref(), &t.layout, v, repr)?);
@@ -283,16 +338,18 @@ impl Dataset {
         } else {
             Vec::new()
         };
-        let views: Vec<ArrayView2<'_, f64>> = if own.is_empty() {
-            train[..recorded].iter().map(|(_, f)| f.view()).collect()
+        let whole: Vec<Array2<f64>> = if own.is_empty() {
+            let f = |t: &&Take| features(heading.as_ref(), &t.layout, t.values.view(), repr);
+            recorded_train.iter().map(f).collect::<Result<_>>()?
         } else {
-            own.iter().map(|f| f.view()).collect()
+            Vec::new()
         };
+        let views: Vec<ArrayView2<'_, f64>> = own.iter().chain(&whole).map(|f| f.view()).collect();
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
-        drop(own);
+        drop((own, whole));
         let hinges = match layout {
             Layout::Expmap(_) => {
-                Hinges::fit(&train[..recorded].iter().map(|(t, _)| t.values.view()).collect::<Vec<_>>())
+                Hinges::fit(&recorded_train.iter().map(|t| t.values.view()).collect::<Vec<_>>())
             }
             _ => Hinges::default(),
         };

@@ -59,7 +59,9 @@ pub use atomic::{replace_atomic, write_atomic, write_bytes_atomic};
 pub use bvh::{Bvh, Motion, Precision, parse_bvh, read_bvh, write_bvh};
 pub use checksum::{bytes_checksum, folder_checksum};
 pub use collection::{Collection, load_collection, split_by_take};
-pub use dataset::{Dataset, DatasetConfig, ModelTake, Split, WindowRef, window_starts};
+pub use dataset::{
+    Dataset, DatasetConfig, ModelTake, ROOT_JUMP_DEGREES_PER_SECOND, Split, WindowRef, window_starts,
+};
 pub use error::{Error, Location, ParseError, Result};
 pub use expmap_bvh::{EXPMAP_BVH_ORDER, expmap_to_bvh};
 pub use expmap_skeleton::ExpmapSkeleton;

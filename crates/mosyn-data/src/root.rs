@@ -306,6 +306,19 @@ fn body_root(layout: &Layout, takes: &[&Take]) -> usize {
         .unwrap_or(0)
 }
 
+/// The angle in radians by which the body's root turns from each frame of `take` to the next (`frames - 1`
+/// values, any axis): where a recording glitches, its root flips by tens of degrees in one frame.
+pub fn root_turn_angles(take: &Take) -> Result<Vec<f64>> {
+    let rc = root_columns(&take.layout, body_root(&take.layout, &[take]))?;
+    let r: Vec<Mat3<f64>> = take.values.rows().into_iter().map(|row| rc.world_rotation(row)).collect();
+    Ok(r.windows(2)
+        .map(|w| {
+            let m = mat_mul(&transpose(&w[0]), &w[1]);
+            ((m[0][0] + m[1][1] + m[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+        })
+        .collect())
+}
+
 impl RootColumns {
     fn world_rotation(&self, row: ndarray::ArrayView1<'_, f64>) -> Mat3<f64> {
         let r = self.rotation.map(|c| row[c]);

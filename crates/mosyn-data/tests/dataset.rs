@@ -385,3 +385,71 @@ fn mirrored_training_takes() {
     let e = Dataset::build(load_collection(&dir).unwrap(), bvh).unwrap_err().to_string();
     assert!(e.contains("cannot mirror the BVH skeleton") && !e.contains('\n'), "{e}");
 }
+
+/// `cut_root_jumps` cuts a training take where its root turns faster than the limit from one
+/// frame to the next: on the CMU set no training piece turns faster, the takes that flip their root
+/// (`directing_traffic_1`, `walking_22`) come in named pieces, only frames between two jumps are lost, and the
+/// training windows' root turning loses most of its spread, which the flips made. Validation and test takes,
+/// the model space and the rest of what is fitted are as without the cut. Configurations written before it read
+/// as off.
+#[test]
+fn training_takes_are_cut_where_the_root_jumps() {
+    use mosyn_data::rotation::{expmap_to_matrix, mat_mul, transpose};
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let config = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
+    assert_eq!(config.cut_root_jumps, None, "off by default");
+    let whole = Dataset::build(c.clone(), config.clone()).unwrap();
+    let rate = Some(mosyn_data::ROOT_JUMP_DEGREES_PER_SECOND);
+    let cut = Dataset::build(c, DatasetConfig { cut_root_jumps: rate, ..config }).unwrap();
+    assert_eq!((&cut.space, &cut.heading, &cut.hinges), (&whole.space, &whole.heading, &whole.hinges));
+    assert_eq!((&cut.valid, &cut.test), (&whole.valid, &whole.test));
+    let turns = |v: &ndarray::Array2<f64>| -> Vec<f64> {
+        let r: Vec<_> = v.rows().into_iter().map(|row| expmap_to_matrix([row[3], row[4], row[5]])).collect();
+        r.windows(2)
+            .map(|w| {
+                let m = mat_mul(&transpose(&w[0]), &w[1]);
+                ((m[0][0] + m[1][1] + m[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
+            })
+            .collect()
+    };
+    let limit = mosyn_data::ROOT_JUMP_DEGREES_PER_SECOND / 30.0;
+    for t in &cut.train {
+        let worst = turns(&t.values).into_iter().fold(0.0, f64::max);
+        assert!(worst <= limit, "{}: {worst} degrees in a frame", t.name);
+    }
+    // Every frame is kept but the ones between two jumps.
+    let frames = |d: &Dataset| d.train.iter().map(|t| t.values.nrows()).sum::<usize>();
+    let (kept, all) = (frames(&cut), frames(&whole));
+    assert!(kept <= all && all - kept <= 30, "{kept} of {all} frames");
+    for flipped in ["directing_traffic/directing_traffic_1", "walking_extra/walking_22"] {
+        let before = whole.train.iter().find(|t| t.name == flipped).unwrap();
+        assert!(turns(&before.values).iter().any(|&a| a > 80.0), "{flipped} flips its root");
+        assert!(cut.train.iter().any(|t| t.name.starts_with(&format!("{flipped}@"))), "{flipped} is cut");
+    }
+    // The heading's turn per frame in the training windows (radians): its spread was the flips'.
+    let turning = |d: &Dataset| {
+        let c = d.space.names.iter().position(|n| n == "root.turn").unwrap();
+        let (mut sum, mut n, mut largest) = (0.0, 0.0, 0.0f64);
+        for w in d.windows(Split::Train) {
+            let x = d.space.from_model(d.window(Split::Train, w).unwrap().view()).unwrap();
+            for v in x.column(c).iter().skip(1) {
+                (sum, n, largest) = (sum + v * v, n + 1.0, largest.max(v.abs()));
+            }
+        }
+        ((sum / n).sqrt(), largest.to_degrees())
+    };
+    let ((rms_cut, most_cut), (rms_whole, most_whole)) = (turning(&cut), turning(&whole));
+    assert!(rms_cut < 0.5 * rms_whole, "root.turn RMS {rms_cut} against {rms_whole}");
+    assert!(most_cut <= limit + 1e-9 && most_whole > 80.0, "{most_cut} / {most_whole} degrees a frame");
+    // Configurations written before the choice read as takes as recorded; it is written only when set.
+    let set = serde_json::to_string(&cut.config).unwrap();
+    assert!(set.contains("\"cut_root_jumps\":1000.0"), "{set}");
+    let old: DatasetConfig = serde_json::from_str(&set.replace(",\"cut_root_jumps\":1000.0", "")).unwrap();
+    assert_eq!(old.cut_root_jumps, None);
+    assert!(!serde_json::to_string(&old).unwrap().contains("cut_root_jumps"));
+    for bad in [0.0, -5.0, f64::NAN] {
+        let e =
+            DatasetConfig { cut_root_jumps: Some(bad), ..DatasetConfig::default() }.validate().unwrap_err();
+        assert!(e.to_string().contains("cut_root_jumps"), "{e}");
+    }
+}

@@ -276,6 +276,7 @@ fn bad_training_options_are_one_line_errors() {
         ),
         (vec!["--window", "4000"], "window"),
         (vec!["--batch", "0"], "batch_size"),
+        (vec!["--cut-root-jumps", "0"], "cut_root_jumps must be a positive number"),
     ] {
         let r = train(&out, "5", &extra);
         assert!(!r.status.success(), "{extra:?}");
@@ -296,6 +297,10 @@ fn bad_training_options_are_one_line_errors() {
     assert!(!r.status.success() && err.lines().count() == 1, "{err}");
     assert!(err.contains("cannot mirror the BVH skeleton") && err.contains(s(&bvh)), "{err}");
     assert!(!out.join("model.safetensors").exists());
+    // The cut at root jumps is recorded in the run's dataset configuration.
+    let cut = dir("cut");
+    ok(&train(&cut, "2", &["--cut-root-jumps", "1000"]));
+    assert_eq!(json(&cut.join("config.json"))["dataset"]["cut_root_jumps"], 1000.0);
     let r = mosyn(&["eval", "/no/such/run", "--out", "/tmp/never.json"]);
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("/no/such/run"));
 }

@@ -76,6 +76,11 @@ pub struct Args {
     /// windows. The skeleton's halves must mirror each other at rest (the CMU set and CMU BVH files do).
     #[arg(long)]
     pub mirror: bool,
+    /// Cut the training takes where the body's root turns faster than this many degrees a second between two
+    /// frames (recording glitches; 1000 is 33 degrees a frame at 30 frames/s), so that no training window spans
+    /// one. Validation and test takes and the model space stay as recorded (docs/data.md).
+    #[arg(long, value_name = "DEGREES_PER_SECOND")]
+    pub cut_root_jumps: Option<f64>,
     /// Windows per step.
     #[arg(long)]
     pub batch: Option<usize>,
@@ -194,6 +199,9 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     }
     if a.mirror {
         d.mirror = true;
+    }
+    if let Some(v) = a.cut_root_jumps {
+        d.cut_root_jumps = Some(v);
     }
     if let Some(v) = a.bands {
         c.bands.bands = v;
