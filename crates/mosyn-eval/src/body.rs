@@ -8,7 +8,7 @@
 
 use mosyn_data::Vertical;
 use mosyn_data::rotation::{dot3, norm3};
-use ndarray::ArrayView3;
+use ndarray::{Array2, ArrayView3};
 
 /// A frame whose root-to-head axis leans more than this many degrees from the vertical counts as fallen.
 pub const FALLEN_DEGREES: f64 = 45.0;
@@ -64,6 +64,19 @@ impl BodyJoints {
         let (nu, nv) = (norm3(&u), norm3(&v));
         (nu >= min_bone && nv >= min_bone)
             .then(|| (dot3(&u, &v) / (nu * nv)).clamp(-1.0, 1.0).acos().to_degrees())
+    }
+
+    /// Every joint's position relative to the root in body heights (`height`), one row per frame and `x, y, z`
+    /// per joint: the body's own motion as a viewer sees it, each joint weighted by how far it moves in space
+    /// (a finger's angle by its few centimetres, a thigh's by the whole leg), where model-space statistics weigh
+    /// every normalised channel alike.
+    pub fn root_relative(&self, p: &ArrayView3<'_, f64>, height: f64) -> Array2<f64> {
+        let (t, nj, _) = p.dim();
+        let h = height.max(f64::MIN_POSITIVE);
+        Array2::from_shape_fn((t, 3 * nj), |(f, k)| {
+            let (j, c) = (k / 3, k % 3);
+            (p[[f, j, c]] - p[[f, self.root, c]]) / h
+        })
     }
 
     fn height(&self, p: &ArrayView3<'_, f64>, f: usize, j: usize) -> f64 {
@@ -317,6 +330,24 @@ mod tests {
             .collect();
         let trembling = moving(&|f| steps[f]);
         assert!((trembling - 2.0).abs() < 0.15, "{trembling}");
+    }
+
+    #[test]
+    fn root_relative_positions_are_in_body_heights() {
+        // The head 1 above a root that walks along x: relative to the root the head stands still.
+        let mut p = body(5, 0.0, 0.0, 0.0);
+        for f in 0..5 {
+            for j in 0..2 {
+                p[[f, j, 0]] += 0.3 * f as f64;
+            }
+        }
+        let r = joints().root_relative(&p.view(), 2.0);
+        assert_eq!(r.dim(), (5, 9));
+        for f in 0..5 {
+            assert_eq!(&r.row(f).to_vec()[..6], &[0.0, 0.0, 0.0, 0.0, 0.5, 0.0]);
+            // The foot (at the origin) falls behind the walking root.
+            assert!((r[[f, 6]] + 0.15 * f as f64).abs() < 1e-12 && (r[[f, 7]] + 0.5).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -233,6 +233,17 @@ fn train_resume_eval_sample_predict() {
     // The test takes move smoothly: far from the white steps' 2.
     let j = r["jitter"].as_f64().unwrap();
     assert!(j > 0.0 && j < 1.5, "test windows' jitter {j}");
+    // How much the joints move relative to the root, in body heights: a person's joints move a few
+    // thousandths to a few hundredths of their height per frame at 30 frames/s (the test windows, and the
+    // means of a model trained for a few steps); the same model's draws carry its untrained noise.
+    let bands = json(&straight.join("config.json"))["bands"]["bands"].as_u64().unwrap() as usize;
+    for kind in ["means", "draws", "reference"] {
+        let m = &body["joints"][kind];
+        let speed = m["speed"].as_f64().unwrap();
+        assert!(speed > 1e-4 && (kind == "draws" || speed < 0.05), "{kind}: {m}");
+        assert!(m["variance"].as_f64().unwrap() > 0.0, "{kind}: {m}");
+        assert_eq!(m["band_energy"].as_array().unwrap().len(), bands, "{kind}: {m}");
+    }
     // The last 16 frames on their own, against test windows of 16 frames.
     assert_eq!(stats["tail"]["frames"], 16);
     assert_eq!(stats["tail"]["body"]["draws"]["frames"], 3 * 16, "{stats}");

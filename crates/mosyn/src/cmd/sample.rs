@@ -15,7 +15,7 @@ use ndarray::{Array2, Array3};
 use crate::animate::{Actor, View, animate};
 use crate::model_kind::{Registered, with_model};
 use crate::plot::{Figure, Panel, plot};
-use crate::records::{BodyRecord, MotionRecord};
+use crate::records::{BodyRecord, JointMotion, MotionKind, MotionRecord};
 use crate::run::{DrawArgs, RunConfig};
 
 /// Arguments of `sample`.
@@ -162,6 +162,15 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         ),
         None => String::new(),
     };
+    let kind = if stats.noise { MotionKind::Draws } else { MotionKind::Means };
+    let joints = match stats.body.as_ref().and_then(|b| b.joints.as_ref()) {
+        Some(j) => format!(
+            "; the joints' positions: speed {:.2}x, variance {:.2}x the {split:?} windows'",
+            j.of(kind).speed / j.reference.speed,
+            j.of(kind).variance / j.reference.variance
+        ),
+        None => String::new(),
+    };
     let energy = match r {
         Some(r) => {
             let parts: Vec<String> = gen_stats
@@ -175,7 +184,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         None => String::new(),
     };
     crate::emit(&format!(
-        "{} samples of {} frames ({} written to {}); speed {:.4}{}, variance {:.4}{}{energy} (normalised units){lean}\n",
+        "{} samples of {} frames ({} written to {}); speed {:.4}{}, variance {:.4}{}{energy} (normalised units){lean}{joints}\n",
         a.n,
         a.frames,
         reps.len(),
@@ -259,12 +268,35 @@ fn measure(
                         data.train.iter().filter(|t| !t.mirrored).map(|t| t.x.clone()).collect();
                     let poses = positions(&skeleton_takes(data, fps, &train)?).unwrap_or_default();
                     let scale = BodyScale::of(&joints, &views(&ref_pos), &views(&poses));
-                    let of = |xs: &[Array2<f64>]| -> Result<Option<BodyStats>> {
-                        Ok(positions(&skeleton_takes(data, fps, xs)?)
-                            .map(|p| BodyStats::of(&joints, &scale, &views(&p), fps)))
+                    let pos = |xs: &[Array2<f64>]| -> Result<Option<Vec<Array3<f64>>>> {
+                        Ok(positions(&skeleton_takes(data, fps, xs)?))
                     };
-                    let (m, d) = (of(means)?, of(draws)?);
+                    let (m_pos, d_pos) = (pos(means)?, pos(draws)?);
+                    let body = |p: &Option<Vec<Array3<f64>>>| {
+                        p.as_ref().map(|p| BodyStats::of(&joints, &scale, &views(p), fps))
+                    };
+                    let (m, d) = (body(&m_pos), body(&d_pos));
                     let reference = BodyStats::of(&joints, &scale, &views(&ref_pos), fps);
+                    // The joints' own movement, in body heights (what a viewer sees move), about each
+                    // sequence's mean pose: the skeleton's shape, which every body has, would otherwise fill the
+                    // base band's energy.
+                    let relative = |p: &[Array3<f64>]| -> Vec<Array2<f64>> {
+                        p.iter()
+                            .map(|p| {
+                                let r = joints.root_relative(&p.view(), scale.height);
+                                let mean = r.mean_axis(ndarray::Axis(0)).expect("frames");
+                                r - &mean
+                            })
+                            .collect()
+                    };
+                    let joint_motion = match (&m_pos, &d_pos) {
+                        (Some(mp), Some(dp)) => Some(JointMotion {
+                            means: stats(&relative(mp))?,
+                            draws: stats(&relative(dp))?,
+                            reference: stats(&relative(&ref_pos))?,
+                        }),
+                        _ => None,
+                    };
                     Some(BodyRecord {
                         up: heading.up.to_string(),
                         samples: if noise { d.clone() } else { m.clone() },
@@ -272,6 +304,7 @@ fn measure(
                         draws: d,
                         reference,
                         scale,
+                        joints: joint_motion,
                     })
                 }
                 None => None,

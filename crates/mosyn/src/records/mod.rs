@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 
 pub use benchmark::{ActionWindowsRecord, BenchmarkRecord, Method, Multimodal, NpssMpjpe};
 pub use eval::EvalRecord;
-pub use motion::{BodyRecord, MotionKind, MotionRecord};
+pub use motion::{BodyRecord, JointMotion, MotionKind, MotionRecord};
 pub use prediction::PredictionRecord;
 
 /// The record in the JSON file at `path`, `None` when there is no such file; a file that cannot be read or is

@@ -1,5 +1,6 @@
 //! `motion_stats.json` (`mosyn sample`): how the samples move against the test windows of their length, in
-//! model space and as a viewer sees their bodies, for both the means and the draws.
+//! model space and as a viewer sees their bodies (and the same movement statistics of the joints' positions), for
+//! both the means and the draws.
 
 use mosyn_eval::body::{BodyScale, BodyStats};
 use mosyn_train::MotionStats;
@@ -70,6 +71,33 @@ pub struct BodyRecord {
     pub draws: Option<BodyStats>,
     /// The reference windows'.
     pub reference: BodyStats,
+    /// Speed, variance and band energies of the joints' positions relative to the root (`None` in files
+    /// written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<JointMotion>,
+}
+
+/// [`MotionStats`] of the joints' root-relative positions in body heights
+/// ([`mosyn_eval::body::BodyJoints::root_relative`]) instead of the normalised model space: each joint counts by
+/// how far it moves, as a viewer sees it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct JointMotion {
+    /// The means'.
+    pub means: MotionStats,
+    /// The draws'.
+    pub draws: MotionStats,
+    /// The reference windows'.
+    pub reference: MotionStats,
+}
+
+impl JointMotion {
+    /// The statistics of one kind of frames.
+    pub fn of(&self, kind: MotionKind) -> &MotionStats {
+        match kind {
+            MotionKind::Means => &self.means,
+            MotionKind::Draws => &self.draws,
+        }
+    }
 }
 
 impl BodyRecord {

@@ -164,8 +164,8 @@ fn observations(res: &Results) -> Vec<String> {
         if !like.is_empty() {
             obs.push(format!(
                 "Like the data ({what}: upright, limbs within the training data's bends, feet on the floor and \
-                 planted feet still, and speed, variance and every band's energy within 2x of the test windows): \
-                 {}.",
+                 planted feet still, no more trembling than twice the data's, and the joints' speed, variance and \
+                 every band's energy within 2x of the test windows): {}.",
                 like.join("; ")
             ));
         }
@@ -180,10 +180,31 @@ fn observations(res: &Results) -> Vec<String> {
 /// test windows' mean lean; at most 2x their share of frames past 45 degrees, of frames with a limb bent past
 /// the training data's range, of frames with a foot through the floor and of still frames (or under 5% of
 /// frames); planted feet sliding at most 2x as fast as theirs; jitter at most 2x theirs; speed, variance and
-/// every band's energy within 2x.
+/// every band's energy of the joints' positions within 2x (of the model space for runs measured before the
+/// joints were).
 fn verdict(g: &Movement) -> Option<(bool, String)> {
-    let (sp, va) = (g.speed_ratio.as_ref()?, g.variance_ratio.as_ref()?);
-    let e: Vec<f64> = g.band_energy_ratio.iter().map(|s| s.mean).collect();
+    let (msp, mva) = (g.speed_ratio.as_ref()?, g.variance_ratio.as_ref()?);
+    let model_energy: Vec<f64> = g.band_energy_ratio.iter().map(|s| s.mean).collect();
+    let joints = match (g.joints.speed.as_ref(), g.joints.variance.as_ref()) {
+        (Some(sp), Some(va)) => {
+            Some((sp, va, g.joints.band_energy.iter().map(|s| s.mean).collect::<Vec<f64>>()))
+        }
+        _ => None,
+    };
+    let (sp, va, e) = joints.clone().unwrap_or((msp, mva, model_energy.clone()));
+    let energies = |e: &[f64]| e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ");
+    let movement = match joints {
+        Some(_) => format!(
+            "the joints' speed {:.2}x, variance {:.2}x, band energy {} (model space: {:.2}x, {:.2}x, {})",
+            sp.mean,
+            va.mean,
+            energies(&e),
+            msp.mean,
+            mva.mean,
+            energies(&model_energy)
+        ),
+        None => format!("speed {:.2}x, variance {:.2}x, band energy {}", sp.mean, va.mean, energies(&e)),
+    };
     let within = |x: f64| (0.5..=2.0).contains(&x);
     let b = &g.body;
     // A share of frames is like the data's when it is at most twice theirs, or under 5%.
@@ -227,14 +248,11 @@ fn verdict(g: &Movement) -> Option<(bool, String)> {
     Some((
         ok,
         format!(
-            "{}{}{}{}speed {:.2}x, variance {:.2}x, band energy {}",
+            "{}{}{}{}{movement}",
             lean.map_or(String::new(), |l| l.1),
             bends.map_or(String::new(), |b| b.1),
             feet.map_or(String::new(), |f| f.1),
             jitter.map_or(String::new(), |j| j.1),
-            sp.mean,
-            va.mean,
-            e.iter().map(|x| format!("{x:.2}x")).collect::<Vec<_>>().join(" / ")
         ),
     ))
 }
@@ -292,6 +310,52 @@ fn body_table(out: &mut String, res: &Results) {
                 pair(&b.still_share, true),
                 pair(&b.odd_bend_share, true),
                 pair(&b.jitter, false)
+            );
+        }
+    }
+    out.push('\n');
+}
+
+/// The speed, variance and band energies of the joints' root-relative positions against the test windows',
+/// for every row and sample length (the judged frames): the movement a viewer sees, where the model-space
+/// table weighs every normalised channel alike.
+fn joints_table(out: &mut String, res: &Results) {
+    let (rows, s) = (&res.rows, &res.experiment.settings);
+    if !rows.iter().any(|r| r.judged(Length::Medium).joints.speed.is_some()) {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "How much the body moves, from the same joint positions: the speed, variance over time and band \
+         energies of every joint's position relative to the root (body heights, about each sequence's mean \
+         pose), the samples' over the test windows' (the VRNN and STORN by their draws, the latent ODE by its \
+         means). Here each joint counts by how far it moves, a finger by its centimetres and a leg by its \
+         length; in the model-space table above every normalised channel counts alike, and most of the data's \
+         frame-to-frame change there is the small joints' noise, scaled up to the big joints' size by the \
+         normalisation.\n"
+    );
+    let _ = writeln!(out, "| model | frames | speed | variance | band energy |");
+    let _ = writeln!(out, "|---|---|---:|---:|---|");
+    let lengths = [
+        (Length::Medium, format!("{}", s.gen_frames)),
+        (Length::Long, format!("{}", s.gen_long_frames)),
+        (Length::LongTail, format!("last {} of {}", s.gen_tail_frames, s.gen_long_frames)),
+        (Length::Short, format!("{}", s.gen_short_frames)),
+    ];
+    for r in rows {
+        for (length, frames) in &lengths {
+            let j = &r.judged(*length).joints;
+            if j.speed.is_none() {
+                continue;
+            }
+            let e: Vec<String> = j.band_energy.iter().map(|v| v.show(2)).collect();
+            let _ = writeln!(
+                out,
+                "| {} | {frames} | {} | {} | {} |",
+                r.name(),
+                show(j.speed.as_ref(), 2),
+                show(j.variance.as_ref(), 2),
+                e.join(" / ")
             );
         }
     }
@@ -508,6 +572,7 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     };
     table(&mut out, Length::Medium);
     body_table(&mut out, res);
+    joints_table(&mut out, res);
     let block = rows.iter().find_map(|r| r.generation.medium.draws.block);
     let n_blocks =
         rows.iter().map(|r| r.generation.medium.draws.band_energy_by_block_ratio.len()).max().unwrap_or(0);
@@ -593,4 +658,46 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     }
     let _ = writeln!(out, "```");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::results::Ratios;
+
+    fn one(v: f64) -> Option<Stat> {
+        Stat::of(vec![v])
+    }
+
+    /// Generated frames whose body checks were not measured, with these model-space ratios.
+    fn movement(speed: f64, variance: f64, energy: f64) -> Movement {
+        Movement {
+            speed_ratio: one(speed),
+            variance_ratio: one(variance),
+            band_energy_ratio: one(energy).into_iter().collect(),
+            ..Movement::default()
+        }
+    }
+
+    #[test]
+    fn the_verdict_reads_the_joints_movement_when_measured() {
+        // Too still in model space, where the small joints' noise counts as much as a leg.
+        let mut g = movement(0.3, 0.25, 0.2);
+        let (ok, text) = verdict(&g).unwrap();
+        assert!(!ok, "{text}");
+        // The joints, each by how far it moves, within 2x of the test windows: like the data, and the model
+        // space's figures still shown.
+        g.joints =
+            Ratios { speed: one(0.9), variance: one(0.6), band_energy: one(0.6).into_iter().collect() };
+        let (ok, text) = verdict(&g).unwrap();
+        assert!(ok, "{text}");
+        assert!(
+            text.contains("the joints' speed 0.90x, variance 0.60x") && text.contains("model space: 0.30x")
+        );
+        // A trembling body moves its joints too fast, whatever model space says.
+        let mut g = movement(1.2, 0.9, 0.9);
+        g.joints =
+            Ratios { speed: one(2.5), variance: one(1.0), band_energy: one(1.0).into_iter().collect() };
+        assert!(!verdict(&g).unwrap().0);
+    }
 }

@@ -95,6 +95,33 @@ pub struct Movement {
     pub block: Option<usize>,
     /// `[block][band]`: the band energies' ratio in each block of frames since the sample began.
     pub band_energy_by_block_ratio: Vec<Vec<Stat>>,
+    /// Speed, variance and band energies of the joints' root-relative positions, the same ratios (empty for
+    /// runs measured before them).
+    pub joints: Ratios,
+}
+
+/// The samples' speed, variance and band energies over the test windows', over seeds.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Ratios {
+    /// Frame-to-frame speed.
+    pub speed: Option<Stat>,
+    /// Variance over time.
+    pub variance: Option<Stat>,
+    /// Every band's energy.
+    pub band_energy: Vec<Stat>,
+}
+
+impl Ratios {
+    /// The ratios of each `(samples, test windows)` pair (one per seed).
+    fn of(pairs: &[(&MotionStats, &MotionStats)]) -> Ratios {
+        let ratio = |f: fn(&MotionStats) -> f64| Stat::of(pairs.iter().map(|(g, r)| f(g) / f(r)).collect());
+        let energy: Vec<Vec<f64>> = pairs
+            .iter()
+            .map(|(g, r)| g.band_energy.iter().zip(&r.band_energy).map(|(g, r)| g / r).collect())
+            .filter(|e: &Vec<f64>| !e.is_empty())
+            .collect();
+        Ratios { speed: ratio(|m| m.speed), variance: ratio(|m| m.variance), band_energy: stats_of(&energy) }
+    }
 }
 
 impl Movement {
@@ -102,11 +129,11 @@ impl Movement {
     fn of(motions: &[&MotionRecord], kind: MotionKind) -> Movement {
         let pairs: Vec<(&MotionStats, &MotionStats)> =
             motions.iter().filter_map(|m| Some((m.of(kind)?, m.reference.as_ref()?))).collect();
-        let ratio = |f: fn(&MotionStats) -> f64| Stat::of(pairs.iter().map(|(g, r)| f(g) / f(r)).collect());
-        let energy: Vec<Vec<f64>> = pairs
+        let model_space = Ratios::of(&pairs);
+        let joint_pairs: Vec<(&MotionStats, &MotionStats)> = motions
             .iter()
-            .map(|(g, r)| g.band_energy.iter().zip(&r.band_energy).map(|(g, r)| g / r).collect())
-            .filter(|e: &Vec<f64>| !e.is_empty())
+            .filter_map(|m| m.body.as_ref()?.joints.as_ref())
+            .map(|j| (j.of(kind), &j.reference))
             .collect();
         // `[block][band]` ratios over seeds (runs whose stats have no blocks, made before them, left out).
         let blocks: Vec<Vec<Vec<f64>>> = pairs
@@ -140,11 +167,12 @@ impl Movement {
                 odd_bend_share: body(|b| b.odd_bend_share),
                 jitter: body(|b| b.jitter),
             },
-            speed_ratio: ratio(|m| m.speed),
-            variance_ratio: ratio(|m| m.variance),
-            band_energy_ratio: stats_of(&energy),
+            speed_ratio: model_space.speed,
+            variance_ratio: model_space.variance,
+            band_energy_ratio: model_space.band_energy,
             block: motions.iter().find_map(|m| m.reference.as_ref().map(|r| r.block)),
             band_energy_by_block_ratio: by_block,
+            joints: Ratios::of(&joint_pairs),
         }
     }
 }
