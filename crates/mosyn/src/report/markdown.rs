@@ -257,6 +257,17 @@ fn verdict(g: &Movement) -> Option<(bool, String)> {
     ))
 }
 
+/// The sample lengths the per-length tables list, each with its label: the experiment's length, the long samples
+/// whole and their last frames, then the training windows' length.
+fn sample_lengths(s: &mosyn_experiment::Settings) -> [(Length, String); 4] {
+    [
+        (Length::Medium, format!("{}", s.gen_frames)),
+        (Length::Long, format!("{}", s.gen_long_frames)),
+        (Length::LongTail, format!("last {} of {}", s.gen_tail_frames, s.gen_long_frames)),
+        (Length::Short, format!("{}", s.gen_short_frames)),
+    ]
+}
+
 /// What a viewer sees of the samples, for every row and sample length: the lean, falls, feet through the floor
 /// or sliding, stillness; the samples' figure against the test windows'.
 fn body_table(out: &mut String, res: &Results) {
@@ -280,13 +291,9 @@ fn body_table(out: &mut String, res: &Results) {
         "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends | jitter |"
     );
     let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
-    let lengths = [
-        (Length::Medium, format!("{}", s.gen_frames)),
-        (Length::Long, format!("{}", s.gen_long_frames)),
-        (Length::LongTail, format!("last {} of {}", s.gen_tail_frames, s.gen_long_frames)),
-    ];
+    let lengths = sample_lengths(s);
     for r in rows {
-        for (length, frames) in &lengths {
+        for (length, frames) in &lengths[..3] {
             let b = &r.judged(*length).body;
             if b.lean_mean.sample.is_none() {
                 continue;
@@ -336,14 +343,8 @@ fn joints_table(out: &mut String, res: &Results) {
     );
     let _ = writeln!(out, "| model | frames | speed | variance | band energy |");
     let _ = writeln!(out, "|---|---|---:|---:|---|");
-    let lengths = [
-        (Length::Medium, format!("{}", s.gen_frames)),
-        (Length::Long, format!("{}", s.gen_long_frames)),
-        (Length::LongTail, format!("last {} of {}", s.gen_tail_frames, s.gen_long_frames)),
-        (Length::Short, format!("{}", s.gen_short_frames)),
-    ];
     for r in rows {
-        for (length, frames) in &lengths {
+        for (length, frames) in &sample_lengths(s) {
             let j = &r.judged(*length).joints;
             if j.speed.is_none() {
                 continue;
