@@ -12,6 +12,7 @@ use crate::features::FeatureSpace;
 use crate::hinge::Hinges;
 use crate::mirror::Mirror;
 use crate::repr::{Representation, decode, encode, feature_names};
+use crate::rest_pose::shared_rest_frames;
 use crate::root::{Anchor, Floor, Heading, RootFrame};
 use crate::take::{Layout, Take};
 
@@ -229,6 +230,11 @@ pub struct Dataset {
     pub valid: Vec<ModelTake>,
     /// Test takes.
     pub test: Vec<ModelTake>,
+    /// Frames at the start of every take that are a rest pose shared by all of them (after
+    /// [`DatasetConfig::skip_frames`]): 1 for the CMU subset, whose files all begin with one calibration pose,
+    /// 0 when the takes start in motion ([`crate::rest_pose::shared_rest_frames`]). Training and the likelihoods
+    /// see these frames as recorded; statistics of how the data moves start after them.
+    pub rest_frames: usize,
 }
 
 impl Dataset {
@@ -284,6 +290,7 @@ impl Dataset {
                 .collect()
         };
         let (mut train, valid, test) = (cut(train)?, cut(valid)?, cut(test)?);
+        let rest_frames = shared_rest_frames(&train.iter().chain(&valid).chain(&test).collect::<Vec<_>>())?;
         // What is fitted to the training takes (the heading frame, the normalisation, the hinge axes) is fitted
         // on the takes as recorded; the takes cut where the root jumps are only what training windows come from.
         let uncut = match config.cut_root_jumps {
@@ -370,7 +377,7 @@ impl Dataset {
         };
         let (train, valid, test) =
             (to_model(train, recorded)?, to_model(valid, usize::MAX)?, to_model(test, usize::MAX)?);
-        Ok(Dataset { config, layout, space, hinges, heading, train, valid, test })
+        Ok(Dataset { config, layout, space, hinges, heading, train, valid, test, rest_frames })
     }
 
     /// The takes of one split.

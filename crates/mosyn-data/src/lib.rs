@@ -6,6 +6,7 @@
 //! - [`fk`]: world joint positions.
 //! - [`root`]: the root in its heading frame (height and tilt absolute, turning and steps per frame), following the
 //!   root itself or the body's lowest joint.
+//! - [`rest_pose`]: the calibration pose every take of a collection may start with.
 //! - [`hinge`]: the one-axis joints of an expmap skeleton, and written poses kept to their axes.
 //! - [`Mirror`]: a take reflected left for right (training-set augmentation).
 //! - [`Take`], [`Collection`], [`Dataset`]: from files to normalised model-space windows and back;
@@ -48,6 +49,7 @@ mod mirror;
 mod npy;
 pub mod paths;
 mod repr;
+pub mod rest_pose;
 pub mod root;
 pub mod rotation;
 mod skeleton;

@@ -224,7 +224,8 @@ fn config_is_validated_before_use() {
 }
 
 /// `skip_frames` drops the first frames of every take before anything else: the CMU files' rest-pose frame 0
-/// (frame 0 to 1 is a jump of over a radian; frames 1 to 2 are not) is gone from every split.
+/// (frame 0 to 1 is a jump of over a radian; frames 1 to 2 are not) is gone from every split. The dataset
+/// finds that shared pose itself (`rest_frames`), and none once it is skipped.
 #[test]
 fn skip_frames_drops_the_rest_pose() {
     let c = load_collection(&common::fixtures().join("cmu")).unwrap();
@@ -246,6 +247,23 @@ fn skip_frames_drops_the_rest_pose() {
     for (x, y) in a.test.iter().zip(&b.test) {
         assert_eq!(x.x.nrows(), y.x.nrows() + 1, "{}", x.name);
     }
+    assert_eq!((a.rest_frames, b.rest_frames), (1, 0));
+}
+
+/// The CMU subset's files share their first pose; after it, or with one take, there is none.
+#[test]
+fn the_cmu_files_start_with_one_rest_pose() {
+    use mosyn_data::Take;
+    use mosyn_data::rest_pose::shared_rest_frames;
+    use ndarray::s;
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let (a, b) = (&c.test[0], &c.test[1]);
+    assert_eq!(shared_rest_frames(&[a, b]).unwrap(), 1);
+    assert_eq!(shared_rest_frames(&[a]).unwrap(), 0, "one take shows nothing shared");
+    let after = |t: &Take| Take { values: t.values.slice(s![1.., ..]).to_owned(), ..t.clone() };
+    let (a1, b1) = (after(a), after(b));
+    assert_eq!(shared_rest_frames(&[&a1, &b1]).unwrap(), 0, "frame 1 is motion");
+    assert_eq!(shared_rest_frames(&[a, &b1]).unwrap(), 0);
 }
 
 /// Windows are converted on their own, as `prepare` converts a context the benchmark gives: a training window

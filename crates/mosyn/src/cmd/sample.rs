@@ -196,15 +196,17 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     ))
 }
 
-/// Windows of `frames` frames (half-overlapping) of a split's takes, in model space.
+/// Windows of `frames` frames (half-overlapping) of a split's takes, in model space, from the first frame after
+/// the takes' shared rest pose ([`Dataset::rest_frames`]): a calibration pose is not how the data moves.
 fn reference_windows(data: &Dataset, split: Split, frames: usize) -> Result<Vec<Array2<f64>>> {
     let stride = (frames / 2).max(1);
+    let first = data.rest_frames;
     data.split(split)
         .iter()
         .enumerate()
         .flat_map(|(i, t)| {
             let n = t.x.nrows();
-            (0..n.saturating_sub(frames - 1)).step_by(stride).map(move |s| data.span(split, i, s, frames))
+            (first..n.saturating_sub(frames - 1)).step_by(stride).map(move |s| data.span(split, i, s, frames))
         })
         .collect::<mosyn_data::Result<_>>()
         .map_err(Into::into)
@@ -330,4 +332,25 @@ fn measure(
 pub fn run(a: &Args) -> Result<()> {
     let c = RunConfig::load(&a.run)?;
     with_model!(c.model(), M => sample::<M>(a, &c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mosyn_data::{DatasetConfig, load_collection};
+
+    /// The test windows that samples are measured against start after the CMU files' shared rest pose: no
+    /// window holds the jump from it to the first recorded frame.
+    #[test]
+    fn reference_windows_start_after_the_rest_pose() {
+        let Some(root) = mosyn_data::paths::embedded_cmu() else { return };
+        let config = DatasetConfig { downsample: 2, window: 32, stride: 8, ..DatasetConfig::default() };
+        let data = Dataset::build(load_collection(&root).unwrap(), config).unwrap();
+        assert_eq!(data.rest_frames, 1);
+        let windows = reference_windows(&data, Split::Test, 32).unwrap();
+        assert_eq!(windows[0], data.span(Split::Test, 0, 1, 32).unwrap());
+        let expected: usize =
+            data.test.iter().map(|t| (t.x.nrows() - 1).saturating_sub(31).div_ceil(16)).sum();
+        assert_eq!(windows.len(), expected, "half-overlapping windows from frame 1 of every test take");
+    }
 }

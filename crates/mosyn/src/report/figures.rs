@@ -102,8 +102,8 @@ pub fn decomposition(dir: &Path, runs: &[RunFiles], data: Option<&Path>) -> Resu
     else {
         return Ok(vec![]);
     };
-    // Frame 0 of every CMU file is a rest pose (`DatasetConfig::skip_frames`): the figure starts after it.
-    let x = take.x.slice(ndarray::s![1.min(take.x.nrows() - 1).., ..]);
+    // Frame 0 of every CMU file is a rest pose (`Dataset::rest_frames`): the figure starts after it.
+    let x = take.x.slice(ndarray::s![d.rest_frames.min(take.x.nrows() - 1).., ..]);
     let bands = c.bands.decompose(x)?;
     // The channels that show a decomposition best: moving (variance over the take) and smooth (little of that
     // variance in frame-to-frame steps), so no capture glitch takes the panel.
