@@ -215,6 +215,8 @@ fn train_resume_eval_sample_predict() {
     let stats = json(&few.join("motion_stats.json"));
     let window = json(&straight.join("config.json"))["dataset"]["window"].as_u64().unwrap();
     assert_eq!(stats["draws"]["sequences"], 3, "{stats}");
+    // The test windows start after the CMU files' shared rest pose.
+    assert_eq!(stats["reference_from"], 1, "{stats}");
     assert_eq!(stats["draws"]["block"].as_u64(), Some(window));
     let blocks = stats["draws"]["band_energy_by_block"].as_array().unwrap();
     assert_eq!(blocks.len() as u64, 40u64.div_ceil(window), "{stats}");

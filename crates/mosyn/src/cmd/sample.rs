@@ -325,6 +325,7 @@ fn measure(
         tail: None,
         frames: None,
         carry_limit: None,
+        reference_from: Some(data.rest_frames),
     })
 }
 

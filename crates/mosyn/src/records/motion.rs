@@ -42,6 +42,11 @@ pub struct MotionRecord {
     /// The carry limit the samples were drawn with (`None`: as learned).
     #[serde(default)]
     pub carry_limit: Option<f64>,
+    /// The frame of every test take the reference windows start at: after the rest pose all takes share
+    /// (`Dataset::rest_frames`; 1 for the CMU subset). `None` in files from before the choice, whose windows
+    /// start at frame 0 (the CMU files' calibration pose in about half of the 128-frame windows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_from: Option<usize>,
 }
 
 impl MotionRecord {
