@@ -430,6 +430,23 @@ impl Dataset {
         self.space.to_model(f.view())
     }
 
+    /// Frames at the start of `take` that are the rest pose every take of this dataset starts with
+    /// ([`Self::rest_frames`]): that many when its first pose is the same, else 0 (a take from elsewhere, or one
+    /// already past it). Counted after downsampling.
+    pub fn rest_frames_of(&self, take: &Take) -> Result<usize> {
+        let Some(known) = self.test.first().or(self.train.first()).filter(|_| self.rest_frames > 0) else {
+            return Ok(0);
+        };
+        let known = Take {
+            name: known.name.clone(),
+            labels: BTreeMap::new(),
+            fps: known.fps,
+            layout: self.layout.clone(),
+            values: known.values.clone(),
+        };
+        Ok(if shared_rest_frames(&[take, &known])? > 0 { self.rest_frames } else { 0 })
+    }
+
     /// A take (in the layout the dataset was built from) in model space: downsampled, converted to the
     /// representation, constant columns dropped, normalised with the training statistics.
     pub fn prepare(&self, take: &Take) -> Result<Array2<f64>> {

@@ -229,7 +229,7 @@ fn config_is_validated_before_use() {
 #[test]
 fn skip_frames_drops_the_rest_pose() {
     let c = load_collection(&common::fixtures().join("cmu")).unwrap();
-    let walking = c.test.iter().find(|t| t.name == "walking/walking_1").unwrap();
+    let walking = c.test.iter().find(|t| t.name == "walking/walking_1").unwrap().clone();
     let v = &walking.values;
     let jump = |a: usize, b: usize| (3..v.ncols()).map(|j| (v[[b, j]] - v[[a, j]]).abs()).fold(0.0, f64::max);
     assert!(jump(0, 1) > 1.0 && jump(1, 2) < 0.2, "{} {}", jump(0, 1), jump(1, 2));
@@ -248,6 +248,11 @@ fn skip_frames_drops_the_rest_pose() {
         assert_eq!(x.x.nrows(), y.x.nrows() + 1, "{}", x.name);
     }
     assert_eq!((a.rest_frames, b.rest_frames), (1, 0));
+    // A take given on its own (a context to continue) starts on the rest pose when its first pose is it.
+    let moved =
+        mosyn_data::Take { values: walking.values.slice(ndarray::s![1.., ..]).to_owned(), ..walking.clone() };
+    assert_eq!((a.rest_frames_of(&walking).unwrap(), a.rest_frames_of(&moved).unwrap()), (1, 0));
+    assert_eq!(b.rest_frames_of(&walking).unwrap(), 0);
 }
 
 /// The CMU subset's files share their first pose; after it, or with one take, there is none.

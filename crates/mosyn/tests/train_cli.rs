@@ -271,6 +271,9 @@ fn train_resume_eval_sample_predict() {
     assert_eq!(p.motion.frames(), 24);
     assert_eq!(gif_frames(&pred.join("prediction_001.gif")), 24);
     assert_eq!(json(&pred.join("prediction.json"))["context"], 16);
+    // The context starts after the CMU file's rest pose, not on it (the ground truth's first frame is frame 1's
+    // pose, not frame 0's).
+    assert_eq!(json(&pred.join("prediction.json"))["start"], 1);
     assert!(pred.join("ground_truth.bvh").exists() && pred.join("predictions.png").exists());
 }
 

@@ -32,9 +32,10 @@ pub struct Args {
     /// Continuations per context.
     #[arg(long, default_value_t = 4)]
     pub samples: usize,
-    /// First context frame (after downsampling).
-    #[arg(long, default_value_t = 0)]
-    pub start: usize,
+    /// First context frame (after downsampling). Default: the first frame after the rest pose when the take
+    /// starts with the one every take of the run's data starts with (the CMU files' frame 0), else 0.
+    #[arg(long)]
+    pub start: Option<usize>,
     /// Also write an animated stick figure of every prediction beside the ground truth, in step
     /// (`prediction_NNN.gif`).
     #[arg(long)]
@@ -50,23 +51,27 @@ fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let take = Take::read(&a.input, None)?;
     let x = data.prepare(&take).with_context(|| a.input.display().to_string())?;
     let fps = take.fps / c.dataset.downsample as f64;
+    let start = match a.start {
+        Some(s) => s,
+        None => data.rest_frames_of(&take).with_context(|| a.input.display().to_string())?,
+    };
     anyhow::ensure!(
-        a.start + a.context <= x.nrows() && a.context > 0,
+        start + a.context <= x.nrows() && a.context > 0,
         "{}: {} frames after downsampling, context {} from frame {} does not fit",
         a.input.display(),
         x.nrows(),
         a.context,
-        a.start
+        start
     );
-    let ctx_frames = x.slice(s![a.start..a.start + a.context, ..]);
+    let ctx_frames = x.slice(s![start..start + a.context, ..]);
     let batch = BandBatch::from_windows(&[ctx_frames], &c.bands, fps, c.dtype(), &Device::Cpu)?;
     let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
     let g = model.predict(&batch, a.horizon, a.samples, &mut ctx)?;
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let mut panels_data = Vec::new();
-    let truth_end = (a.start + a.context + a.horizon).min(x.nrows());
-    let truth = x.slice(s![a.start..truth_end, ..]).to_owned();
+    let truth_end = (start + a.context + a.horizon).min(x.nrows());
+    let truth = x.slice(s![start..truth_end, ..]).to_owned();
     panels_data.push((
         "ground truth (context + continuation)".to_string(),
         write_motion(&a.draw.out, "ground_truth", &data, fps, &truth)?,
@@ -104,7 +109,7 @@ fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         context: a.context,
         horizon: a.horizon,
         samples: a.samples,
-        start: a.start,
+        start,
         fps,
     };
     mosyn_data::write_bytes_atomic(
