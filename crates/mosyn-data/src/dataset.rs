@@ -83,6 +83,11 @@ pub struct DatasetConfig {
     /// recorded; written only when set (docs/data.md has what it changes in the quick experiment).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cut_root_jumps: Option<f64>,
+    /// Compand the heading-frame root's horizontal steps ([`crate::root::Heading::compand_steps`]): another
+    /// model space (likelihoods are not comparable with those of the plain steps). Off by default and for
+    /// configurations written before the choice; written only when on; ignored by the world root.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub compand_steps: bool,
 }
 
 /// A limit for [`DatasetConfig::cut_root_jumps`]: 1000 degrees a second, 33 a frame at 30 frames/s (the CMU
@@ -119,6 +124,7 @@ impl Default for DatasetConfig {
             encode_windows: true,
             mirror: false,
             cut_root_jumps: None,
+            compand_steps: false,
         }
     }
 }
@@ -304,7 +310,8 @@ impl Dataset {
             None => None,
             Some(h) => Some(
                 Heading::fit(&layout, &uncut.as_ref().unwrap_or(&train).iter().collect::<Vec<_>>(), h)?
-                    .levelled(config.floor == Floor::Level),
+                    .levelled(config.floor == Floor::Level)
+                    .companded(config.compand_steps),
             ),
         };
         let recorded = train.len();

@@ -352,6 +352,26 @@ pub struct Heading {
     /// returns the amount in the [`Anchor`] to decode it back. Off for heading frames written before the choice.
     #[serde(default)]
     pub level: bool,
+    /// Compand the horizontal step ([`compand_step`]): its length becomes the square root of itself (in stored
+    /// units), its direction is kept. The lowest point's step is zero while a foot is planted and tens of
+    /// millimetres when it lands: a Gaussian's mean of such a signal is a small step in every frame, a planted
+    /// foot sliding. Companded, a step that may or may not happen averages to far less. Off by default and for
+    /// heading frames written before the choice; written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub compand_steps: bool,
+}
+
+/// A horizontal step `(a, b)` with its length `r` replaced by `sqrt(r)` (stored units), its direction kept;
+/// [`expand_step`] is its inverse.
+pub fn compand_step(a: f64, b: f64) -> (f64, f64) {
+    let r = a.hypot(b);
+    if r == 0.0 { (0.0, 0.0) } else { (a / r.sqrt(), b / r.sqrt()) }
+}
+
+/// The inverse of [`compand_step`]: the length `y` becomes `y²`.
+pub fn expand_step(a: f64, b: f64) -> (f64, f64) {
+    let y = a.hypot(b);
+    (a * y, b * y)
 }
 
 impl Heading {
@@ -370,12 +390,17 @@ impl Heading {
                 }
             }
         }
-        Ok(Heading { up: Vertical::nearest(sum), joint, point, level: false })
+        Ok(Heading { up: Vertical::nearest(sum), joint, point, level: false, compand_steps: false })
     }
 
     /// This heading frame with the floor levelled ([`Heading::level`]) or not.
     pub fn levelled(self, level: bool) -> Heading {
         Heading { level, ..self }
+    }
+
+    /// This heading frame with its horizontal steps companded ([`Heading::compand_steps`]) or not.
+    pub fn companded(self, compand_steps: bool) -> Heading {
+        Heading { compand_steps, ..self }
     }
 
     /// The floor of stored `values`, in stored units along the vertical axis: the median over frames of the
@@ -473,7 +498,9 @@ impl Heading {
             let step = mat_vec(&back, &[0, 1, 2].map(|c| pos[t][c] - prev_pos[c] + shift[c]));
             let tilt = matrix_to_expmap(&mat_mul(&back, &rots[t]));
             let h = pos[t][u] - contact.as_ref().map_or(0.0, |c| c[t].lift) - floor;
-            let row = [step[ha], step[hb], h, tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
+            let (sa, sb) =
+                if self.compand_steps { compand_step(step[ha], step[hb]) } else { (step[ha], step[hb]) };
+            let row = [sa, sb, h, tilt[0], tilt[1], tilt[2], wrap(psi[t] - prev_psi)];
             for (k, v) in row.into_iter().enumerate() {
                 out[[t, r0 + k]] = v;
             }
@@ -545,7 +572,7 @@ impl Heading {
         for t in 0..frames {
             let f = features.slice(s![t, r0..r0 + 3]);
             let mut step = [0.0; 3];
-            (step[ha], step[hb]) = (f[0], f[1]);
+            (step[ha], step[hb]) = if self.compand_steps { expand_step(f[0], f[1]) } else { (f[0], f[1]) };
             let world = mat_vec(&turns[t], &step);
             let c = contact.as_ref().map(|c| c[t]);
             let shift = c.map_or([0.0; 3], |c| c.shift);

@@ -139,11 +139,18 @@ fn root_error(a: &Take, b: &Array2<f64>) -> (f64, f64) {
 #[test]
 fn the_heading_frame_decodes_real_takes_exactly() {
     let cases = takes().into_iter().flat_map(|t| {
-        [(Reference::Root, false), (Reference::Lowest, false), (Reference::Lowest, true)]
-            .map(|(point, level)| (t.clone(), point, level))
+        [
+            (Reference::Root, false, false),
+            (Reference::Lowest, false, false),
+            (Reference::Lowest, true, false),
+            (Reference::Lowest, true, true),
+            (Reference::Root, false, true),
+        ]
+        .map(|(point, level, compand)| (t.clone(), point, level, compand))
     });
-    for (take, height, level) in cases {
-        let heading = Heading::fit(&take.layout, &[&take], height).unwrap().levelled(level);
+    for (take, height, level, compand) in cases {
+        let heading =
+            Heading::fit(&take.layout, &[&take], height).unwrap().levelled(level).companded(compand);
         for repr in [
             Representation::Euler,
             Representation::Expmap,

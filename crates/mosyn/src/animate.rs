@@ -75,7 +75,13 @@ impl Actor {
     ) -> Actor {
         let heading = heading
             .or_else(|| Heading::fit(&take.layout, &[take], Reference::Root).ok())
-            .unwrap_or(Heading { up: Vertical::Y_UP, joint: 0, point: Reference::Root, level: false });
+            .unwrap_or(Heading {
+                up: Vertical::Y_UP,
+                joint: 0,
+                point: Reference::Root,
+                level: false,
+                compand_steps: false,
+            });
         Actor {
             label: label.into(),
             positions,

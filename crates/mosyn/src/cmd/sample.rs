@@ -258,6 +258,7 @@ fn measure(
                         joint: 0,
                         point: Reference::Root,
                         level: false,
+                        compand_steps: false,
                     }),
             };
             let names = data.layout.joint_names();

@@ -81,6 +81,11 @@ pub struct Args {
     /// one. Validation and test takes and the model space stay as recorded (docs/data.md).
     #[arg(long, value_name = "DEGREES_PER_SECOND")]
     pub cut_root_jumps: Option<f64>,
+    /// Model the root's horizontal steps companded (the square root of their length, direction kept): a planted
+    /// foot's zero step and a landing foot's large one average to less sliding. Another model space
+    /// (docs/data.md, "The ground frame").
+    #[arg(long)]
+    pub compand_steps: bool,
     /// Windows per step.
     #[arg(long)]
     pub batch: Option<usize>,
@@ -202,6 +207,9 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     }
     if let Some(v) = a.cut_root_jumps {
         d.cut_root_jumps = Some(v);
+    }
+    if a.compand_steps {
+        d.compand_steps = true;
     }
     if let Some(v) = a.bands {
         c.bands.bands = v;

@@ -472,7 +472,12 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 let d = &r.config.as_ref()?.dataset;
                 Some(match d.root {
                     mosyn_data::RootFrame::World => format!("{}, root frame world", d.representation),
-                    root => format!("{}, root frame {root}, floor {}", d.representation, d.floor),
+                    root => format!(
+                        "{}, root frame {root}, floor {}{}",
+                        d.representation,
+                        d.floor,
+                        if d.compand_steps { ", steps companded" } else { "" }
+                    ),
                 })
             })
             .collect(),
