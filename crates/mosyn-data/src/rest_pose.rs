@@ -11,15 +11,15 @@ use ndarray::{Array3, s};
 use crate::error::Result;
 use crate::take::{Layout, Take};
 
-/// How far two takes' first poses may differ (root-relative joint positions, in body heights) and still be
-/// the same rest pose: far below any two recorded poses, far above the files' rounding.
+/// How far two takes' first poses may differ (root-relative joint positions, as a fraction of the largest
+/// joint-to-root distance) and still be the same rest pose: far below any two recorded poses.
 const SAME_POSE: f64 = 1e-9;
 
 /// Frames at the start of every take that are a shared rest pose: 1 when at least two takes, all of two frames
 /// or more, start with the same pose (every joint where it is in the others, relative to the root, to
-/// [`SAME_POSE`] of the body's height), 0 otherwise and for layouts without a skeleton. Two recordings of
-/// motion never share a first frame to a billionth of the body's height; a calibration pose exported with
-/// every file does.
+/// [`SAME_POSE`] of the largest joint-to-root distance), 0 otherwise and for layouts without a skeleton. Two
+/// recordings of motion never share a first frame to a billionth of the body's size; a calibration pose
+/// exported with every file does.
 pub fn shared_rest_frames(takes: &[&Take]) -> Result<usize> {
     if takes.len() < 2 || takes.iter().any(|t| t.frames() < 2) {
         return Ok(0);
