@@ -549,6 +549,9 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
             );
         }
     }
+    if let Some(line) = reference_line(&res.reference_from) {
+        let _ = writeln!(out, "{line}\n");
+    }
     let table = |out: &mut String, length: Length| {
         let _ = writeln!(
             out,
@@ -661,10 +664,43 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     out
 }
 
+/// What the test windows the samples were measured against start at: after the takes' rest pose, or (records
+/// written before that was recorded) at frame 0, which in the CMU files is a calibration pose. `None` when every
+/// record starts at frame 0 of takes without one.
+fn reference_line(from: &[Option<usize>]) -> Option<String> {
+    let old = from.contains(&None);
+    let after: Vec<usize> = from.iter().flatten().copied().filter(|&f| f > 0).collect();
+    match (old, after.as_slice()) {
+        (false, []) => None,
+        (false, [f]) => Some(format!(
+            "The test windows start at frame {f} of each test take, after the rest pose every take starts with \
+             (docs/evaluation.md)."
+        )),
+        (false, _) => Some("The runs' test windows start at different frames of the test takes.".into()),
+        (true, _) => Some(
+            "Some runs' samples were measured against test windows from frame 0 (records written before the \
+             rest pose was left out): in the CMU files that frame is a calibration pose, which doubles the \
+             windows' jitter and their texture energies. Run `mosyn sample` again for figures comparable with \
+             the others'."
+                .into(),
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::report::results::Ratios;
+
+    /// The report says where the test windows start, and warns when records were measured with the rest pose.
+    #[test]
+    fn the_reference_windows_start_is_reported() {
+        assert_eq!(reference_line(&[]), None);
+        assert_eq!(reference_line(&[Some(0)]), None);
+        assert!(reference_line(&[Some(1)]).unwrap().contains("start at frame 1"));
+        assert!(reference_line(&[None, Some(1)]).unwrap().contains("from frame 0"));
+        assert!(reference_line(&[None]).unwrap().contains("again"));
+    }
 
     fn one(v: f64) -> Option<Stat> {
         Stat::of(vec![v])

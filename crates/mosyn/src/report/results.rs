@@ -427,6 +427,9 @@ pub struct Results {
     pub mm_threshold: Option<f64>,
     /// The recurrent models' carry limit while generating, as the first recurrent run's samples recorded it.
     pub carry_limit: Option<f64>,
+    /// The frame of the test takes every run's sample records measured from (`None` for records written
+    /// before it was recorded, measured from frame 0), each value once.
+    pub reference_from: Vec<Option<usize>>,
     /// Zero velocity's errors.
     pub zero_velocity: Option<Prediction>,
     /// Zero velocity's NPSS, averaged over actions.
@@ -495,6 +498,12 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .iter()
             .filter(|r| r.model.feeds_back_draws())
             .find_map(|r| r.motion.as_ref()?.carry_limit),
+        reference_from: runs
+            .iter()
+            .filter_map(|r| Some(r.motion.as_ref()?.reference_from))
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect(),
         zero_velocity: first.map(|b| Prediction::of(&[b.errors_of(|m| m == Method::ZeroVelocity)])),
         zero_velocity_npss: zv_extras
             .as_ref()
