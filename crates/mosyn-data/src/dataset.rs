@@ -449,7 +449,7 @@ impl Dataset {
             labels: BTreeMap::new(),
             fps: known.fps,
             layout: self.layout.clone(),
-            values: known.values.clone(),
+            values: known.values.slice(s![..known.values.nrows().min(2), ..]).to_owned(),
         };
         Ok(if shared_rest_frames(&[take, &known])? > 0 { self.rest_frames } else { 0 })
     }

@@ -55,21 +55,12 @@ pub fn shared_rest_frames(takes: &[&Take]) -> Result<usize> {
 
 /// Joint positions relative to joint 0 (the root), frame by frame.
 fn root_relative(p: &Array3<f64>) -> Array3<f64> {
-    let mut rel = p.clone();
-    for mut frame in rel.outer_iter_mut() {
-        let root = frame.row(0).to_owned();
-        for mut joint in frame.outer_iter_mut() {
-            joint -= &root;
-        }
-    }
-    rel
+    p - &p.slice(s![.., 0..1, ..])
 }
 
 /// The largest distance of a joint from the root over the frames: the scale the tolerance is taken of.
 fn extent(rel: &Array3<f64>) -> f64 {
-    rel.outer_iter()
-        .flat_map(|f| f.outer_iter().map(|j| j.iter().map(|v| v * v).sum::<f64>().sqrt()).collect::<Vec<_>>())
-        .fold(0.0, f64::max)
+    rel.rows().into_iter().map(|j| j.dot(&j).sqrt()).fold(0.0, f64::max)
 }
 
 #[cfg(test)]
