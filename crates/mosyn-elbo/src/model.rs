@@ -123,6 +123,20 @@ pub trait BandElbo: Sized {
     /// `n` unconditional samples of `frames` frames at `fps` (ancestral sampling from the prior).
     fn generate(&self, n: usize, frames: usize, fps: f64, ctx: &mut ElboCtx) -> Result<BandGaussians>;
 
+    /// `n` unconditional samples whose latents are drawn from a Gaussian fitted to the aggregate posterior of
+    /// `windows` (the encodings of real windows) instead of the prior: ex-post density estimation (Ghosh et
+    /// al. 2020). `None` where the model has no latent drawn once per sequence (the VRNN's and STORN's latents
+    /// are drawn frame by frame from their own conditional priors). The default returns `None`.
+    fn generate_aggregate(
+        &self,
+        _n: usize,
+        _frames: usize,
+        _windows: &BandBatch,
+        _ctx: &mut ElboCtx,
+    ) -> Result<Option<BandGaussians>> {
+        Ok(None)
+    }
+
     /// `samples` continuations of `horizon` frames after each context window (bands of the context only):
     /// `N = B samples` rows, window-major.
     fn predict(

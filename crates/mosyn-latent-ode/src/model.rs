@@ -12,7 +12,7 @@ use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, floored_variance, log_density};
 use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
-use mosyn_nn::{BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
+use mosyn_nn::{AggregateGaussian, BandGruCell, BandLinear, BandMlp, BandPrior, FusedBandMlp, band_gru_scan};
 use mosyn_ode::{AdjointOdeFunc, AdjointOptions, OdeFunc, SolveOptions, odeint, odeint_adjoint};
 
 use crate::config::{LatentOdeConfig, OdeMethod};
@@ -419,6 +419,19 @@ impl BandElbo for LatentOde {
         let device: Device = self.encoder.hidden.weight.device().clone();
         let z0 = self.prior.sample(n, &mut ctx.rng, dtype, &device)?;
         self.generate_from(&z0, frames, fps)
+    }
+
+    fn generate_aggregate(
+        &self,
+        n: usize,
+        frames: usize,
+        windows: &BandBatch,
+        ctx: &mut ElboCtx,
+    ) -> Result<Option<BandGaussians>> {
+        let (mu, logvar) = self.encode(&windows.bands)?;
+        let fitted = AggregateGaussian::fit(&mu, &logvar)?;
+        let z0 = fitted.sample(n, &mut ctx.rng, mu.dtype(), mu.device())?;
+        Ok(Some(self.generate_from(&z0, frames, windows.fps)?))
     }
 
     fn predict(

@@ -32,6 +32,7 @@
 //! concrete model.
 
 mod activation;
+mod aggregate;
 mod band_elbo_op;
 mod error;
 mod fast_math;
@@ -52,6 +53,7 @@ pub mod recurrent;
 mod storage;
 
 pub use activation::{Activation, fast_tanh};
+pub use aggregate::AggregateGaussian;
 pub use error::NnError;
 pub use fused_mlp::FusedBandMlp;
 pub use gaussian_carry::gaussian_head_log_density_carry;

@@ -69,6 +69,18 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let md = std::fs::read_to_string(mirrored.join("report.md")).unwrap();
     assert!(md.contains("(the `vrnn` runs trained on its training takes and their mirror images)"), "{md}");
 
+    // Samples whose latents came from the aggregate posterior (`latents` in motion_stats.json) are named.
+    assert!(!md.contains("--latents aggregate"), "{md}");
+    let aggregate = experiment("aggregate");
+    let stats = aggregate.join("runs/vrnn-k3-s1/samples/motion_stats.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    m["latents"] = "aggregate".into();
+    std::fs::write(&stats, m.to_string()).unwrap();
+    let out = mosyn(&["report", aggregate.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(aggregate.join("report.md")).unwrap();
+    assert!(md.contains("Samples of the vrnn draw their latents from a Gaussian fitted"), "{md}");
+
     // A truncated eval.json: one line naming it, and no report.
     let bad = experiment("bad-eval");
     let eval = bad.join("runs/vrnn-k3-s1/eval.json");

@@ -249,6 +249,28 @@ fn train_resume_eval_sample_predict() {
     // The last 16 frames on their own, against test windows of 16 frames.
     assert_eq!(stats["tail"]["frames"], 16);
     assert_eq!(stats["tail"]["body"]["draws"]["frames"], 3 * 16, "{stats}");
+    // Latents drawn from the training windows' aggregate posterior instead of the prior: recorded, and other
+    // motions from the same seed.
+    let agg = dir("samples_aggregate");
+    ok(&mosyn(&[
+        "sample",
+        s(&straight),
+        "--n",
+        "3",
+        "--frames",
+        "40",
+        "--write",
+        "1",
+        "--latents",
+        "aggregate",
+        "--out",
+        s(&agg),
+    ]));
+    let a = json(&agg.join("motion_stats.json"));
+    assert_eq!((a["latents"].as_str(), stats.get("latents")), (Some("aggregate"), None), "{a}");
+    assert!(a["means"]["speed"].as_f64().is_some_and(|v| v.is_finite() && v > 0.0), "{a}");
+    let csv = |d: &Path| std::fs::read_to_string(d.join("sample_000.csv")).unwrap();
+    assert_ne!(csv(&agg), csv(&few), "the aggregate posterior's latents are the prior's");
 
     let pred = dir("predict");
     let input = mosyn_data::paths::fixtures_dir().unwrap().join("cmu/test/walking/walking_1.txt.gz");
@@ -379,6 +401,10 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let r = mosyn(&["sample", s(&run), "--carry-limit", "1.5", "--out", s(&dir("bench-run-bad"))]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("carry limit") && err.trim().lines().count() == 1, "{err}");
+    // STORN draws a latent every frame from its own prior: no aggregate posterior to draw from, one line.
+    let r = mosyn(&["sample", s(&run), "--latents", "aggregate", "--out", s(&dir("bench-run-aggregate"))]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("storn") && err.trim().lines().count() == 1, "{err}");
     for action in ["walking", "running"] {
         for method in ["storn mean of 2", "storn best of 2"] {
             let e =

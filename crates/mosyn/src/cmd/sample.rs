@@ -3,11 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+use candle_core::Device;
 use mosyn_data::{
     Dataset, Heading, Precision, Reference, Split, Take, write_bvh, write_bytes_atomic, write_csv,
 };
-use mosyn_elbo::{BandGaussians, ElboCtx, SeededRng};
+use mosyn_elbo::{BandBatch, BandGaussians, ElboCtx, SeededRng};
 use mosyn_eval::body::{BodyJoints, BodyScale, BodyStats, FALLEN_DEGREES};
 use mosyn_train::{MotionStats, motion_stats, write_text_atomic};
 use ndarray::{Array2, Array3};
@@ -40,9 +41,53 @@ pub struct Args {
     /// Also write an animated stick figure of every written sample (`sample_NNN.gif`, front and side views).
     #[arg(long)]
     pub gif: bool,
+    /// Where the latents come from: the model's prior, or (`aggregate`) a Gaussian fitted to the encodings of
+    /// the training windows, for a model with one latent per sequence (the latent ODE).
+    #[arg(long, value_enum, default_value_t = Latents::Prior)]
+    pub latents: Latents,
     /// Output, seed, noise, weights.
     #[command(flatten)]
     pub draw: DrawArgs,
+}
+
+/// `--latents`: what a sample's latents are drawn from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Latents {
+    /// The prior the model was trained with.
+    Prior,
+    /// A full-covariance Gaussian per band with the moments of the training windows' posteriors (at most
+    /// [`AGGREGATE_WINDOWS`] windows, evenly spread).
+    Aggregate,
+}
+
+/// The most training windows encoded for `--latents aggregate`.
+pub const AGGREGATE_WINDOWS: usize = 2048;
+
+/// The model's unconditional samples, their latents drawn as `latents` says.
+fn generate<M: Registered>(
+    model: &M,
+    a: &Args,
+    c: &RunConfig,
+    data: &Dataset,
+    fps: f64,
+    ctx: &mut ElboCtx,
+) -> Result<BandGaussians> {
+    if a.latents == Latents::Prior {
+        return Ok(model.generate(a.n, a.frames, fps, ctx)?);
+    }
+    let all = crate::run::windows(data, Split::Train)?;
+    if all.is_empty() {
+        bail!("--latents aggregate: the training takes give no window of {} frames", data.config.window);
+    }
+    let step = all.len().div_ceil(AGGREGATE_WINDOWS);
+    let views: Vec<_> = all.iter().step_by(step).map(|w| w.view()).collect();
+    let batch = BandBatch::from_windows(&views, &c.bands, fps, c.dtype(), &Device::Cpu)?;
+    model.generate_aggregate(a.n, a.frames, &batch, ctx)?.with_context(|| {
+        format!(
+            "--latents aggregate: the {} draws its latents frame by frame, not once per sequence",
+            c.model()
+        )
+    })
 }
 
 /// `(N, F, D)` model-space frames of Gaussians: their means, or draws.
@@ -97,7 +142,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
     let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
-    let g = model.generate(a.n, a.frames, fps, &mut ctx)?;
+    let g = generate(&model, a, c, &data, fps, &mut ctx)?;
     let means = frames_of(&g, false, &mut ctx.rng)?;
     let draws = frames_of(&g, true, &mut ctx.rng)?;
     let xs = if a.draw.noise { &draws } else { &means };
@@ -132,6 +177,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         stats.tail = Some(Box::new(t));
     }
     stats.carry_limit = a.draw.carry_limit.0;
+    stats.latents = (a.latents == Latents::Aggregate).then(|| "aggregate".to_string());
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let gen_stats = &stats.samples;
     let channels = plot_channels(&data);
@@ -327,6 +373,7 @@ fn measure(
         frames: None,
         carry_limit: None,
         reference_from: Some(data.rest_frames),
+        latents: None,
     })
 }
 

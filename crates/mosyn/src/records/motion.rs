@@ -47,6 +47,10 @@ pub struct MotionRecord {
     /// start at frame 0 (the CMU files' calibration pose in about half of the 128-frame windows).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_from: Option<usize>,
+    /// Where the latents were drawn from: `None` for the model's prior, `aggregate` for a Gaussian fitted to
+    /// the training windows' encodings (`mosyn sample --latents aggregate`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latents: Option<String>,
 }
 
 impl MotionRecord {

@@ -552,6 +552,14 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     if let Some(line) = reference_line(&res.reference_from) {
         let _ = writeln!(out, "{line}\n");
     }
+    if !res.aggregate_latents.is_empty() {
+        let _ = writeln!(
+            out,
+            "Samples of the {} draw their latents from a Gaussian fitted to the training windows' encodings \
+             (`mosyn sample --latents aggregate`), not from the prior.\n",
+            res.aggregate_latents.join(", ")
+        );
+    }
     let table = |out: &mut String, length: Length| {
         let _ = writeln!(
             out,

@@ -430,6 +430,9 @@ pub struct Results {
     /// The frame of the test takes every run's sample records measured from (`None` for records written
     /// before it was recorded, measured from frame 0), each value once.
     pub reference_from: Vec<Option<usize>>,
+    /// The models (by name, each once) some of whose runs' samples drew their latents from the training
+    /// windows' aggregate posterior (`mosyn sample --latents aggregate`) instead of the prior.
+    pub aggregate_latents: Vec<String>,
     /// Zero velocity's errors.
     pub zero_velocity: Option<Prediction>,
     /// Zero velocity's NPSS, averaged over actions.
@@ -501,6 +504,13 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
         reference_from: runs
             .iter()
             .filter_map(|r| Some(r.motion.as_ref()?.reference_from))
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect(),
+        aggregate_latents: runs
+            .iter()
+            .filter(|r| r.motion.as_ref().is_some_and(|m| m.latents.as_deref() == Some("aggregate")))
+            .map(|r| r.model.name().to_string())
             .collect::<BTreeSet<_>>()
             .into_iter()
             .collect(),
