@@ -402,9 +402,11 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("carry limit") && err.trim().lines().count() == 1, "{err}");
     // STORN draws a latent every frame from its own prior: no aggregate posterior to draw from, one line.
-    let r = mosyn(&["sample", s(&run), "--latents", "aggregate", "--out", s(&dir("bench-run-aggregate"))]);
+    let refused = dir("bench-run-aggregate");
+    let r = mosyn(&["sample", s(&run), "--latents", "aggregate", "--out", s(&refused)]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("storn") && err.trim().lines().count() == 1, "{err}");
+    assert!(!refused.exists(), "a refused sample wrote its folder");
     for action in ["walking", "running"] {
         for method in ["storn mean of 2", "storn best of 2"] {
             let e =

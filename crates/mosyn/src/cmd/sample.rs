@@ -138,11 +138,11 @@ pub fn plot_channels(data: &Dataset) -> Vec<usize> {
 fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.draw.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
-    std::fs::create_dir_all(&a.draw.out)
-        .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
     let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
     let g = generate(&model, a, c, &data, fps, &mut ctx)?;
+    std::fs::create_dir_all(&a.draw.out)
+        .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
     let means = frames_of(&g, false, &mut ctx.rng)?;
     let draws = frames_of(&g, true, &mut ctx.rng)?;
     let xs = if a.draw.noise { &draws } else { &means };
