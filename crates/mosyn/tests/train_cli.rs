@@ -196,21 +196,15 @@ fn train_resume_eval_sample_predict() {
     let stats = json(&samples.join("motion_stats.json"));
     assert!(stats["samples"]["speed"].as_f64().unwrap() > 0.0, "{stats}");
     // Measured over all --n, written for the first --write; the energies also by blocks of the run's window.
+    // Three samples of 40 frames, the first written, with `extra` options.
+    let sample_three = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["sample", s(&straight), "--n", "3", "--frames", "40", "--write", "1"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", s(out)]);
+        ok(&mosyn(&args));
+    };
     let few = dir("samples_few");
-    ok(&mosyn(&[
-        "sample",
-        s(&straight),
-        "--n",
-        "3",
-        "--frames",
-        "40",
-        "--write",
-        "1",
-        "--tail",
-        "16",
-        "--out",
-        s(&few),
-    ]));
+    sample_three(&few, &["--tail", "16"]);
     assert!(few.join("sample_000.csv").exists() && !few.join("sample_001.csv").exists());
     let stats = json(&few.join("motion_stats.json"));
     let window = json(&straight.join("config.json"))["dataset"]["window"].as_u64().unwrap();
@@ -252,20 +246,7 @@ fn train_resume_eval_sample_predict() {
     // Latents drawn from the training windows' aggregate posterior instead of the prior: recorded, and other
     // motions from the same seed.
     let agg = dir("samples_aggregate");
-    ok(&mosyn(&[
-        "sample",
-        s(&straight),
-        "--n",
-        "3",
-        "--frames",
-        "40",
-        "--write",
-        "1",
-        "--latents",
-        "aggregate",
-        "--out",
-        s(&agg),
-    ]));
+    sample_three(&agg, &["--latents", "aggregate"]);
     let a = json(&agg.join("motion_stats.json"));
     assert_eq!((a["latents"].as_str(), stats.get("latents")), (Some("aggregate"), None), "{a}");
     assert!(a["means"]["speed"].as_f64().is_some_and(|v| v.is_finite() && v > 0.0), "{a}");
