@@ -12,6 +12,8 @@ joint positions by `mosyn convert` when a built binary is given: the root-relati
 over their velocity energy (the report's jitter) against the test takes'.
 
 Usage: .venv/bin/python scripts/linear_ar_reference.py [path/to/mosyn]   (needs numpy)
+       .venv/bin/python scripts/linear_ar_reference.py --json fixtures/reference/linear.json   (AR(8)'s
+       per-frame errors per action: the reference values of `mosyn_eval::linear`)
 """
 import json
 import subprocess
@@ -70,9 +72,10 @@ def continuation(ctx, phi, keep, mu, sd):
     return rows
 
 
-def score(predict):
+def errors(predict):
+    """Per action, the mean Euler-angle error of each of the 25 predicted frames."""
     protocol = json.loads((ROOT / "fixtures/reference/protocol.json").read_text())
-    per_action = []
+    out = {}
     for action, w in protocol["windows"].items():
         x = read_rows(ROOT / f"fixtures/cmu/test/{action}/{action}_1.txt.gz")
         errs = []
@@ -81,8 +84,12 @@ def score(predict):
             pred = to_euler(predict(x[s:s + 50]))
             use = np.where(np.std(gt, 0) > 1e-4)[0]
             errs.append(np.sqrt(np.sum((pred[:, use] - gt[50:, use]) ** 2, axis=1)))
-        per_action.append(np.mean(errs, axis=0))
-    e = np.mean(per_action, axis=0)
+        out[action] = np.mean(errs, axis=0)
+    return out
+
+
+def score(predict):
+    e = np.mean(list(errors(predict).values()), axis=0)
     return " ".join(f"{e[h]:.3f}" for h in HORIZONS)
 
 
@@ -125,6 +132,15 @@ def draws(train, keep, mu, sd, phi, resid, n=16, frames=256, seed=0):
 
 
 def main():
+    if sys.argv[1:2] == ["--json"]:
+        # The reference values of mosyn-eval's linear reference (crates/mosyn-eval/tests/linear.rs).
+        train, keep, mu, sd = data()
+        phi, _ = fit(train, keep, mu, sd, 8)
+        e = errors(lambda ctx: continuation(ctx, phi, keep, mu, sd))
+        record = {"lags": 8, "step": 2, "window": 32, "stride": 8,
+                  "errors": {a: [float(v) for v in x] for a, x in e.items()}}
+        Path(sys.argv[2]).write_text(json.dumps(record, indent=1) + "\n")
+        return
     mosyn = sys.argv[1] if len(sys.argv) > 1 else None
     train, keep, mu, sd = data()
     print("method: error at 80 160 320 400 560 1000 ms (action average)")

@@ -5,6 +5,7 @@
 //! - [`protocol`]: the test actions, the window starts, the Euler-angle error at the published horizons.
 //! - [`body`]: what a viewer sees of generated bodies: lean, feet through the floor or sliding, stillness.
 //! - [`baseline`]: the zero-velocity baseline (repeat the last context frame).
+//! - [`linear`]: the linear reference, a least-squares autoregression of each joint value on its own past.
 //! - [`npss`]: the power-spectrum similarity of predictions (Gopalakrishnan et al.'s reference formula).
 //! - [`mpjpe`]: mean per-joint position error of root-relative poses after forward kinematics.
 //! - [`rate`]: running a model trained at a lower frame rate on the protocol's frames.
@@ -35,6 +36,7 @@
 pub mod baseline;
 pub mod body;
 mod error;
+pub mod linear;
 pub mod mpjpe;
 mod mt19937;
 pub mod npss;

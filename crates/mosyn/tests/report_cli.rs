@@ -81,6 +81,34 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let md = std::fs::read_to_string(aggregate.join("report.md")).unwrap();
     assert!(md.contains("Samples of the vrnn draw their latents from a Gaussian fitted"), "{md}");
 
+    // A benchmark with the linear reference (`linear AR(8)`): a row in every error table and in NPSS / MPJPE, and
+    // a line on which models beat it; records of earlier revisions have none.
+    assert!(!md.contains("linear reference"), "{md}");
+    let linear = experiment("linear");
+    let bench = linear.join("runs/vrnn-k3-s1/benchmark.json");
+    let mut b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&bench).unwrap()).unwrap();
+    for (_, methods) in b["errors"].as_object_mut().unwrap() {
+        let half: Vec<f64> =
+            methods["zero-velocity"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() / 2.0).collect();
+        methods["linear AR(8)"] = half.into();
+    }
+    for (_, methods) in b["npss_mpjpe"].as_object_mut().unwrap() {
+        methods["linear AR(8)"] = methods["zero-velocity"].clone();
+    }
+    std::fs::write(&bench, b.to_string()).unwrap();
+    let out = mosyn(&["report", linear.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(linear.join("report.md")).unwrap();
+    let rows = md.lines().filter(|l| l.starts_with("| linear reference AR(8) |")).count();
+    assert!(rows >= 4, "mean, best, the actions and NPSS / MPJPE: {rows} rows\n{md}");
+    assert!(
+        md.contains("no model's mean prediction beats it beyond the seeds' spread at any horizon"),
+        "half zero velocity's error is beaten by no row: {md}"
+    );
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(linear.join("results.json")).unwrap()).unwrap();
+    assert_eq!(results["linear"]["lags"], 8);
+
     // A truncated eval.json: one line naming it, and no report.
     let bad = experiment("bad-eval");
     let eval = bad.join("runs/vrnn-k3-s1/eval.json");

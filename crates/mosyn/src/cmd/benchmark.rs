@@ -1,6 +1,7 @@
 //! `mosyn benchmark [RUN] [--data DIR] [--windows N] [--samples N] --out results.json`: the CMU motion-prediction
 //! protocol (`mosyn-eval`). Per test action, the Euler-angle error at the published horizons of the
-//! zero-velocity baseline and, with a run, of its mean prediction (the average of `--samples` continuations)
+//! zero-velocity baseline, of the linear reference (`mosyn_eval::linear`, fitted to the data folder's training
+//! takes; left out without them) and, with a run, of its mean prediction (the average of `--samples` continuations)
 //! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
 //! stochastic metrics APD, ADE and FDE of those continuations; NPSS and MPJPE (mm, root-relative, after forward
 //! kinematics) of the mean prediction and of zero velocity; MMADE / MMFDE against the futures of the test windows
@@ -15,6 +16,7 @@ use candle_core::Device;
 use mosyn_data::{Manifest, Take};
 use mosyn_elbo::{BandBatch, ElboCtx};
 use mosyn_eval::baseline::zero_velocity;
+use mosyn_eval::linear::{LinearFit, LinearReference};
 use mosyn_eval::mpjpe::{mpjpe, root_relative_positions};
 use mosyn_eval::npss::Npss;
 use mosyn_eval::protocol::{
@@ -154,11 +156,17 @@ impl Truth {
 /// metrics, NPSS and MPJPE.
 type ActionScores = (Vec<f64>, Vec<f64>, (Stochastic, Multimodal), Extras);
 
-/// NPSS and MPJPE of zero velocity on action `i`'s windows.
-fn zero_velocity_extras(aw: &ActionWindows, p: &Protocol, truth: &Truth, i: usize) -> Result<Extras> {
+/// NPSS and MPJPE of a baseline (`predict`: context rows to `horizon` predicted rows) on action `i`'s windows.
+fn baseline_extras(
+    aw: &ActionWindows,
+    p: &Protocol,
+    truth: &Truth,
+    i: usize,
+    predict: impl Fn(ndarray::ArrayView2<'_, f64>) -> Array2<f64>,
+) -> Result<Extras> {
     let mut x = Extras::default();
     for (w, e) in aw.windows.iter().zip(&truth.eulers[i]) {
-        let pred = zero_velocity(w.slice(s![..p.context, ..]), p.horizon);
+        let pred = predict(w.slice(s![..p.context, ..]));
         x.add(&truth.sources[i].layout, (w, e), (&pred, &euler_rows(pred.view())?), p.context)?;
     }
     Ok(x)
@@ -305,11 +313,22 @@ pub fn run(a: &Args) -> Result<()> {
     let mut errors: BTreeMap<String, Errors> = BTreeMap::new();
     let mut extras: BTreeMap<String, BTreeMap<String, Extras>> = BTreeMap::new();
     let truth = Truth::new(&set, &p)?;
+    let linear = LinearReference::fit_folder(&dir, p.downsample, LinearFit::default())
+        .with_context(|| format!("{}: the training takes", dir.join("train").display()))?;
     for (i, aw) in set.actions.iter().enumerate() {
-        let zv = mean_error(aw, &p, |ctx| zero_velocity(ctx, p.horizon))?;
-        errors.entry(aw.action.clone()).or_default().insert(Method::ZeroVelocity.key(), zv);
-        let x = zero_velocity_extras(aw, &p, &truth, i).with_context(|| aw.path.display().to_string())?;
-        extras.entry(aw.action.clone()).or_default().insert(Method::ZeroVelocity.key(), x);
+        let methods = std::iter::once(Method::ZeroVelocity)
+            .chain(linear.as_ref().map(|l| Method::Linear { lags: l.lags() }));
+        for method in methods {
+            let predict = |ctx: ndarray::ArrayView2<'_, f64>| match (&linear, method) {
+                (Some(l), Method::Linear { .. }) => l.predict(ctx, p.horizon),
+                _ => zero_velocity(ctx, p.horizon),
+            };
+            let e = mean_error(aw, &p, predict)?;
+            errors.entry(aw.action.clone()).or_default().insert(method.key(), e);
+            let x =
+                baseline_extras(aw, &p, &truth, i, predict).with_context(|| aw.path.display().to_string())?;
+            extras.entry(aw.action.clone()).or_default().insert(method.key(), x);
+        }
     }
     let mut stoch: BTreeMap<String, Stochastic> = BTreeMap::new();
     let mut multi: BTreeMap<String, Multimodal> = BTreeMap::new();

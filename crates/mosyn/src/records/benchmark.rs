@@ -14,6 +14,11 @@ use mosyn_experiment::ModelKind;
 pub enum Method {
     /// The last context frame, held.
     ZeroVelocity,
+    /// The linear reference of `lags` frames (`mosyn_eval::linear`), fitted to the data folder's training takes.
+    Linear {
+        /// Its lags.
+        lags: usize,
+    },
     /// The mean of a model's `samples` continuations.
     Mean {
         /// The model.
@@ -35,6 +40,7 @@ impl Method {
     pub fn key(self) -> String {
         match self {
             Method::ZeroVelocity => "zero-velocity".to_string(),
+            Method::Linear { lags } => format!("linear AR({lags})"),
             Method::Mean { model, samples } => format!("{model} mean of {samples}"),
             Method::Best { model, samples } => format!("{model} best of {samples}"),
         }
@@ -44,6 +50,9 @@ impl Method {
     pub fn parse(key: &str) -> Option<Method> {
         if key == "zero-velocity" {
             return Some(Method::ZeroVelocity);
+        }
+        if let Some(lags) = key.strip_prefix("linear AR(").and_then(|r| r.strip_suffix(')')) {
+            return Some(Method::Linear { lags: lags.parse().ok()? });
         }
         let (model, rest) = key.split_once(' ')?;
         let model = model.parse().ok()?;
@@ -160,12 +169,15 @@ mod tests {
     fn method_keys_round_trip() {
         for m in [
             Method::ZeroVelocity,
+            Method::Linear { lags: 8 },
             Method::Mean { model: ModelKind::LatentOde, samples: 50 },
             Method::Best { model: ModelKind::Storn, samples: 16 },
         ] {
             assert_eq!(Method::parse(&m.key()), Some(m));
         }
         assert_eq!(Method::Mean { model: ModelKind::Vrnn, samples: 50 }.key(), "vrnn mean of 50");
+        assert_eq!(Method::Linear { lags: 8 }.key(), "linear AR(8)");
+        assert_eq!(Method::parse("linear AR(x)"), None);
         assert_eq!(Method::parse("lstm mean of 3"), None);
         assert_eq!(Method::parse("vrnn median of 3"), None);
     }

@@ -17,7 +17,7 @@ use crate::records::{PredictionRecord, read};
 use crate::run::RunConfig;
 
 /// Error against horizon at every predicted frame (40 ms apart in the protocol's labels: frame 24 is "1000 ms"):
-/// the average over actions of each row's mean and best continuations, and zero velocity.
+/// the average over actions of each row's mean and best continuations, zero velocity and the linear reference.
 pub fn error_vs_horizon(dir: &Path, res: &Results) -> Result<Vec<(String, String)>> {
     let frame_ms = 40.0;
     let line = |name: String, e: &[Stat]| -> Series {
@@ -25,12 +25,16 @@ pub fn error_vs_horizon(dir: &Path, res: &Results) -> Result<Vec<(String, String
     };
     let zv = res.zero_velocity.as_ref().map(|z| &z.average[..]).unwrap_or_default();
     let mut series = vec![line("zero velocity".into(), zv)];
+    if let Some(l) = &res.linear {
+        series.push(line(format!("linear AR({})", l.lags), &l.errors.average));
+    }
+    let baselines = series.len();
     let mut best = Vec::new();
     for r in &res.rows {
         series.push(line(r.name(), &r.prediction.mean.average));
         best.push(line(r.name(), &r.prediction.best.average));
     }
-    best.insert(0, series[0].clone());
+    best.splice(0..0, series[..baselines].iter().cloned());
     let rel = "figures/error_vs_horizon.png";
     curves(
         &dir.join(rel),

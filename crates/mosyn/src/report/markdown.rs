@@ -12,12 +12,13 @@ fn horizons(res: &Results) -> (&[usize], &[u32]) {
     (&res.reported_frames, &res.reported_ms)
 }
 
-/// A table of errors at the reported horizons: zero velocity's (`zv`), then every row's that `pick` gives.
+/// A table of errors at the reported horizons: the baselines' (each a label and its errors), then every row's that
+/// `pick` gives.
 fn error_table(
     out: &mut String,
     res: &Results,
     pick: impl Fn(&Row) -> Option<&Vec<Stat>>,
-    zv: Option<&Vec<Stat>>,
+    baselines: &[(String, Option<&Vec<Stat>>)],
 ) {
     let (frames, ms) = horizons(res);
     let head: Vec<String> = ms.iter().map(|m| format!("{m} ms")).collect();
@@ -27,8 +28,10 @@ fn error_table(
         let cells: Vec<String> = frames.iter().map(|&f| show(e.get(f), 3)).collect();
         format!("| {label} | {} |", cells.join(" | "))
     };
-    if let Some(z) = zv {
-        let _ = writeln!(out, "{}", line("zero velocity".into(), z));
+    for (label, e) in baselines {
+        if let Some(e) = e {
+            let _ = writeln!(out, "{}", line(label.clone(), e));
+        }
     }
     for row in &res.rows {
         if let Some(e) = pick(row) {
@@ -36,6 +39,11 @@ fn error_table(
         }
     }
     out.push('\n');
+}
+
+/// The linear reference's label in the tables.
+fn linear_label(lags: usize) -> String {
+    format!("linear reference AR({lags})")
 }
 
 /// A row's averaged mean-prediction error at reported horizon index `frame`.
@@ -146,6 +154,35 @@ fn observations(res: &Results) -> Vec<String> {
         } else {
             format!("At {t} ms zero velocity scores {z:.3}; better beyond the seeds' spread: {}{near}.", beat.join(", "))
         });
+    }
+    // Against the linear reference: which rows are better beyond their seeds' spread, at which horizons.
+    if let Some(l) = &res.linear {
+        let (mut scores, mut better) = (Vec::new(), Vec::new());
+        for (&f, &t) in frames.iter().zip(ms) {
+            let Some(z) = l.errors.average.get(f).map(|s| s.mean) else { continue };
+            scores.push(format!("{z:.3} at {t} ms"));
+            let beat: Vec<String> = rows
+                .iter()
+                .filter_map(|r| {
+                    avg_stat(r, f)
+                        .filter(|e| e.mean + e.std < z)
+                        .map(|e| format!("{} ({:.3})", r.name(), e.mean))
+                })
+                .collect();
+            if !beat.is_empty() {
+                better.push(format!("at {t} ms {}", beat.join(", ")));
+            }
+        }
+        obs.push(format!(
+            "The {} scores {}; {}.",
+            linear_label(l.lags),
+            scores.join(", "),
+            if better.is_empty() {
+                "no model's mean prediction beats it beyond the seeds' spread at any horizon".to_string()
+            } else {
+                format!("better beyond the seeds' spread: {}", better.join("; "))
+            }
+        ));
     }
     // Generation: for the VRNN and STORN the frames they fed back (their draws), for the latent ODE its means
     // (its draws add independent noise to every frame).
@@ -457,17 +494,33 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
         res.absent_actions.join(", ")
     );
     let zv = res.zero_velocity.as_ref();
+    let linear = res.linear.as_ref().map(|l| (linear_label(l.lags), &l.errors));
+    let baselines = |of: &dyn Fn(&super::results::Prediction) -> Option<&Vec<Stat>>| {
+        let mut b = vec![("zero velocity".to_string(), zv.and_then(of))];
+        b.extend(linear.as_ref().map(|(label, e)| (label.clone(), of(e))));
+        b
+    };
+    if let Some(l) = &res.linear {
+        let _ = writeln!(
+            out,
+            "The {} is a least-squares autoregression of each joint value on its own last {} frames at 30 \
+             frames/s, fitted to the data folder's training takes (`mosyn_eval::linear`, docs/evaluation.md): the \
+             simplest predictor fitted to the data, as zero velocity is the simplest that is not.\n",
+            linear_label(l.lags),
+            l.lags
+        );
+    }
     let _ = writeln!(out, "### Mean of {samples} continuations\n");
-    error_table(&mut out, res, |r| Some(&r.prediction.mean.average), zv.map(|z| &z.average));
+    error_table(&mut out, res, |r| Some(&r.prediction.mean.average), &baselines(&|p| Some(&p.average)));
     let _ = writeln!(
         out,
         "### Best of {samples} continuations (per window, the one with the least mean error)\n"
     );
-    error_table(&mut out, res, |r| Some(&r.prediction.best.average), zv.map(|z| &z.average));
+    error_table(&mut out, res, |r| Some(&r.prediction.best.average), &baselines(&|p| Some(&p.average)));
     let _ = writeln!(out, "### Per action, mean prediction\n");
     for a in zv.map(|z| z.actions.keys().collect::<Vec<_>>()).unwrap_or_default() {
         let _ = writeln!(out, "**{a}**\n");
-        error_table(&mut out, res, |r| r.prediction.mean.actions.get(a), zv.and_then(|z| z.actions.get(a)));
+        error_table(&mut out, res, |r| r.prediction.mean.actions.get(a), &baselines(&|p| p.actions.get(a)));
     }
 
     let _ = writeln!(
@@ -487,6 +540,10 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
         res.zero_velocity_npss.map_or("—".into(), |v| format!("{v:.3}")),
         mm(res.zero_velocity_mpjpe.as_ref().map(|z| &z.average[..]).unwrap_or_default())
     );
+    if let Some(l) = &res.linear {
+        let npss = l.npss.map_or("—".into(), |v| format!("{v:.3}"));
+        let _ = writeln!(out, "| {} | {npss} | {} |", linear_label(l.lags), mm(&l.mpjpe.average));
+    }
     for r in rows {
         let _ = writeln!(out, "| {} | {} | {} |", r.name(), show(r.npss.as_ref(), 3), mm(&r.mpjpe.average));
     }

@@ -404,6 +404,31 @@ impl Row {
     }
 }
 
+/// The linear reference predictor's scores (`mosyn_eval::linear`), from the first run's benchmark.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LinearBaseline {
+    /// Its lags.
+    pub lags: usize,
+    /// Its errors.
+    pub errors: Prediction,
+    /// Its NPSS, averaged over actions.
+    pub npss: Option<f64>,
+    /// Its MPJPE.
+    pub mpjpe: Prediction,
+}
+
+/// A baseline's errors, NPSS averaged over actions and MPJPE in `b`, the first method `pick` accepts.
+fn baseline_of(
+    b: &BenchmarkRecord,
+    pick: impl Fn(Method) -> bool + Copy,
+) -> (Prediction, Option<f64>, Prediction) {
+    let extras = b.npss_mpjpe_of(pick);
+    let npss =
+        (!extras.is_empty()).then(|| extras.values().map(|x| x.npss).sum::<f64>() / extras.len() as f64);
+    let mpjpe = Prediction::of(&[extras.iter().map(|(a, x)| (a.clone(), x.mpjpe.clone())).collect()]);
+    (Prediction::of(&[b.errors_of(pick)]), npss, mpjpe)
+}
+
 /// The results of an experiment.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Results {
@@ -439,6 +464,9 @@ pub struct Results {
     pub zero_velocity_npss: Option<f64>,
     /// Zero velocity's MPJPE.
     pub zero_velocity_mpjpe: Option<Prediction>,
+    /// The linear reference's (`mosyn benchmark`'s `linear AR(P)`; `None` for benchmarks without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub linear: Option<LinearBaseline>,
     /// One row per model x band count (by model name, then band count).
     pub rows: Vec<Row>,
 }
@@ -468,7 +496,15 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
     }
     let rows: Vec<Row> = groups.iter().map(|((_, k), (m, rs))| Row::of(*m, *k, rs)).collect();
     let first = runs.first().and_then(|r| r.benchmark.as_ref());
-    let zv_extras = first.map(|b| b.npss_mpjpe_of(|m| m == Method::ZeroVelocity));
+    let zv = first.map(|b| baseline_of(b, |m| m == Method::ZeroVelocity));
+    let linear = first.and_then(|b| {
+        let lags = b.errors.values().flat_map(|m| m.keys()).find_map(|k| match Method::parse(k) {
+            Some(Method::Linear { lags }) => Some(lags),
+            _ => None,
+        })?;
+        let (errors, npss, mpjpe) = baseline_of(b, |m| matches!(m, Method::Linear { .. }));
+        Some(LinearBaseline { lags, errors, npss, mpjpe })
+    });
     let res = Results {
         experiment: exp.clone(),
         data_checksums: runs.iter().filter_map(|r| Some(r.config.as_ref()?.data_checksum.clone())).collect(),
@@ -514,13 +550,10 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .collect::<BTreeSet<_>>()
             .into_iter()
             .collect(),
-        zero_velocity: first.map(|b| Prediction::of(&[b.errors_of(|m| m == Method::ZeroVelocity)])),
-        zero_velocity_npss: zv_extras
-            .as_ref()
-            .filter(|e| !e.is_empty())
-            .map(|e| e.values().map(|x| x.npss).sum::<f64>() / e.len() as f64),
-        zero_velocity_mpjpe: zv_extras
-            .map(|e| Prediction::of(&[e.iter().map(|(a, x)| (a.clone(), x.mpjpe.clone())).collect()])),
+        zero_velocity: zv.as_ref().map(|z| z.0.clone()),
+        zero_velocity_npss: zv.as_ref().and_then(|z| z.1),
+        zero_velocity_mpjpe: zv.map(|z| z.2),
+        linear,
         rows,
     };
     // Every headline number must be there for every seed.
