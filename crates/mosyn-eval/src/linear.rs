@@ -148,7 +148,7 @@ impl LinearReference {
             .iter()
             .map(|f| {
                 let rows = mosyn_data::read_expmap_text(f)?;
-                Ok(rows.slice(s![1..;downsample.max(1), ..]).to_owned())
+                Ok(rows.slice(s![rows.nrows().min(1)..;downsample.max(1), ..]).to_owned())
             })
             .collect::<Result<_, EvalError>>()?;
         let views: Vec<_> = takes.iter().map(|t| t.view()).collect();
@@ -160,7 +160,7 @@ impl LinearReference {
         self.phi.ncols()
     }
 
-    /// `horizon` frames continuing `context` (`C x W` rows at the protocol's rate, `W` the fitted width).
+    /// `horizon` frames continuing `context` (`C >= 1` rows at the protocol's rate, of the fitted width).
     pub fn predict(&self, context: ArrayView2<'_, f64>, horizon: usize) -> Array2<f64> {
         let q = self.step;
         let ctx = subsample_context(context, q);

@@ -138,8 +138,58 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("mosyn: error: {e:#}");
+            eprintln!("mosyn: error: {}", one_line(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes on one line, `outer: cause: ...`, leaving out a cause whose text the line already
+/// holds (an error that prints its source in its own message and also returns it as its source).
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.is_empty() {
+            line = text;
+        } else if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
+#[cfg(test)]
+mod one_line_tests {
+    use super::one_line;
+
+    /// Each cause once: a source already in its error's message is not repeated.
+    #[test]
+    fn causes_in_order_and_none_twice() {
+        #[derive(Debug)]
+        struct Inner;
+        impl std::fmt::Display for Inner {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("line 1: the file is empty")
+            }
+        }
+        impl std::error::Error for Inner {}
+        #[derive(Debug)]
+        struct File(Inner);
+        impl std::fmt::Display for File {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "a.txt: {}", self.0)
+            }
+        }
+        impl std::error::Error for File {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.0)
+            }
+        }
+        let e = anyhow::Error::new(File(Inner)).context("the training takes");
+        assert_eq!(one_line(&e), "the training takes: a.txt: line 1: the file is empty");
+        let plain = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(one_line(&plain), "outer: inner");
     }
 }

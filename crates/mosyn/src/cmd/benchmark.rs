@@ -4,7 +4,7 @@
 //! takes; left out without them) and, with a run, of its mean prediction (the average of `--samples` continuations)
 //! and of its best continuation of `--samples` (per window, the one with the least mean error), and the
 //! stochastic metrics APD, ADE and FDE of those continuations; NPSS and MPJPE (mm, root-relative, after forward
-//! kinematics) of the mean prediction and of zero velocity; MMADE / MMFDE against the futures of the test windows
+//! kinematics) of the mean prediction and of the baselines; MMADE / MMFDE against the futures of the test windows
 //! (all actions) whose last context frame is within `--mm-threshold` of a window's. A run trained at a lower frame rate (the default
 //! `--downsample 2`, 30 frames/s) sees every 2nd context frame and its continuations are interpolated to 60.
 
