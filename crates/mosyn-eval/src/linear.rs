@@ -87,12 +87,13 @@ impl LinearReference {
             .collect();
         let coarse: Vec<Array2<f64>> =
             takes.iter().map(|t| t.slice(s![..;fit.step.max(1), ..]).to_owned()).collect();
+        if !coarse.iter().any(|t| t.nrows() >= fit.window) {
+            return None;
+        }
         let p = fit.lags;
         let mut phi = Array2::zeros((stats.len(), p));
-        let mut equations = 0;
         for (j, &(c, m, sd)) in stats.iter().enumerate() {
             let (mut xtx, mut xty) = (vec![0.0; p * p], vec![0.0; p]);
-            equations = 0;
             for t in &coarse {
                 let z: Vec<f64> = t.column(c).iter().map(|v| (v - m) / sd).collect();
                 let mut start = 0;
@@ -105,7 +106,6 @@ impl LinearReference {
                                 xtx[a * p + b] += w[f - 1 - a] * w[f - 1 - b];
                             }
                         }
-                        equations += 1;
                     }
                     start += fit.stride.max(1);
                 }
@@ -115,7 +115,7 @@ impl LinearReference {
             }
             phi.row_mut(j).assign(&ndarray::Array1::from(solve(xtx, xty, p)));
         }
-        (equations > 0).then(|| LinearReference {
+        Some(LinearReference {
             columns: stats.iter().map(|s| s.0).collect(),
             mean: stats.iter().map(|s| s.1).collect(),
             std: stats.iter().map(|s| s.2).collect(),

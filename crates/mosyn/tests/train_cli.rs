@@ -325,32 +325,31 @@ fn bad_training_options_are_one_line_errors() {
 }
 
 /// `mosyn benchmark`: the zero-velocity errors equal numpy's (fixtures/reference/protocol.json) on the embedded
-/// set, the linear reference's too (fixtures/reference/linear.json); a run at half the protocol's rate (the default 30 frames/s, through the frame-rate adapter) and one at its
-/// rate get their mean and best-of-N errors; a run at a rate that does not divide is refused.
+/// set, the linear reference's too (fixtures/reference/linear.json); a run at half the protocol's rate (the
+/// default 30 frames/s, through the frame-rate adapter) and one at its rate get their mean and best-of-N errors;
+/// a run at a rate that does not divide is refused.
 #[test]
 fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let out = dir("bench").join("zv.json");
     std::fs::create_dir_all(out.parent().unwrap()).unwrap();
     ok(&mosyn(&["benchmark", "--out", s(&out)]));
     let got = json(&out);
-    let want = json(&mosyn_data::paths::fixtures_dir().unwrap().join("reference/protocol.json"));
+    let reference = |f: &str| json(&mosyn_data::paths::fixtures_dir().unwrap().join("reference").join(f));
+    let (want, linear) = (reference("protocol.json"), reference("linear.json"));
     assert_eq!(got["absent"], want["absent"]);
-    for (action, errs) in want["zero_velocity"].as_object().unwrap() {
-        let g = got["errors"][action]["zero-velocity"].as_array().unwrap();
-        for (a, b) in g.iter().zip(errs.as_array().unwrap()) {
-            let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
-            assert!((a - b).abs() < 1e-9, "{action}: {a} vs {b}");
+    // Each baseline's per-frame errors against numpy's, action by action.
+    for (method, errors, tolerance) in
+        [("zero-velocity", &want["zero_velocity"], 1e-9), ("linear AR(8)", &linear["errors"], 1e-7)]
+    {
+        for (action, errs) in errors.as_object().unwrap() {
+            let g = got["errors"][action][method].as_array().unwrap();
+            for (a, b) in g.iter().zip(errs.as_array().unwrap()) {
+                let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+                assert!((a - b).abs() < tolerance, "{method}, {action}: {a} vs {b}");
+            }
+            assert!(got["npss_mpjpe"][action][method]["npss"].as_f64().is_some(), "{method}, {action}");
+            assert_eq!(got["windows"][action]["starts"], want["windows"][action]["starts"]);
         }
-        assert_eq!(got["windows"][action]["starts"], want["windows"][action]["starts"]);
-    }
-    let linear = json(&mosyn_data::paths::fixtures_dir().unwrap().join("reference/linear.json"));
-    for (action, errs) in linear["errors"].as_object().unwrap() {
-        let g = got["errors"][action]["linear AR(8)"].as_array().unwrap();
-        for (a, b) in g.iter().zip(errs.as_array().unwrap()) {
-            let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
-            assert!((a - b).abs() < 1e-7, "{action}: {a} vs {b}");
-        }
-        assert!(got["npss_mpjpe"][action]["linear AR(8)"]["npss"].as_f64().is_some(), "{action}");
     }
 
     let run = dir("bench-run");
