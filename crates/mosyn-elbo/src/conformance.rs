@@ -184,7 +184,8 @@ pub fn check_one_band_sequence_elbo<M: BandElbo>(model: &M, batch: &BandBatch) -
 
 /// The gradient of the training loss (band ELBO, full KL, fixed noise) in three entries of every parameter
 /// against central differences with step `1e-5`, to `tol (1 + |fd|)`; returns the number of entries checked.
-/// The store must hold `f64` parameters.
+/// A tensor the model names [`BandElbo::fitted`] is not checked, but must get no gradient. The store must hold
+/// `f64` parameters.
 pub fn check_gradient<M: BandElbo>(
     model: &M,
     store: &ParamStore,
@@ -197,6 +198,13 @@ pub fn check_gradient<M: BandElbo>(
     let mut checked = 0;
     for (name, var) in store.vars() {
         let g = grads.get(var.as_tensor()).map(|g| g.flatten_all()?.to_vec1::<f64>()).transpose()?;
+        if model.fitted().contains(&name.as_str()) {
+            // Fitted, not trained: no gradient may reach it.
+            if g.as_ref().is_some_and(|g| g.iter().any(|v| *v != 0.0)) {
+                bail!("{}: {name} is fitted, not trained, but a gradient reaches it", M::NAME);
+            }
+            continue;
+        }
         let base: Vec<f64> = var.as_tensor().flatten_all()?.to_vec1()?;
         let shape = var.as_tensor().shape().clone();
         for i in [0, base.len() / 2, base.len() - 1] {

@@ -98,6 +98,9 @@ pub fn check_non_negative(model: &str, values: &[(&str, f64)]) -> std::result::R
     }
 }
 
+/// The most training windows [`BandElbo::fit_to_windows`] is given (evenly spread over the training set).
+pub const FIT_WINDOWS: usize = 2048;
+
 /// A latent-variable model of banded motion (the paper's objective, per band).
 pub trait BandElbo: Sized {
     /// Its hyperparameters.
@@ -151,6 +154,19 @@ pub trait BandElbo: Sized {
     /// data's scale); parameters are reached by name through `store`. The default does nothing.
     fn init_from_data(&self, _batch: &BandBatch, _store: &ParamStore) -> Result<()> {
         Ok(())
+    }
+
+    /// Parts of the model fitted to the data once before training and not trained (a linear autoregression),
+    /// from `windows`: at most [`FIT_WINDOWS`] training windows spread evenly over the training set. Runs before
+    /// [`BandElbo::init_from_data`]; what it sets is kept in the checkpoint. The default does nothing.
+    fn fit_to_windows(&self, _windows: &BandBatch, _store: &ParamStore) -> Result<()> {
+        Ok(())
+    }
+
+    /// The names of the tensors in the store that are fitted ([`BandElbo::fit_to_windows`]) or fixed, not
+    /// trained: no gradient reaches them. The default: none.
+    fn fitted(&self) -> &'static [&'static str] {
+        &[]
     }
 
     /// The posterior means of every latent for `batch`, per band: `(K, M, L)`, where `M` counts the latent vectors

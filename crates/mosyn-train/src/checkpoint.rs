@@ -136,11 +136,13 @@ pub fn save_checkpoint(
 /// it has them: a checkpoint from another run, or half of one, is refused); the weights must be the model's
 /// names and shapes and finite; every optimiser tensor must be the state of one of the model's parameters
 /// (`m.`, `v.` or `buf.` and its name), of its shape and dtype, and finite, and after a step every parameter
-/// must have the state its optimiser keeps. Each failure names the file.
+/// but the `fitted` ones (fitted before training, never updated: [`mosyn_elbo::BandElbo::fitted`]) must have
+/// the state its optimiser keeps. Each failure names the file.
 pub fn load_checkpoint(
     dir: &Path,
     store: &mut ParamStore,
     opt: &mut Optimizer,
+    fitted: &[&str],
     device: &Device,
 ) -> Result<(TrainState, serde_json::Value)> {
     let read = |name: &str| -> Result<String> {
@@ -219,7 +221,7 @@ pub fn load_checkpoint(
         OptimizerConfig::Sgd { .. } => &[],
     };
     if state.optimizer_steps > 0 {
-        for name in store.names() {
+        for name in store.names().into_iter().filter(|n| !fitted.contains(&n.as_str())) {
             if let Some(kind) = kinds.iter().find(|k| !tensors.contains_key(&format!("{k}{name}"))) {
                 return Err(Error::checkpoint(
                     &moments,
@@ -282,12 +284,12 @@ mod tests {
         let ck = dir.join("checkpoint");
         save_checkpoint(&ck, &store, &opt, &TrainState::default(), &serde_json::json!({}))?;
         let (mut store2, mut opt2) = (store.clone(), Optimizer::new(OptimizerConfig::default()));
-        load_checkpoint(&ck, &mut store2, &mut opt2, &Device::Cpu)?;
+        load_checkpoint(&ck, &mut store2, &mut opt2, &[], &Device::Cpu)?;
         // Other weights in place of the recorded ones.
         let other = ParamStore::new(0);
         other.var_builder(DType::F32, &Device::Cpu).get_with_hints(3, "w", candle_nn::Init::Const(2.0))?;
         other.save(&ck.join("model.safetensors"))?;
-        let err = load_checkpoint(&ck, &mut store2, &mut opt2, &Device::Cpu).unwrap_err();
+        let err = load_checkpoint(&ck, &mut store2, &mut opt2, &[], &Device::Cpu).unwrap_err();
         assert!(
             matches!(&err, Error::Checkpoint { path, .. } if path.ends_with("model.safetensors")),
             "{err:?}"

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
-use mosyn_elbo::{BandElbo, BandedWindows, ElboCtx, ModelConfig, ParamStore, SeededRng};
+use mosyn_elbo::{BandElbo, BandedWindows, ElboCtx, FIT_WINDOWS, ModelConfig, ParamStore, SeededRng};
 use ndarray::Array2;
 
 use crate::baseline::gaussian_baseline;
@@ -147,9 +147,14 @@ impl<M: BandElbo> Trainer<M> {
         run_dir: &Path,
         run_config: impl serde::Serialize,
     ) -> Result<Self> {
-        let mut t = Trainer::new(model_config, data, config, Some(run_dir), run_config)?;
-        let (state, _) =
-            load_checkpoint(&run_dir.join("checkpoint"), &mut t.store, &mut t.optimizer, &t.device)?;
+        let mut t = Trainer::<M>::new(model_config, data, config, Some(run_dir), run_config)?;
+        let (state, _) = load_checkpoint(
+            &run_dir.join("checkpoint"),
+            &mut t.store,
+            &mut t.optimizer,
+            t.model.fitted(),
+            &t.device,
+        )?;
         // The counters must describe a run of this data and batch size: every batch is one step, every step not
         // skipped one optimiser step.
         let nb = t.batches_per_epoch();
@@ -358,8 +363,12 @@ impl<M: BandElbo> Trainer<M> {
     pub fn run(&mut self, observer: &mut dyn Observer) -> Result<TrainSummary> {
         let started = Instant::now();
         if self.state.step == 0 {
-            // Data-dependent initialisation from the first batch of epoch 0 (the same batch a resume would see).
-            let mut order: Vec<usize> = (0..self.data.train.len()).collect();
+            // What the model fits once, from windows spread over the training set; then data-dependent
+            // initialisation from the first batch of epoch 0 (the same batch a resume would see).
+            let n = self.data.train.len();
+            let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_WINDOWS).max(1)).collect();
+            self.model.fit_to_windows(&self.banded.batch(&spread)?, &self.store)?;
+            let mut order: Vec<usize> = (0..n).collect();
             SeededRng::derive(self.config.seed, "batches/0").shuffle(&mut order);
             let first: Vec<usize> = order.into_iter().take(self.config.batch_size).collect();
             self.model.init_from_data(&self.banded.batch(&first)?, &self.store)?;
