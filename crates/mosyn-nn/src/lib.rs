@@ -33,6 +33,7 @@
 
 mod activation;
 mod aggregate;
+mod autoregression;
 mod band_elbo_op;
 mod error;
 mod fast_math;
@@ -54,6 +55,7 @@ mod storage;
 
 pub use activation::{Activation, fast_tanh};
 pub use aggregate::AggregateGaussian;
+pub use autoregression::Autoregression;
 pub use error::NnError;
 pub use fused_mlp::FusedBandMlp;
 pub use gaussian_carry::gaussian_head_log_density_carry;

@@ -3,6 +3,7 @@
 //! ELBO terms from per-frame Gaussians.
 
 use crate::NnError;
+use crate::autoregression::Autoregression;
 use candle_core::{DType, Result, Tensor};
 
 use crate::{gaussian_head_log_density, gaussian_head_log_density_carry};
@@ -56,7 +57,10 @@ pub fn previous_changes(x: &Tensor) -> Result<Tensor> {
 /// revert towards the mean (`c < 1`) and the textures carry their last value over (`c > 0`). With a velocity
 /// carry, also `a ⊙ (x_{t-1} - x_{t-2})` (`a` learned, `(K, 1, D)`, from 0): the mean continues the last change,
 /// so that what a draw adds moves the velocity, not the pose, and a sample's frame-to-frame changes are as
-/// smooth as the data's.
+/// smooth as the data's. With an autoregression of `P` lags instead ([`Autoregression`]), the mean starts
+/// from `sum_i φ_i ⊙ x_{t-i}`, stationary, the least-squares fit to the training windows
+/// ([`fit_carry_autoregression`], not trained): it continues a motion and brakes it as the data's last frames
+/// do, and a sample fed back through it cannot run away.
 #[derive(Debug, Clone)]
 pub struct Carry {
     /// `[band is the base]`, `(K, 1, D)`.
@@ -64,26 +68,69 @@ pub struct Carry {
     w: Option<Tensor>,
     /// The velocity carry `a`, `(K, 1, D)`.
     velocity: Option<Tensor>,
+    /// The autoregression that replaces `c` and `a`.
+    ar: Option<Autoregression>,
     /// The base band's largest coefficient, `(K, 1, D)` (the textures' unbounded), when bounded.
     limit: Option<Tensor>,
+    /// With an autoregression: the bound `s` (`(K, 1, D)`) of the level the head's means set
+    /// ([`Carry::with_level`]) and how many of each band's RMS values it is.
+    level: Option<(Tensor, f64)>,
 }
 
 impl Carry {
     /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first; `velocity`:
-    /// with the velocity carry `velocity`, zeros at first).
+    /// with the velocity carry `velocity`, zeros at first; `autoregression` > 0: instead of both, an
+    /// [`Autoregression`] of that many lags, `autoregression`).
     pub fn new(
         k: usize,
         d: usize,
         learned: bool,
         velocity: bool,
+        autoregression: usize,
         vb: candle_nn::VarBuilder<'_>,
     ) -> Result<Self> {
+        if autoregression > 0 {
+            let base = Tensor::zeros((k, 1, d), vb.dtype(), vb.device())?;
+            let ar = Some(Autoregression::new(k, autoregression, d, vb)?);
+            return Ok(Carry { base, w: None, velocity: None, ar, limit: None, level: None });
+        }
         let zeros = |name| vb.get_with_hints((k, 1, d), name, candle_nn::Init::Const(0.0));
         let w = learned.then(|| zeros("carry")).transpose()?;
         let velocity = velocity.then(|| zeros("velocity")).transpose()?;
         let base: Vec<f64> = (0..k * d).map(|i| if i < d { 1.0 } else { 0.0 }).collect();
         let base = Tensor::from_vec(base, (k, 1, d), vb.device())?.to_dtype(vb.dtype())?;
-        Ok(Carry { base, w, velocity, limit: None })
+        Ok(Carry { base, w, velocity, ar: None, limit: None, level: None })
+    }
+
+    /// This carry with its autoregression's heads setting a level instead of adding to the mean (`rms` > 0 and
+    /// an autoregression; otherwise as it is): the mean of frame `t` is `sum_i φ_i ⊙ x_{t-i} + (1 - sum_i φ_i) ⊙
+    /// s ⊙ tanh(m_t / s)`, `m_t` the head's mean, so a constant head output `m` is the level the frames settle
+    /// at (the filter's gain at zero frequency is 1) and no level lies beyond `s`. The bound `s` is the tensor
+    /// `level_scale` (`(K, 1, D)`, not trained), `rms` times each band's RMS value per dimension over the training
+    /// windows the autoregression is fitted to ([`fit_carry_autoregression`]; `rms` before it). Without it the
+    /// head's mean is added to the autoregression, and what it adds frame after frame is integrated by a filter
+    /// whose roots are near 1: samples spread and fall.
+    pub fn with_level(self, rms: f64, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
+        if rms <= 0.0 || self.ar.is_none() {
+            return Ok(self);
+        }
+        let (k, _, d) = self.base.dims3()?;
+        let s = vb.get_with_hints((k, 1, d), "level_scale", candle_nn::Init::Const(rms))?;
+        Ok(Carry { level: Some((s, rms)), ..self })
+    }
+
+    /// A head's raw output (`(K, N, 2D)` or `(K, T, N, 2D)`) as the residual decoder adds it to its offset: as it
+    /// is, or with a level ([`Carry::with_level`]) its means mapped to `(1 - sum_i φ_i) ⊙ s ⊙ tanh(m / s)`.
+    pub fn head(&self, raw: &Tensor) -> Result<Tensor> {
+        let (Some((s, _)), Some(ar)) = (&self.level, &self.ar) else { return Ok(raw.clone()) };
+        let axis = raw.rank() - 1;
+        let d = raw.dim(axis)? / 2;
+        let gain = ar.coefficients()?.sum_keepdim(1)?.affine(-1.0, 1.0)?; // (K, 1, D)
+        let s = s.detach();
+        let (gain, s) = if raw.rank() == 4 { (gain.unsqueeze(1)?, s.unsqueeze(1)?) } else { (gain, s) };
+        let m = raw.narrow(axis, 0, d)?;
+        let level = m.broadcast_div(&s)?.tanh()?.broadcast_mul(&s)?.broadcast_mul(&gain)?;
+        Tensor::cat(&[&level, &raw.narrow(axis, d, d)?], axis)
     }
 
     /// Whether the means also continue the last change.
@@ -96,8 +143,28 @@ impl Carry {
         self.velocity.as_ref()
     }
 
+    /// The autoregression (`None`: none).
+    pub fn autoregression(&self) -> Option<&Autoregression> {
+        self.ar.as_ref()
+    }
+
+    /// How many frames before the previous one the offset reads: the autoregression's lags less one, 1 for a
+    /// velocity carry, else 0.
+    pub fn history(&self) -> usize {
+        match (&self.ar, &self.velocity) {
+            (Some(ar), _) => ar.lags() - 1,
+            (None, Some(_)) => 1,
+            (None, None) => 0,
+        }
+    }
+
+    /// Whether the fused ops can score this carry: not an autoregression.
+    pub fn fusable(&self) -> bool {
+        self.ar.is_none()
+    }
+
     /// The coefficients as the fused ops take them: `c` (`(K, 1, D)`), then `a` when there is a velocity carry
-    /// (`(K, 1, 2D)`).
+    /// (`(K, 1, 2D)`). Only for a [`Carry::fusable`] carry.
     pub fn packed(&self) -> Result<Tensor> {
         let c = self.coefficients()?;
         match &self.velocity {
@@ -129,29 +196,67 @@ impl Carry {
         }
     }
 
-    /// What the means of the Gaussians of `bands` (`(K, T, N, D)`, teacher forcing) start from.
+    /// What the means of the Gaussians of `bands` (`(K, T, N, D)`, teacher forcing) start from, for the fused
+    /// op: only for a [`Carry::fusable`] carry.
     pub fn for_bands(&self, bands: &Tensor) -> Result<Offset> {
         Ok(Offset::Carry { c: self.packed()?, bands: bands.clone() })
     }
 
-    /// The offset for previous frames `x` (`(K, N, D)` or `(K, T, N, D)`) and their changes `v` (of the same
-    /// shape; `None`: zeros), of the same shape.
-    pub fn offset(&self, x: &Tensor, v: Option<&Tensor>) -> Result<Tensor> {
+    /// The offset after previous frame `x` (`(K, N, D)`, or `(K, T, N, D)` without an autoregression) and the
+    /// frames `before` it (each of that shape, the latest first; a velocity carry reads one, an autoregression
+    /// up to its lags less one, and repeats the earliest it is given for the rest), of the same shape.
+    pub fn offset(&self, x: &Tensor, before: &[Tensor]) -> Result<Tensor> {
+        if let Some(ar) = &self.ar {
+            let lags: Vec<Tensor> = (0..ar.lags())
+                .map(|i| {
+                    if i == 0 { x.clone() } else { before.get(i - 1).or(before.last()).unwrap_or(x).clone() }
+                })
+                .collect();
+            return ar.predict(&lags);
+        }
         let shaped = |c: Tensor| if x.rank() == 4 { c.unsqueeze(1) } else { Ok(c) };
         let o = x.broadcast_mul(&shaped(self.coefficients()?)?)?;
-        match (&self.velocity, v) {
-            (Some(a), Some(v)) => o + v.broadcast_mul(&shaped(a.clone())?)?,
+        match (&self.velocity, before.first()) {
+            (Some(a), Some(b)) => o + (x - b)?.broadcast_mul(&shaped(a.clone())?)?,
             _ => Ok(o),
         }
     }
 
-    /// The offsets of every frame (`(K, T, N, D)`): from its previous frame in `frames` and that frame's change
-    /// in `changes` (training: the frames fed, then the data; fed noise perturbs the pose carried over, not the
-    /// change).
-    pub fn offset_frames(&self, frames: &Tensor, changes: &Tensor) -> Result<Tensor> {
-        let v = self.velocity.as_ref().map(|_| previous_changes(changes)).transpose()?;
-        self.offset(&previous_frames(frames)?, v.as_ref())
+    /// The offsets of every frame (`(K, T, N, D)`) in teacher forcing: from its previous frame in `frames` and
+    /// that frame's change in `data` (training: the frames fed, then the data; fed noise perturbs the pose
+    /// carried over, not the change); an autoregression reads its lags from `data`
+    /// ([`Autoregression::teacher_lags`]).
+    pub fn offset_frames(&self, frames: &Tensor, data: &Tensor) -> Result<Tensor> {
+        if let Some(ar) = &self.ar {
+            return ar.predict(&ar.teacher_lags(data)?);
+        }
+        let o = previous_frames(frames)?.broadcast_mul(&self.coefficients()?.unsqueeze(1)?)?;
+        match &self.velocity {
+            Some(a) => o + previous_changes(data)?.broadcast_mul(&a.unsqueeze(1)?)?,
+            None => Ok(o),
+        }
     }
+}
+
+/// Fits an autoregressive carry to `batch` (training windows, [`Autoregression::fit`]): the tensor `name` of
+/// `store`, and its level's bound `level_scale` beside it ([`Carry::with_level`]). Does nothing for another carry.
+pub fn fit_carry_autoregression(
+    carry: Option<&Carry>,
+    batch: &BandBatch,
+    store: &mosyn_elbo::ParamStore,
+    name: &str,
+) -> Result<()> {
+    let (Some(c), Some(var)) = (carry, store.get(name)) else { return Ok(()) };
+    let Some(ar) = c.autoregression() else { return Ok(()) };
+    let bands = band_major(batch, 1)?;
+    var.set(&ar.fit(&bands)?)?;
+    let (Some((_, rms)), Some(scale)) = (&c.level, store.get(&name.replace("autoregression", "level_scale")))
+    else {
+        return Ok(());
+    };
+    let (k, _, _, d) = bands.dims4()?;
+    let band_rms = bands.sqr()?.mean((1, 2))?.sqrt()?.reshape((k, 1, d))?;
+    scale.set(&band_rms.affine(*rms, 0.0)?.maximum(1e-3)?.to_dtype(scale.dtype())?)
 }
 
 /// A Gaussian head's output `(..., 2 W)` as the mean (first half) and floored variance (softplus of the second
@@ -278,9 +383,10 @@ impl FrameGaussians {
         fed: Option<&Tensor>,
     ) -> Result<Self> {
         let (raw, offset) = match (carry, fed) {
-            (Some(c), None) => (raw, Some(c.for_bands(xs)?)),
-            // The carry of the fed frames, added to the heads' means (the scored frames are still the data).
-            (Some(c), Some(f)) => (offset_means(&raw, &c.offset_frames(f, xs)?)?, None),
+            (Some(c), None) if c.fusable() => (raw, Some(c.for_bands(xs)?)),
+            // The carry of the fed frames (or, with several lags, of the data), added to the heads' means (the
+            // scored frames are still the data).
+            (Some(c), fed) => (offset_means(&c.head(&raw)?, &c.offset_frames(fed.unwrap_or(xs), xs)?)?, None),
             (None, _) => (raw, None),
         };
         Ok(FrameGaussians { raw, floor, offset })
@@ -348,9 +454,9 @@ pub struct Ancestral {
     draws: Vec<Tensor>,
     floor: f64,
     carry: Option<Carry>,
-    /// The frame before the next push's previous frame, when both are frames of the sequence (a velocity
-    /// carry's last change).
-    before: Option<Tensor>,
+    /// The frames before the next push's previous frame that are frames of the sequence, the latest last, at
+    /// most [`Carry::history`] of them.
+    history: Vec<Tensor>,
     /// Whether the next push's previous frame is a frame of the sequence (not the zeros generation starts from).
     started: bool,
 }
@@ -362,14 +468,21 @@ impl Ancestral {
         let (raws, offsets, draws) =
             (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::with_capacity(frames));
         let carry = carry.map(|c| c.limited(limit)).transpose()?;
-        Ok(Ancestral { raws, offsets, draws, floor, carry, before: None, started: false })
+        Ok(Ancestral { raws, offsets, draws, floor, carry, history: Vec::new(), started: false })
+    }
+
+    /// The most frames before the previous one that the carry reads.
+    fn lags(&self) -> usize {
+        self.carry.as_ref().map_or(0, Carry::history)
     }
 
     /// This record continuing observed frames: the first push's previous frame is the last observed one, and
-    /// `before` (`(K, N, D)`; `None` for one observed frame) the one before it. Without this, generation starts
-    /// from zeros that are not a frame, and a velocity carry from no change, as in training.
-    pub fn continuing(self, before: Option<Tensor>) -> Self {
-        Ancestral { before, started: true, ..self }
+    /// `before` (each `(K, N, D)`, the latest last; empty for one observed frame) the ones before it. Without
+    /// this, generation starts from zeros that are not a frame, and a velocity carry from no change, as in
+    /// training.
+    pub fn continuing(self, before: Vec<Tensor>) -> Self {
+        let keep = before.len().saturating_sub(self.lags());
+        Ancestral { history: before[keep..].to_vec(), started: true, ..self }
     }
 
     /// [`Ancestral::continuing`] the observed frames `xs` (`(K, T, N, D)`), or as is for `None` (generation
@@ -377,23 +490,31 @@ impl Ancestral {
     pub fn observed(self, xs: Option<&Tensor>) -> Result<Self> {
         let Some(xs) = xs else { return Ok(self) };
         let t = xs.dim(1)?;
-        let before = (t >= 2).then(|| xs.narrow(1, t - 2, 1)?.squeeze(1)).transpose()?;
+        let first = t.saturating_sub(1 + self.lags().max(1));
+        let before =
+            (first..t.saturating_sub(1)).map(|f| xs.narrow(1, f, 1)?.squeeze(1)).collect::<Result<_>>()?;
         Ok(self.continuing(before))
     }
 
     /// Records one frame's head output `raw` (`(K, N, 2D)`) after frame `x_prev` (`(K, N, D)`) and returns the
-    /// frame to feed back: a draw from the head (plus the carried previous frame and its change when residual).
+    /// frame to feed back: a draw from the head (plus the carried previous frame and its changes when residual).
     pub fn push(&mut self, raw: Tensor, x_prev: &Tensor, rng: &mut SeededRng) -> Result<Tensor> {
+        let raw = match &self.carry {
+            Some(c) => c.head(&raw)?,
+            None => raw,
+        };
         let mut x = draw(&raw, self.floor, rng)?;
         if let Some(c) = &self.carry {
-            let change = match (&self.before, c.has_velocity()) {
-                (Some(b), true) => Some((x_prev - b)?),
-                _ => None,
-            };
-            let o = c.offset(x_prev, change.as_ref())?.detach();
+            let before: Vec<Tensor> = self.history.iter().rev().cloned().collect();
+            let o = c.offset(x_prev, &before)?.detach();
             x = (x + &o)?;
             self.offsets.push(o);
-            self.before = self.started.then(|| x_prev.clone());
+            if self.started && c.history() > 0 {
+                self.history.push(x_prev.clone());
+                if self.history.len() > c.history() {
+                    self.history.remove(0);
+                }
+            }
             self.started = true;
         }
         self.raws.push(raw);
@@ -468,15 +589,15 @@ mod tests {
         assert_eq!(r.flatten_all()?.to_vec1::<f64>()?, [1.0, 1.0, 2.0, 2.0]);
         // A fixed carry keeps the base band only; one band is kept whole.
         let vb = || mosyn_elbo::ParamStore::new(0).var_builder(DType::F64, &dev);
-        let o = Carry::new(2, 2, false, false, vb())?.offset(&x, None)?;
+        let o = Carry::new(2, 2, false, false, 0, vb())?.offset(&x, &[])?;
         assert_eq!(o.get(0)?.flatten_all()?.to_vec1::<f64>()?, x.get(0)?.flatten_all()?.to_vec1::<f64>()?);
         assert_eq!(o.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         let one = x.narrow(0, 1, 1)?;
-        let kept = Carry::new(1, 2, false, false, vb())?.offset(&one, None)?;
+        let kept = Carry::new(1, 2, false, false, 0, vb())?.offset(&one, &[])?;
         assert_eq!(kept.flatten_all()?.to_vec1::<f64>()?, one.flatten_all()?.to_vec1::<f64>()?);
         // A learned carry starts at the fixed one, for (K, N, D) frames too.
         let frame = x.narrow(1, 2, 1)?.squeeze(1)?;
-        let learned = Carry::new(2, 2, true, false, vb())?.offset(&frame, None)?;
+        let learned = Carry::new(2, 2, true, false, 0, vb())?.offset(&frame, &[])?;
         assert_eq!(
             learned.get(0)?.flatten_all()?.to_vec1::<f64>()?,
             frame.get(0)?.flatten_all()?.to_vec1::<f64>()?
@@ -484,7 +605,7 @@ mod tests {
         assert_eq!(learned.get(1)?.abs()?.sum_all()?.to_scalar::<f64>()?, 0.0);
         // A limit bounds the base band's coefficients only, and `None` keeps them.
         let store = mosyn_elbo::ParamStore::new(0);
-        let moved = Carry::new(2, 2, true, false, store.var_builder(DType::F64, &dev))?;
+        let moved = Carry::new(2, 2, true, false, 0, store.var_builder(DType::F64, &dev))?;
         for (_, v) in store.vars() {
             v.set(&Tensor::new(&[[[0.2f64, -0.3]], [[0.5, 1.5]]], &dev)?)?;
         }
@@ -503,7 +624,7 @@ mod tests {
     fn ancestral_draws_continue_the_last_change() -> Result<()> {
         let dev = Device::Cpu;
         let store = mosyn_elbo::ParamStore::new(0);
-        let carry = Carry::new(1, 1, false, true, store.var_builder(DType::F64, &dev))?;
+        let carry = Carry::new(1, 1, false, true, 0, store.var_builder(DType::F64, &dev))?;
         assert_eq!(store.vars().len(), 1);
         for (_, v) in store.vars() {
             v.set(&Tensor::new(&[[[0.5f64]]], &dev)?)?;
@@ -522,13 +643,81 @@ mod tests {
         };
         let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
         // Observed ..., 0, 1: the change 1 is carried at half strength, then halved again.
-        let cont = Ancestral::new(3, 1e-12, Some(&carry), None)?.continuing(Some(frame(0.0)?));
+        let cont = Ancestral::new(3, 1e-12, Some(&carry), None)?.continuing(vec![frame(0.0)?]);
         let got = run(cont, frame(1.0)?, 0.0)?;
         assert!(close(&got, &[1.5, 1.75, 1.875]), "{got:?}");
         // From nothing (zeros that are not a frame), each head adding 1: no change is carried until two frames
         // are drawn.
         let got = run(Ancestral::new(3, 1e-12, Some(&carry), None)?, frame(0.0)?, 1.0)?;
         assert!(close(&got, &[1.0, 2.0, 3.5]), "{got:?}");
+        Ok(())
+    }
+
+    /// An autoregressive carry: teacher forcing predicts each frame from the data's frames before it (the
+    /// window's first frame repeated before it), and ancestral draws continue the observed frames through it.
+    #[test]
+    fn an_autoregressive_carry_predicts_and_continues_from_past_frames() -> Result<()> {
+        let dev = Device::Cpu;
+        let store = mosyn_elbo::ParamStore::new(0);
+        let carry = Carry::new(1, 1, true, true, 2, store.var_builder(DType::F64, &dev))?;
+        assert!(!carry.fusable() && carry.history() == 1 && carry.velocity().is_none());
+        assert_eq!(store.vars().len(), 1, "the autoregression replaces the carry's weights");
+        // Reflection coefficients 0.8 and -0.5: φ = (0.8 - (-0.5) 0.8, -0.5) = (1.2, -0.5).
+        store
+            .get("autoregression")
+            .expect("it")
+            .set(&Tensor::new(&[[[0.8f64.atanh()], [(-0.5f64).atanh()]]], &dev)?)?;
+        let phi = carry.autoregression().expect("it").coefficients()?.flatten_all()?.to_vec1::<f64>()?;
+        assert!((phi[0] - 1.2).abs() < 1e-12 && (phi[1] + 0.5).abs() < 1e-12, "{phi:?}");
+        let x = Tensor::new(&[1.0f64, 2.0, 4.0, 3.0], &dev)?.reshape((1, 4, 1, 1))?;
+        let o = carry.offset_frames(&x, &x)?.flatten_all()?.to_vec1::<f64>()?;
+        let want = [0.0, 1.2 - 0.5, 1.2 * 2.0 - 0.5, 1.2 * 4.0 - 1.0];
+        assert!(o.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{o:?}");
+        // From observed 2, 4: 1.2 4 - 0.5 2 = 3.8, then 1.2 3.8 - 0.5 4 = 2.56 (no noise: the floor).
+        let mut record = Ancestral::new(2, 1e-12, Some(&carry), None)?.observed(Some(&x.narrow(1, 1, 2)?))?;
+        let mut prev = Tensor::new(&[[[4.0f64]]], &dev)?;
+        let mut got = Vec::new();
+        for _ in 0..2 {
+            prev = record.push(Tensor::new(&[[[0.0f64, -80.0]]], &dev)?, &prev, &mut SeededRng::new(0))?;
+            got.push(prev.flatten_all()?.to_vec1::<f64>()?[0]);
+        }
+        assert!((got[0] - 3.8).abs() < 1e-4 && (got[1] - 2.56).abs() < 1e-4, "{got:?}");
+        Ok(())
+    }
+
+    /// With a level, a constant head mean `m` is where the draws settle (`s tanh(m / s)`: the filter's gain at
+    /// zero frequency is 1), however large `m`, never past the bound `s`; the autoregression's own dynamics are
+    /// kept.
+    #[test]
+    fn a_level_is_where_the_frames_settle_and_never_past_its_bound() -> Result<()> {
+        let dev = Device::Cpu;
+        let store = mosyn_elbo::ParamStore::new(0);
+        let vb = store.var_builder(DType::F64, &dev);
+        let carry = Carry::new(1, 1, true, false, 2, vb.clone())?.with_level(2.0, vb)?;
+        assert_eq!(store.vars().len(), 2, "the autoregression and the level's bound");
+        store
+            .get("autoregression")
+            .expect("it")
+            .set(&Tensor::new(&[[[0.95f64.atanh()], [(-0.3f64).atanh()]]], &dev)?)?;
+        for (m, want) in [(0.5f64, 2.0 * (0.25f64).tanh()), (-1e3, -2.0)] {
+            let mut record = Ancestral::new(400, 1e-12, Some(&carry), None)?;
+            let mut prev = Tensor::zeros((1, 1, 1), DType::F64, &dev)?;
+            let mut largest = 0f64;
+            for _ in 0..400 {
+                prev = record.push(Tensor::new(&[[[m, -80.0]]], &dev)?, &prev, &mut SeededRng::new(0))?;
+                largest = largest.max(prev.flatten_all()?.to_vec1::<f64>()?[0].abs());
+            }
+            let last = prev.flatten_all()?.to_vec1::<f64>()?[0];
+            assert!((last - want).abs() < 1e-3, "head mean {m}: settled at {last}, not {want}");
+            assert!(largest <= 2.0 + 1e-3, "head mean {m}: reached {largest}");
+        }
+        // Teacher forcing maps the head the same way: a zero head mean adds nothing to the offset.
+        let x = Tensor::new(&[1.0f64, 2.0, 4.0], &dev)?.reshape((1, 3, 1, 1))?;
+        let raw = Tensor::zeros((1, 3, 1, 2), DType::F64, &dev)?;
+        let g = FrameGaussians::residual(raw, 1e-4, Some(&carry), &x, None)?;
+        let (mean, _) = g.mean_var()?;
+        let o = carry.offset_frames(&x, &x)?;
+        assert!((mean - o)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()? < 1e-12);
         Ok(())
     }
 

@@ -17,11 +17,13 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::kl_std_normal;
-use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_elbo::{
+    BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore, SeededRng,
+};
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
-    log_weights, noisy_frames, previous_frames,
+    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms,
+    fit_carry_autoregression, gaussian_head, log_weights, noisy_frames, previous_frames,
 };
 use mosyn_nn::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 
@@ -107,7 +109,12 @@ impl Storn {
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
-        if sequence { self.graph_terms(batch, ctx, true) } else { self.fused_terms(batch, ctx) }
+        let fusable = self.carry.as_ref().is_none_or(Carry::fusable);
+        if sequence || !fusable {
+            self.graph_terms(batch, ctx, sequence)
+        } else {
+            self.fused_terms(batch, ctx)
+        }
     }
 
     /// The band ELBO's terms as one op ([`ElboKernel`]): the same values and gradients as [`Self::graph_terms`],
@@ -206,7 +213,10 @@ impl BandElbo for Storn {
             )?,
             carry: cfg
                 .residual
-                .then(|| Carry::new(k, dims, cfg.carry, cfg.velocity, vb.pp("decoder")))
+                .then(|| {
+                    Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
+                        .with_level(cfg.level, vb.pp("decoder"))
+                })
                 .transpose()?,
         })
     }
@@ -232,6 +242,15 @@ impl BandElbo for Storn {
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
         self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
+    }
+
+    /// An autoregressive carry is fitted to the training windows.
+    fn fit_to_windows(&self, windows: &BandBatch, store: &ParamStore) -> Result<()> {
+        fit_carry_autoregression(self.carry.as_ref(), windows, store, "decoder.autoregression")
+    }
+
+    fn fitted(&self) -> &'static [&'static str] {
+        &["decoder.autoregression", "decoder.level_scale"]
     }
 
     /// `E_q[z_t]` of every window and frame.

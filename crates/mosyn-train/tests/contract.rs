@@ -50,6 +50,25 @@ fn conforms<M: BandElbo>(tiny: &M::Config, min_checked: usize) -> Result<()> {
     Ok(())
 }
 
+/// An autoregressive carry (scored by the graph, fitted to the windows): the contract for 3 bands, with and
+/// without a level, and the gradient after the fit, which reaches neither the fitted coefficients nor the
+/// level's bound.
+fn lagged_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
+    let b = batch(4, 12, usize::MAX, 3, DType::F64);
+    let (m, store) = model::<M>(cfg, &b, 1, DType::F64)?;
+    m.fit_to_windows(&b, &store)?;
+    check_contract(&m, &b)?;
+    let b = batch(2, 8, 6, 2, DType::F64);
+    let (m, store) = model::<M>(cfg, &b, 5, DType::F64)?;
+    m.fit_to_windows(&b, &store)?;
+    let lags = store.get("decoder.autoregression").expect("an autoregression");
+    assert_eq!(lags.dims(), [2, 3, 6], "{}", M::NAME);
+    assert!(lags.as_tensor().abs()?.max_all()?.to_scalar::<f64>()? > 0.0, "{}: not fitted", M::NAME);
+    let checked = check_gradient(&m, &store, &b, 1e-6)?;
+    assert!(checked >= 30, "{}: {checked} entries", M::NAME);
+    Ok(())
+}
+
 /// Whether the default model's generation returns its ancestral draws (checked by `check_contract` when it does).
 fn has_draws<M: BandElbo>() -> Result<bool> {
     let b = batch(2, 6, usize::MAX, 3, DType::F32);
@@ -106,6 +125,8 @@ fn the_vrnn_conforms() -> Result<()> {
     assert!(has_draws::<Vrnn>()?);
     conforms::<Vrnn>(&tiny, 30)?;
     conforms::<Vrnn>(&VrnnConfig { carry: false, ..tiny.clone() }, 30)?;
+    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..tiny.clone() })?;
+    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, level: 3.0, ..tiny.clone() })?;
     conforms::<Vrnn>(&VrnnConfig { residual: false, ..tiny }, 30)
 }
 
@@ -118,6 +139,8 @@ fn the_storn_conforms() -> Result<()> {
     assert!(has_draws::<Storn>()?);
     conforms::<Storn>(&tiny, 30)?;
     conforms::<Storn>(&StornConfig { carry: false, ..tiny.clone() }, 30)?;
+    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, ..tiny.clone() })?;
+    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, level: 3.0, ..tiny.clone() })?;
     conforms::<Storn>(&StornConfig { residual: false, ..tiny }, 30)
 }
 

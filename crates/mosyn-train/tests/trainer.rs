@@ -190,6 +190,67 @@ fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
     let storn =
         StornConfig { hidden: 16, inference_hidden: 16, latent: 4, mlp_hidden: 16, ..StornConfig::default() };
     resumed_equals_uninterrupted::<Storn>(&storn, "storn");
+    // A fitted autoregression is fitted at step 0 only; the resumed run reads it from the checkpoint.
+    let lagged = VrnnConfig { autoregression: 4, level: 3.0, ..vrnn };
+    resumed_equals_uninterrupted::<Vrnn>(&lagged, "vrnn-autoregression");
+}
+
+/// A recurrent model with an autoregressive carry: the trainer fits it (and its level's bound) once, to the
+/// training windows, before the first step, and training leaves both as fitted while the trained weights move.
+#[test]
+fn a_fitted_autoregression_is_fitted_once_and_not_trained() {
+    let d = data(16, 32);
+    let tc = TrainConfig { steps: Some(3), batch_size: 8, lr: 3e-3, ..TrainConfig::default() };
+    let vrnn = VrnnConfig { hidden: 16, latent: 4, features: 16, mlp_hidden: 16, ..VrnnConfig::default() };
+    let storn =
+        StornConfig { hidden: 16, inference_hidden: 16, latent: 4, mlp_hidden: 16, ..StornConfig::default() };
+    fn check<M: BandElbo>(cfg: &M::Config, d: &TrainData, tc: &TrainConfig) {
+        let mut t = Trainer::<M>::new(cfg, d.clone(), tc.clone(), None, serde_json::json!({})).unwrap();
+        let value = |t: &Trainer<M>, n: &str| t.store.get(n).unwrap().as_tensor().copy().unwrap();
+        let fitted = ["decoder.autoregression", "decoder.level_scale"];
+        let at_start: Vec<Tensor> = fitted.iter().map(|n| value(&t, n)).collect();
+        let weights: Vec<(String, Tensor)> = t
+            .store
+            .vars()
+            .into_iter()
+            .filter(|(n, _)| !fitted.contains(&n.as_str()))
+            .map(|(n, v)| (n, v.as_tensor().copy().unwrap()))
+            .collect();
+        t.run(&mut Quiet).unwrap();
+        let diff = |a: &Tensor, b: &Tensor| -> f64 {
+            (a - b)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_dtype(DType::F64)
+                .unwrap()
+                .to_scalar()
+                .unwrap()
+        };
+        // The fit: the least-squares autoregression of the spread training windows (all of them here).
+        let ar = value(&t, fitted[0]);
+        assert!(diff(&ar, &at_start[0]) > 0.0, "{}: the autoregression was not fitted", M::NAME);
+        let windows: Vec<_> = d.train.iter().map(|w| w.view()).collect();
+        let batch = BandBatch::from_windows(&windows, &d.spec, d.fps, DType::F32, &Device::Cpu).unwrap();
+        let bands = mosyn_nn::recurrent::band_major(&batch, 1).unwrap();
+        let lags = ar.dims()[1];
+        let vb = ParamStore::new(0).var_builder(DType::F32, &Device::Cpu);
+        let (k, dims) = (ar.dims()[0], ar.dims()[2]);
+        let refit = mosyn_nn::Autoregression::new(k, lags, dims, vb).unwrap().fit(&bands).unwrap();
+        // Three steps at this rate move a trained weight by about 1e-2: the fit is as fitted at step 0.
+        assert!(diff(&ar, &refit) < 1e-5, "{}: not the fit to the training windows", M::NAME);
+        for (n, before) in &weights {
+            assert!(diff(&value(&t, n), before) > 0.0, "{}: {n} did not train", M::NAME);
+        }
+        let rms = bands.sqr().unwrap().mean((1, 2)).unwrap().sqrt().unwrap().affine(3.0, 0.0).unwrap();
+        let rms = rms.maximum(1e-3).unwrap().reshape(at_start[1].shape()).unwrap();
+        let scale = value(&t, fitted[1]).to_dtype(DType::F32).unwrap();
+        assert!(diff(&scale, &rms) < 1e-5, "{}: the level's bound is not 3 band RMS", M::NAME);
+    }
+    check::<Vrnn>(&VrnnConfig { autoregression: 4, level: 3.0, ..vrnn }, &d, &tc);
+    check::<Storn>(&StornConfig { autoregression: 4, level: 3.0, ..storn }, &d, &tc);
 }
 
 /// A latent ODE whose training ELBO turns NaN on the chosen calls (1-based), to exercise the guard.

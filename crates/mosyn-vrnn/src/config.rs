@@ -35,6 +35,21 @@ pub struct VrnnConfig {
     /// configs of runs without it read and write as they were).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub velocity: bool,
+    /// With `residual`: the means start from a stationary linear autoregression of each band's last this many
+    /// frames, `sum_i φ_i ⊙ x_{t-i}` per band and dimension (`mosyn_nn::Autoregression`), fitted by least
+    /// squares to the training windows before training and not trained, instead of the carry (`carry`,
+    /// `velocity`): the mean continues a motion and brakes it as the data do, so a draw's noise is filtered
+    /// like the data's frame-to-frame changes and samples cannot drift away. Scored by the graph of candle ops,
+    /// not the fused op; the carry limit does not apply. 0 (configs without the field): off. Written only when
+    /// on.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub autoregression: usize,
+    /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
+    /// each band's RMS values, instead of adding to the autoregression (`mosyn_nn::recurrent::Carry::with_level`;
+    /// added, what the network adds is integrated and the samples fall). 0 (configs without the field): off.
+    /// Written only when on.
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub level: f64,
     /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
     /// each band's frame-to-frame RMS change (`mosyn_nn::recurrent::noisy_frames`), as generation carries the
     /// model's own draws over; the encoder and the scored frames stay the data (the GRU too, unless
@@ -54,6 +69,14 @@ pub struct VrnnConfig {
     pub noisy_recurrence: bool,
 }
 
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Default for VrnnConfig {
     /// Small sizes that train in minutes on two cores.
     fn default() -> Self {
@@ -67,6 +90,8 @@ impl Default for VrnnConfig {
             residual: true,
             carry: true,
             velocity: false,
+            autoregression: 0,
+            level: 0.0,
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
             noisy_recurrence: true,
@@ -108,8 +133,20 @@ impl ModelConfig for VrnnConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
+        if self.autoregression > 64 {
+            return Err(format!(
+                "vrnn: autoregression must be 64 lags or fewer, got {}",
+                self.autoregression
+            ));
+        }
+        if self.autoregression > 0 && !self.residual {
+            return Err("vrnn: autoregression needs residual".to_string());
+        }
         let texture = self.texture_input_noise.unwrap_or(0.0);
-        check_non_negative("vrnn", &[("input_noise", self.input_noise), ("texture_input_noise", texture)])
+        check_non_negative(
+            "vrnn",
+            &[("input_noise", self.input_noise), ("texture_input_noise", texture), ("level", self.level)],
+        )
     }
 }
 

@@ -13,11 +13,13 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
-use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, SeededRng};
+use mosyn_elbo::{
+    BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore, SeededRng,
+};
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms, gaussian_head,
-    log_weights, noisy_frames,
+    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms,
+    fit_carry_autoregression, gaussian_head, log_weights, noisy_frames,
 };
 use mosyn_nn::{Activation, BandLinear, BandMlp, gru_update};
 
@@ -224,7 +226,8 @@ impl Vrnn {
     }
 
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
-        if !sequence && self.cfg.activation == Activation::Tanh {
+        let fusable = self.carry.as_ref().is_none_or(Carry::fusable);
+        if !sequence && self.cfg.activation == Activation::Tanh && fusable {
             return self.fused_terms(batch, ctx);
         }
         self.graph_terms(batch, ctx, sequence)
@@ -342,7 +345,10 @@ impl BandElbo for Vrnn {
             decoder: BandMlp::new(k, &[f + h, m, 2 * dims], act, vb.pp("decoder"))?,
             carry: cfg
                 .residual
-                .then(|| Carry::new(k, dims, cfg.carry, cfg.velocity, vb.pp("decoder")))
+                .then(|| {
+                    Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
+                        .with_level(cfg.level, vb.pp("decoder"))
+                })
                 .transpose()?,
         })
     }
@@ -368,6 +374,15 @@ impl BandElbo for Vrnn {
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
         self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
+    }
+
+    /// An autoregressive carry is fitted to the training windows.
+    fn fit_to_windows(&self, windows: &BandBatch, store: &ParamStore) -> Result<()> {
+        fit_carry_autoregression(self.carry.as_ref(), windows, store, "decoder.autoregression")
+    }
+
+    fn fitted(&self) -> &'static [&'static str] {
+        &["decoder.autoregression", "decoder.level_scale"]
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
