@@ -9,14 +9,15 @@ use candle_core::{DType, Result, Tensor};
 /// the unit circle), so samples fed back through it cannot run away, and a deviation from zero (the training
 /// mean, in normalised units) decays. `ρ` is data, not a trained weight: it is set by [`Autoregression::fit`]
 /// before training and kept in the checkpoint, and no gradient reaches it (trained with the rest of a model,
-/// the coefficients move towards a unit root and its samples wander off; docs/notes/2026-12-24-fitted-autoregression.md).
+/// the coefficients move towards a unit root and its samples wander off:
+/// docs/notes/2026-12-24-fitted-autoregression.md).
 #[derive(Debug, Clone)]
 pub struct Autoregression {
     raw: Tensor,
 }
 
-/// The largest reflection coefficient a fit starts from: a unit root (a dimension that never moves) becomes a
-/// slow decay.
+/// The largest reflection coefficient a fit keeps: a unit root (a dimension that never moves) becomes a slow
+/// decay.
 const MAX_REFLECTION: f64 = 0.999;
 
 impl Autoregression {
@@ -82,7 +83,7 @@ impl Autoregression {
             .collect()
     }
 
-    /// The parameters `ρ` (`(K, P, D)`, this one's dtype) of the least-squares autoregression of `bands`
+    /// The tensor `ρ` (`(K, P, D)`, this one's dtype) of the least-squares autoregression of `bands`
     /// (`(K, T, N, D)`, the data) over every frame of every window that has `P` frames before it, per band and
     /// dimension, stepped down to reflection coefficients (each at most [`MAX_REFLECTION`] in size), for the
     /// base band (the first) only: the texture bands keep zeros, no autoregression. A texture is a high-pass
@@ -180,8 +181,8 @@ mod tests {
     use candle_core::Device;
     use mosyn_elbo::{ParamStore, SeededRng};
 
-    /// Step-up and step-down are inverse; the fit recovers a known stable AR(2) from its samples; any
-    /// parameters give a stable recursion.
+    /// Step-up and step-down are inverse; the fit recovers a known stable AR(2) from its samples, for the base
+    /// band only; any parameters give a stable recursion.
     #[test]
     fn the_fit_recovers_a_stable_autoregression_and_every_parameter_is_stable() -> Result<()> {
         let dev = Device::Cpu;
@@ -206,6 +207,12 @@ mod tests {
         for (got, want) in phi.iter().zip([p1, p1, p2, p2]) {
             assert!((got - want).abs() < 0.05, "{phi:?}");
         }
+        // With bands, the textures (every band after the first) get no autoregression.
+        let two = Tensor::cat(&[&bands, &bands], 0)?;
+        let store2 = ParamStore::new(0);
+        let banded = Autoregression::new(2, 2, 2, store2.var_builder(DType::F64, &dev))?.fit(&two)?;
+        assert_eq!((&banded.get(0)? - &raw.get(0)?)?.abs()?.max_all()?.to_scalar::<f64>()?, 0.0);
+        assert_eq!(banded.get(1)?.abs()?.max_all()?.to_scalar::<f64>()?, 0.0, "a texture's autoregression");
         let back = reflections(&[p1, p2]);
         assert!((back[1] - p2).abs() < 1e-12 && (back[0] - p1 / (1.0 - p2)).abs() < 1e-12, "{back:?}");
         // Any parameters: inside the AR(2) stationarity triangle (|φ2| < 1, φ2 ± φ1 < 1).
