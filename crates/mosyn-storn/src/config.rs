@@ -166,4 +166,27 @@ mod tests {
         let bad = StornConfig { texture_input_noise: Some(-1.0), ..StornConfig::default() };
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
+
+    /// The autoregression's fields: off by default and left out of a written config; bad values refused by name.
+    #[test]
+    fn the_autoregression_is_off_by_default_and_checked() {
+        let d = StornConfig::default();
+        assert_eq!((d.autoregression, d.level), (0, 0.0));
+        let written = serde_json::to_string(&d).unwrap();
+        assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
+        let on = StornConfig { autoregression: 8, level: 3.0, ..StornConfig::default() };
+        assert!(on.validate().is_ok());
+        let back: StornConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
+        assert_eq!((back.autoregression, back.level), (8, 3.0));
+        let cases = [
+            (StornConfig { autoregression: 65, ..on.clone() }, "64 lags"),
+            (StornConfig { residual: false, ..on.clone() }, "needs residual"),
+            (StornConfig { level: -1.0, ..on.clone() }, "level"),
+            (StornConfig { level: f64::NAN, ..on.clone() }, "level"),
+        ];
+        for (cfg, want) in cases {
+            let err = cfg.validate().unwrap_err();
+            assert!(err.contains(want), "{err}");
+        }
+    }
 }

@@ -178,4 +178,27 @@ mod tests {
         let bad = VrnnConfig { texture_input_noise: Some(-0.1), ..VrnnConfig::default() };
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
+
+    /// The autoregression's fields: off by default and left out of a written config; bad values refused by name.
+    #[test]
+    fn the_autoregression_is_off_by_default_and_checked() {
+        let d = VrnnConfig::default();
+        assert_eq!((d.autoregression, d.level), (0, 0.0));
+        let written = serde_json::to_string(&d).unwrap();
+        assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
+        let on = VrnnConfig { autoregression: 8, level: 3.0, ..VrnnConfig::default() };
+        assert!(on.validate().is_ok());
+        let back: VrnnConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
+        assert_eq!((back.autoregression, back.level), (8, 3.0));
+        let cases = [
+            (VrnnConfig { autoregression: 65, ..on.clone() }, "64 lags"),
+            (VrnnConfig { residual: false, ..on.clone() }, "needs residual"),
+            (VrnnConfig { level: -1.0, ..on.clone() }, "level"),
+            (VrnnConfig { level: f64::NAN, ..on.clone() }, "level"),
+        ];
+        for (cfg, want) in cases {
+            let err = cfg.validate().unwrap_err();
+            assert!(err.contains(want), "{err}");
+        }
+    }
 }
