@@ -164,7 +164,7 @@ pub trait BandElbo: Sized {
     }
 
     /// The names of the tensors in the store that are fitted ([`BandElbo::fit_to_windows`]) or fixed, not
-    /// trained: no gradient reaches them. The default: none.
+    /// trained: no gradient reaches them. A model that names none is given no windows to fit. The default: none.
     fn fitted(&self) -> &'static [&'static str] {
         &[]
     }

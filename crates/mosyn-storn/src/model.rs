@@ -250,7 +250,10 @@ impl BandElbo for Storn {
     }
 
     fn fitted(&self) -> &'static [&'static str] {
-        &["decoder.autoregression", "decoder.level_scale"]
+        match self.carry.as_ref().and_then(Carry::autoregression) {
+            Some(_) => &["decoder.autoregression", "decoder.level_scale"],
+            None => &[],
+        }
     }
 
     /// `E_q[z_t]` of every window and frame.

@@ -366,8 +366,10 @@ impl<M: BandElbo> Trainer<M> {
             // What the model fits once, from windows spread over the training set; then data-dependent
             // initialisation from the first batch of epoch 0 (the same batch a resume would see).
             let n = self.data.train.len();
-            let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_WINDOWS).max(1)).collect();
-            self.model.fit_to_windows(&self.banded.batch(&spread)?, &self.store)?;
+            if !self.model.fitted().is_empty() {
+                let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_WINDOWS).max(1)).collect();
+                self.model.fit_to_windows(&self.banded.batch(&spread)?, &self.store)?;
+            }
             let mut order: Vec<usize> = (0..n).collect();
             SeededRng::derive(self.config.seed, "batches/0").shuffle(&mut order);
             let first: Vec<usize> = order.into_iter().take(self.config.batch_size).collect();

@@ -382,7 +382,10 @@ impl BandElbo for Vrnn {
     }
 
     fn fitted(&self) -> &'static [&'static str] {
-        &["decoder.autoregression", "decoder.level_scale"]
+        match self.carry.as_ref().and_then(Carry::autoregression) {
+            Some(_) => &["decoder.autoregression", "decoder.level_scale"],
+            None => &[],
+        }
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
