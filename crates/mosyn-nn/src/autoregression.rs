@@ -83,43 +83,47 @@ impl Autoregression {
             .collect()
     }
 
-    /// The tensor `ρ` (`(K, P, D)`, this one's dtype) of the least-squares autoregression of `bands`
-    /// (`(K, T, N, D)`, the data) over every frame of every window that has `P` frames before it, per band and
-    /// dimension, stepped down to reflection coefficients (each at most [`MAX_REFLECTION`] in size), for the
-    /// base band (the first) only: the texture bands keep zeros, no autoregression. A texture is a high-pass
-    /// signal, whose coefficients sum far below 0 (down to -5 on the CMU textures), so a level it settles at
-    /// ([`crate::recurrent::Carry::with_level`]) would multiply what a head sets by `1 - sum_i φ_i`, up to 6, and
-    /// their samples' textures exploded (docs/notes/2026-12-24-fitted-autoregression.md); they are predicted
-    /// outright, as without an autoregression. A ridge of 1e-6 of the regressors' mean energy keeps a dimension
-    /// that never moves at zero.
+    /// The tensor `ρ` (`(K, P, D)`, this one's dtype) of the least-squares autoregression of the motion, the sum
+    /// of `bands` (`(K, T, N, D)`, the data), over every frame of every window that has `P` frames before it, per
+    /// dimension, stepped down to reflection coefficients (each at most [`MAX_REFLECTION`] in size), for the base
+    /// band (the first; with one band it is the motion). A band is the motion through a fixed linear filter and a
+    /// filter commutes with a linear recursion, so the motion's recursion holds for the base band too, its
+    /// innovations filtered; fitted to the base band itself, a signal smoothed twice, least squares finds a near
+    /// double unit root that amplifies what a drawn frame adds some 3,700-fold (the motion's fit: about 90-fold),
+    /// and samples fed back through it ran away (docs/notes/2026-12-24-fitted-autoregression.md). The texture
+    /// bands keep zeros, no autoregression: a texture is a high-pass signal, its own fit's coefficients sum far
+    /// below 0 (down to -5 on the CMU textures), so a level it settles at ([`crate::recurrent::Carry::with_level`])
+    /// would multiply what a head sets by `1 - sum_i φ_i`, up to 6, and with the motion's recursion a texture's
+    /// draws integrate their noise into a low-pass signal; both exploded, and the textures are predicted outright,
+    /// as without an autoregression. A ridge of 1e-6 of the regressors' mean energy keeps a dimension that never
+    /// moves at zero.
     pub fn fit(&self, bands: &Tensor) -> Result<Tensor> {
         let p = self.lags();
         let (k, t, n, d) = bands.dims4()?;
-        let x = bands.to_dtype(DType::F64)?.reshape((k, t, n * d))?.to_vec3::<f64>()?;
+        let motion = bands.to_dtype(DType::F64)?.sum(0)?.reshape((t, n * d))?.to_vec2::<f64>()?;
+        // The base band's coefficients come first in `(K, P, D)`; the textures' stay zero.
         let mut out = vec![0.0; k * p * d];
-        for (j, band) in x.iter().enumerate().take(1) {
-            for dim in 0..d {
-                let mut xtx = vec![0.0; p * p];
-                let mut xty = vec![0.0; p];
-                for w in 0..n {
-                    let v = |f: usize| band[f][w * d + dim];
-                    for f in p..t {
-                        for a in 0..p {
-                            xty[a] += v(f - 1 - a) * v(f);
-                            for b in 0..p {
-                                xtx[a * p + b] += v(f - 1 - a) * v(f - 1 - b);
-                            }
+        for dim in 0..d {
+            let mut xtx = vec![0.0; p * p];
+            let mut xty = vec![0.0; p];
+            for w in 0..n {
+                let v = |f: usize| motion[f][w * d + dim];
+                for f in p..t {
+                    for a in 0..p {
+                        xty[a] += v(f - 1 - a) * v(f);
+                        for b in 0..p {
+                            xtx[a * p + b] += v(f - 1 - a) * v(f - 1 - b);
                         }
                     }
                 }
-                let ridge = 1e-6 * (0..p).map(|a| xtx[a * p + a]).sum::<f64>() / p as f64 + 1e-300;
-                for a in 0..p {
-                    xtx[a * p + a] += ridge;
-                }
-                let phi = solve(&mut xtx, &mut xty, p);
-                for (i, kappa) in reflections(&phi).into_iter().enumerate() {
-                    out[(j * p + i) * d + dim] = kappa.clamp(-MAX_REFLECTION, MAX_REFLECTION).atanh();
-                }
+            }
+            let ridge = 1e-6 * (0..p).map(|a| xtx[a * p + a]).sum::<f64>() / p as f64 + 1e-300;
+            for a in 0..p {
+                xtx[a * p + a] += ridge;
+            }
+            let phi = solve(&mut xtx, &mut xty, p);
+            for (i, kappa) in reflections(&phi).into_iter().enumerate() {
+                out[i * d + dim] = kappa.clamp(-MAX_REFLECTION, MAX_REFLECTION).atanh();
             }
         }
         Tensor::from_vec(out, (k, p, d), self.raw.device())?.to_dtype(self.raw.dtype())
@@ -182,7 +186,7 @@ mod tests {
     use mosyn_elbo::{ParamStore, SeededRng};
 
     /// Step-up and step-down are inverse; the fit recovers a known stable AR(2) from its samples, for the base
-    /// band only; any parameters give a stable recursion.
+    /// band only and from the bands' sum; any parameters give a stable recursion.
     #[test]
     fn the_fit_recovers_a_stable_autoregression_and_every_parameter_is_stable() -> Result<()> {
         let dev = Device::Cpu;
@@ -200,19 +204,33 @@ mod tests {
                 }
             }
         }
-        let bands = Tensor::from_vec(x, (1, t, n, 2), &dev)?;
+        let bands = Tensor::from_vec(x.clone(), (1, t, n, 2), &dev)?;
         let raw = ar.fit(&bands)?;
         store.get("autoregression").expect("the parameter").set(&raw)?;
         let phi = ar.coefficients()?.flatten_all()?.to_vec1::<f64>()?; // (1, 2, 2): lag-major
         for (got, want) in phi.iter().zip([p1, p1, p2, p2]) {
             assert!((got - want).abs() < 0.05, "{phi:?}");
         }
-        // With bands, the textures (every band after the first) get no autoregression.
-        let two = Tensor::cat(&[&bands, &bands], 0)?;
+        // With bands, the base band's autoregression is the motion's (the bands' sum), not its own fit, and the
+        // textures (every band after the first) get none.
+        let mut smooth = x.clone();
+        for w in 0..n {
+            for d in 0..2 {
+                for f in 1..t - 1 {
+                    smooth[at(f, w, d)] = (x[at(f - 1, w, d)] + x[at(f, w, d)] + x[at(f + 1, w, d)]) / 3.0;
+                }
+            }
+        }
+        let base = Tensor::from_vec(smooth, (1, t, n, 2), &dev)?;
+        let two = Tensor::cat(&[&base, &(&bands - &base)?], 0)?;
         let store2 = ParamStore::new(0);
         let banded = Autoregression::new(2, 2, 2, store2.var_builder(DType::F64, &dev))?.fit(&two)?;
-        assert_eq!((&banded.get(0)? - &raw.get(0)?)?.abs()?.max_all()?.to_scalar::<f64>()?, 0.0);
+        let gap = |a: &Tensor, b: &Tensor| -> Result<f64> { (a - b)?.abs()?.max_all()?.to_scalar::<f64>() };
+        assert!(gap(&banded.get(0)?, &raw.get(0)?)? < 1e-9, "the base band's autoregression is the motion's");
         assert_eq!(banded.get(1)?.abs()?.max_all()?.to_scalar::<f64>()?, 0.0, "a texture's autoregression");
+        let own =
+            Autoregression::new(1, 2, 2, ParamStore::new(0).var_builder(DType::F64, &dev))?.fit(&base)?;
+        assert!(gap(&own.get(0)?, &raw.get(0)?)? > 0.1, "the smoothed band's own fit is another");
         let back = reflections(&[p1, p2]);
         assert!((back[1] - p2).abs() < 1e-12 && (back[0] - p1 / (1.0 - p2)).abs() < 1e-12, "{back:?}");
         // Any parameters: inside the AR(2) stationarity triangle (|φ2| < 1, φ2 ± φ1 < 1).

@@ -35,13 +35,14 @@ pub struct VrnnConfig {
     /// configs of runs without it read and write as they were).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub velocity: bool,
-    /// With `residual`: the means start from a stationary linear autoregression of each band's last this many
-    /// frames, `sum_i φ_i ⊙ x_{t-i}` per band and dimension (`mosyn_nn::Autoregression`), fitted by least
-    /// squares to the training windows before training and not trained, instead of the carry (`carry`,
-    /// `velocity`): the mean continues a motion and brakes it as the data do, so a draw's noise is filtered
-    /// like the data's frame-to-frame changes and samples cannot drift away. Scored by the graph of candle ops,
-    /// not the fused op; the carry limit does not apply. 0 (configs without the field): off. Written only when
-    /// on.
+    /// With `residual`: the base band's means start from a stationary linear autoregression of its last this
+    /// many frames, `sum_i φ_i ⊙ x_{t-i}` per dimension (`mosyn_nn::Autoregression`), instead of the carry
+    /// (`carry`, `velocity`), fitted by least squares to the motion of the training windows (with bands, their
+    /// sum: a band is the motion filtered, and the motion's recursion holds for it) before training and not
+    /// trained: the mean continues a motion and brakes it as the data do, so a draw's noise is filtered like the
+    /// data's frame-to-frame changes and samples cannot drift away. The texture bands are predicted outright.
+    /// Scored by the graph of candle ops, not the fused op; the carry limit does not apply. 0 (configs without
+    /// the field): off. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub autoregression: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
