@@ -69,6 +69,29 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let md = std::fs::read_to_string(mirrored.join("report.md")).unwrap();
     assert!(md.contains("(the `vrnn` runs trained on its training takes and their mirror images)"), "{md}");
 
+    // Records with the training windows (`body.training`, `body.joints.training`): a third figure in every cell
+    // of the body table, and their ratios to the test windows in the joints table.
+    let trained = experiment("training");
+    for sub in ["samples", "samples_long"] {
+        let stats = trained.join("runs/vrnn-k3-s1").join(sub).join("motion_stats.json");
+        let mut m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let mut training = m["body"]["reference"].clone();
+        training["lean_mean"] = 9.0.into();
+        m["body"]["training"] = training;
+        let (draws, reference) = (m["draws"].clone(), m["reference"].clone());
+        let mut doubled = reference.clone();
+        doubled["speed"] = (2.0 * reference["speed"].as_f64().unwrap()).into();
+        m["body"]["joints"] = serde_json::json!({"means": draws, "draws": draws, "reference": reference,
+            "training": doubled});
+        std::fs::write(&stats, m.to_string()).unwrap();
+    }
+    let out = mosyn(&["report", trained.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(trained.join("report.md")).unwrap();
+    assert!(md.contains("| vrnn k=3 | 128 | 27.78 / 17.51 / 9.00 |"), "{md}");
+    assert!(md.contains("| 2.00 / 1.00 / 1.00, 1.00, 1.00 |"), "the training windows' ratios: {md}");
+
     // Samples whose latents came from the aggregate posterior (`latents` in motion_stats.json) are named.
     assert!(!md.contains("--latents aggregate"), "{md}");
     let aggregate = experiment("aggregate");

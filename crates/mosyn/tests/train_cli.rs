@@ -229,11 +229,16 @@ fn train_resume_eval_sample_predict() {
     // The test takes move smoothly: far from the white steps' 2.
     let j = r["jitter"].as_f64().unwrap();
     assert!(j > 0.0 && j < 1.5, "test windows' jitter {j}");
+    // The training windows the run learned from, measured alike: windows of the samples' length, upright.
+    let t = &body["training"];
+    let frames = t["frames"].as_u64().unwrap();
+    assert!(frames > 0 && frames.is_multiple_of(40), "{t}");
+    assert!(t["lean_mean"].as_f64().unwrap() < 30.0 && t["jitter"].as_f64().unwrap().is_finite(), "{t}");
     // How much the joints move relative to the root, in body heights: a person's joints move a few
     // thousandths to a few hundredths of their height per frame at 30 frames/s (the test windows, and the
     // means of a model trained for a few steps); the same model's draws carry its untrained noise.
     let bands = json(&straight.join("config.json"))["bands"]["bands"].as_u64().unwrap() as usize;
-    for kind in ["means", "draws", "reference"] {
+    for kind in ["means", "draws", "reference", "training"] {
         let m = &body["joints"][kind];
         let speed = m["speed"].as_f64().unwrap();
         assert!(speed > 1e-4 && (kind == "draws" || speed < 0.05), "{kind}: {m}");

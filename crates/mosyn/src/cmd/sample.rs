@@ -326,6 +326,14 @@ fn measure(
                     };
                     let (m, d) = (body(&m_pos), body(&d_pos));
                     let reference = BodyStats::of(&joints, &scale, &views(&ref_pos), fps);
+                    // What the model learned from, measured alike: the training takes' windows of this length
+                    // (after any cut, with the mirror images it trained on).
+                    let train_pos = match split {
+                        Split::Test => pos(&reference_windows(data, Split::Train, frames)?)?
+                            .filter(|p: &Vec<Array3<f64>>| !p.is_empty()),
+                        _ => None,
+                    };
+                    let training = body(&train_pos);
                     // The joints' own movement, in body heights (what a viewer sees move), about each
                     // sequence's mean pose: the skeleton's shape, which every body has, would otherwise fill the
                     // base band's energy.
@@ -343,6 +351,7 @@ fn measure(
                             means: stats(&relative(mp))?,
                             draws: stats(&relative(dp))?,
                             reference: stats(&relative(&ref_pos))?,
+                            training: train_pos.as_ref().map(|p| stats(&relative(p))).transpose()?,
                         }),
                         _ => None,
                     };
@@ -352,6 +361,7 @@ fn measure(
                         means: m,
                         draws: d,
                         reference,
+                        training,
                         scale,
                         joints: joint_motion,
                     })

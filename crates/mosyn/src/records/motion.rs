@@ -80,6 +80,11 @@ pub struct BodyRecord {
     pub draws: Option<BodyStats>,
     /// The reference windows'.
     pub reference: BodyStats,
+    /// The run's training windows' of the same length: the takes it was trained on, after any cut at root jumps
+    /// and with their mirror images if it trained on them (`None` in files written before it, or when the
+    /// reference windows are the training windows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<BodyStats>,
     /// Speed, variance and band energies of the joints' positions relative to the root (`None` in files
     /// written before it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -97,6 +102,9 @@ pub struct JointMotion {
     pub draws: MotionStats,
     /// The reference windows'.
     pub reference: MotionStats,
+    /// The run's training windows' ([`BodyRecord::training`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<MotionStats>,
 }
 
 impl JointMotion {

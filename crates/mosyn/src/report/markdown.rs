@@ -320,8 +320,9 @@ fn body_table(out: &mut String, res: &Results) {
          lowest point), the planted feet's horizontal speed (body heights per second), the share of still \
          frames and of frames with a limb bent 10 degrees or more past any bend of that joint in the training \
          takes (the angle between a joint's bone and its parent's), and the jitter (the root-relative joints' \
-         acceleration energy over their velocity energy: 2 for steps that are white noise). Each cell is the samples' value / the test windows'; the VRNN and STORN by their draws (the \
-         frames they fed back), the latent ODE by its means.\n"
+         acceleration energy over their velocity energy: 2 for steps that are white noise). Each cell is the samples' value / the test windows' / the training windows' (the \
+         takes the runs learned from, measured alike: what a model that moved like its data would read); the \
+         VRNN and STORN by their draws (the frames they fed back), the latent ODE by its means.\n"
     );
     let _ = writeln!(
         out,
@@ -341,7 +342,10 @@ fn body_table(out: &mut String, res: &Results) {
                         if pct { format!("{:.1}%", 100.0 * x.mean) } else { format!("{:.2}", x.mean) }
                     })
                 };
-                format!("{} / {}", f(&c.sample), f(&c.reference))
+                match &c.training {
+                    Some(_) => format!("{} / {} / {}", f(&c.sample), f(&c.reference), f(&c.training)),
+                    None => format!("{} / {}", f(&c.sample), f(&c.reference)),
+                }
             };
             let _ = writeln!(
                 out,
@@ -376,10 +380,14 @@ fn joints_table(out: &mut String, res: &Results) {
          means). Here each joint counts by how far it moves, a finger by its centimetres and a leg by its \
          length; in the model-space table above every normalised channel counts alike, and most of the data's \
          frame-to-frame change there is the small joints' noise, scaled up to the big joints' size by the \
-         normalisation.\n"
+         normalisation. The last column is the same ratios of the runs' training windows (what a model that \
+         moved like the data it learned from would read).\n"
     );
-    let _ = writeln!(out, "| model | frames | speed | variance | band energy |");
-    let _ = writeln!(out, "|---|---|---:|---:|---|");
+    let _ = writeln!(
+        out,
+        "| model | frames | speed | variance | band energy | training windows: speed / variance / band energy |"
+    );
+    let _ = writeln!(out, "|---|---|---:|---:|---|---|");
     for r in rows {
         for (length, frames) in &sample_lengths(s) {
             let j = &r.judged(*length).joints;
@@ -387,9 +395,17 @@ fn joints_table(out: &mut String, res: &Results) {
                 continue;
             }
             let e: Vec<String> = j.band_energy.iter().map(|v| v.show(2)).collect();
+            let t = &r.judged(*length).joints_training;
+            let training = match (&t.speed, &t.variance) {
+                (Some(sp), Some(va)) => {
+                    let e: Vec<String> = t.band_energy.iter().map(|v| format!("{:.2}", v.mean)).collect();
+                    format!("{:.2} / {:.2} / {}", sp.mean, va.mean, e.join(", "))
+                }
+                _ => "—".to_string(),
+            };
             let _ = writeln!(
                 out,
-                "| {} | {frames} | {} | {} | {} |",
+                "| {} | {frames} | {} | {} | {} | {training} |",
                 r.name(),
                 show(j.speed.as_ref(), 2),
                 show(j.variance.as_ref(), 2),

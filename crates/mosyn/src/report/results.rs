@@ -11,7 +11,7 @@ use mosyn_train::MotionStats;
 
 use super::RunFiles;
 use super::stat::{Stat, stats_of};
-use crate::records::{BenchmarkRecord, Method, MotionKind, MotionRecord};
+use crate::records::{BenchmarkRecord, BodyRecord, Method, MotionKind, MotionRecord};
 
 /// Per-frame errors per action and their average over actions, each over seeds.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -52,6 +52,9 @@ pub struct Compared {
     pub sample: Option<Stat>,
     /// The test windows'.
     pub reference: Option<Stat>,
+    /// The training windows' the runs learned from (`None` for runs measured before they were).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub training: Option<Stat>,
 }
 
 impl Compared {
@@ -98,6 +101,9 @@ pub struct Movement {
     /// Speed, variance and band energies of the joints' root-relative positions, the same ratios (empty for
     /// runs measured before them).
     pub joints: Ratios,
+    /// The same ratios of the runs' training windows over the test windows: what a model that moved like the
+    /// data it learned from would read (empty for runs measured before them).
+    pub joints_training: Ratios,
 }
 
 /// The samples' speed, variance and band energies over the test windows', over seeds.
@@ -151,11 +157,16 @@ impl Movement {
         let by_block = (0..n_blocks)
             .map(|b| stats_of(&blocks.iter().map(|s| s[b].clone()).collect::<Vec<_>>()))
             .collect();
-        let bodies: Vec<(Option<&BodyStats>, &BodyStats)> =
-            motions.iter().filter_map(|m| m.body.as_ref()).map(|b| (b.of(kind), &b.reference)).collect();
+        let training_pairs: Vec<(&MotionStats, &MotionStats)> = motions
+            .iter()
+            .filter_map(|m| m.body.as_ref()?.joints.as_ref())
+            .filter_map(|j| Some((j.training.as_ref()?, &j.reference)))
+            .collect();
+        let bodies: Vec<&BodyRecord> = motions.iter().filter_map(|m| m.body.as_ref()).collect();
         let body = |f: fn(&BodyStats) -> f64| Compared {
-            sample: Stat::of(bodies.iter().filter_map(|(s, _)| s.map(f)).collect()),
-            reference: Stat::of(bodies.iter().map(|(_, r)| f(r)).collect()),
+            sample: Stat::of(bodies.iter().filter_map(|b| b.of(kind).map(f)).collect()),
+            reference: Stat::of(bodies.iter().map(|b| f(&b.reference)).collect()),
+            training: Stat::of(bodies.iter().filter_map(|b| b.training.as_ref().map(f)).collect()),
         };
         Movement {
             body: BodyCompared {
@@ -173,6 +184,7 @@ impl Movement {
             block: motions.iter().find_map(|m| m.reference.as_ref().map(|r| r.block)),
             band_energy_by_block_ratio: by_block,
             joints: Ratios::of(&joint_pairs),
+            joints_training: Ratios::of(&training_pairs),
         }
     }
 }
