@@ -169,6 +169,11 @@ pub struct Options {
     pub steps: Option<usize>,
     /// Train on the recorded takes alone, without `mosyn train --mirror`.
     pub no_mirror: bool,
+    /// Train every run on the takes cut where the root jumps faster than this many degrees a second
+    /// (`mosyn train --cut-root-jumps`).
+    pub cut_root_jumps: Option<f64>,
+    /// A run configuration per model (`mosyn train --config`): its runs train with it.
+    pub configs: Vec<(ModelKind, PathBuf)>,
     /// The Slurm launcher's choices; `None`: the runs go on this machine.
     pub slurm: Option<SlurmOptions>,
     /// The command line's arguments after `experiment` (written to `launch.args` for `--report DIR`).
@@ -249,6 +254,12 @@ fn commands(
     train.extend(s(&["--steps", &steps.to_string(), "--window", &p.window.to_string(), "--out", &d]));
     if mirrored(r.model) && !o.no_mirror {
         train.push("--mirror".into());
+    }
+    if let Some(deg) = o.cut_root_jumps {
+        train.extend(s(&["--cut-root-jumps", &deg.to_string()]));
+    }
+    for (_, file) in o.configs.iter().filter(|(m, _)| *m == r.model) {
+        train.extend(s(&["--config", &file.display().to_string()]));
     }
     train.extend(data.clone());
     let mut eval = s(&["eval", &d, "--iwae", &p.iwae.to_string(), "--out", &format!("{d}/eval.json")]);
@@ -662,4 +673,37 @@ pub fn experiment(o: &Options) -> Result<(), String> {
     let done =
         Arc::try_unwrap(done).map_err(|_| "runs still held")?.into_inner().map_err(|e| e.to_string())?;
     finish(&g, o, done, start.elapsed().as_secs_f64(), jobs, None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--cut-root-jumps` reaches every run's training, `--config MODEL=FILE` only that model's.
+    #[test]
+    fn a_cut_reaches_every_run_and_a_config_only_its_model() {
+        let o = Options {
+            preset: PresetName::Quick,
+            data: None,
+            models: ModelKind::ALL.to_vec(),
+            bands: vec![3],
+            seeds: None,
+            out: None,
+            jobs: None,
+            steps: None,
+            no_mirror: false,
+            cut_root_jumps: Some(1000.0),
+            configs: vec![(ModelKind::Vrnn, PathBuf::from("/x/ar.json"))],
+            slurm: None,
+            args: Vec::new(),
+        };
+        let train = |model| {
+            let r =
+                Run { model, bands: 3, seed: 1, id: "r".into(), dir: PathBuf::from("/runs/r"), weight: 1.0 };
+            commands(&PRESETS[1], &o, &r, 10, false).remove(0).1.join(" ")
+        };
+        let (vrnn, storn) = (train(ModelKind::Vrnn), train(ModelKind::Storn));
+        assert!(vrnn.contains("--cut-root-jumps 1000") && vrnn.contains("--config /x/ar.json"), "{vrnn}");
+        assert!(storn.contains("--cut-root-jumps 1000") && !storn.contains("--config"), "{storn}");
+    }
 }

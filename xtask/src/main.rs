@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use mosyn_experiment::ModelKind;
 
 mod bench;
@@ -81,6 +81,14 @@ enum Task {
         /// images, `mosyn train --mirror`; a data folder whose skeleton cannot be mirrored needs this).
         #[arg(long)]
         no_mirror: bool,
+        /// Train every run on the takes cut where the root jumps faster than this many degrees a second (`mosyn
+        /// train --cut-root-jumps`, docs/data.md: the CMU training takes' recording glitches).
+        #[arg(long, value_name = "DEG")]
+        cut_root_jumps: Option<f64>,
+        /// A run configuration for one model's runs, MODEL=FILE (`mosyn train --config FILE`; once per model),
+        /// e.g. `vrnn=ar.json` for an option of docs/training.md.
+        #[arg(long = "config", value_name = "MODEL=FILE", value_parser = model_config_arg)]
+        configs: Vec<(ModelKind, PathBuf)>,
         /// Runs at a time, one thread each (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
@@ -188,11 +196,25 @@ fn ci(tests_only: bool) -> Result<(), String> {
         jobs: None,
         steps: None,
         no_mirror: false,
+        cut_root_jumps: None,
+        configs: Vec::new(),
         slurm: None,
         args: Vec::new(),
     })?;
     eprintln!("    experiment: ok in {:.1} s", t.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// `--config MODEL=FILE`: a model the experiment knows and a file that is there (made absolute: the runs'
+/// commands read it from the run folders' launcher).
+fn model_config_arg(v: &str) -> Result<(ModelKind, PathBuf), String> {
+    let (model, file) = v.split_once('=').ok_or_else(|| format!("{v}: expected MODEL=FILE"))?;
+    let model = ModelKind::from_str(model, true).map_err(|_| format!("{v}: no model {model}"))?;
+    let file = std::path::absolute(file).map_err(|e| format!("{v}: {e}"))?;
+    if !file.is_file() {
+        return Err(format!("{}: no such file", file.display()));
+    }
+    Ok((model, file))
 }
 
 /// The choices of `cargo xtask experiment`; `None` for another task or with `--report`.
@@ -205,6 +227,8 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         seeds,
         steps,
         no_mirror,
+        cut_root_jumps,
+        configs,
         jobs,
         out,
         launcher,
@@ -224,6 +248,8 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         jobs,
         steps,
         no_mirror,
+        cut_root_jumps,
+        configs,
         slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),
     })

@@ -68,6 +68,23 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let md = std::fs::read_to_string(mirrored.join("report.md")).unwrap();
     assert!(md.contains("(the `vrnn` runs trained on its training takes and their mirror images)"), "{md}");
+    assert!(!md.contains("options beyond their preset"), "{md}");
+
+    // A run trained on cut takes with the fitted autoregression (docs/training.md) is named with both.
+    let options = experiment("options");
+    let config = options.join("runs/vrnn-k3-s1/config.json");
+    let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&config).unwrap()).unwrap();
+    c["dataset"]["cut_root_jumps"] = 1000.0.into();
+    c["model_config"]["autoregression"] = 8.into();
+    c["model_config"]["level"] = 3.0.into();
+    std::fs::write(&config, c.to_string()).unwrap();
+    let out = mosyn(&["report", options.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(options.join("report.md")).unwrap();
+    assert!(
+        md.contains("`vrnn: training takes cut at root jumps over 1000 deg/s, autoregression 8, level 3`"),
+        "{md}"
+    );
 
     // Records with the training windows (`body.training`, `body.joints.training`): a third figure in every cell
     // of the body table, and their ratios to the test windows in the joints table.

@@ -449,6 +449,13 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
         },
         exp.wall_seconds,
     );
+    if !res.options.is_empty() {
+        let _ = writeln!(
+            out,
+            "Runs trained with options beyond their preset (docs/training.md): {}.\n",
+            res.options.iter().map(|o| format!("`{o}`")).collect::<Vec<_>>().join("; ")
+        );
+    }
     let _ = writeln!(out, "## Observations\n");
     for o in observations(res) {
         let _ = writeln!(out, "- {o}");

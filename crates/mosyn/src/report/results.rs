@@ -452,6 +452,11 @@ pub struct Results {
     pub model_spaces: BTreeSet<String>,
     /// The models whose runs also trained on the training takes' mirror images (`mosyn train --mirror`).
     pub mirrored: BTreeSet<String>,
+    /// What some runs trained with beyond their preset, each once: a model's name and its training takes' cut
+    /// at root jumps and its autoregression (docs/training.md), e.g. `vrnn: training takes cut at root jumps
+    /// over 1000 deg/s, autoregression 8, level 3`.
+    #[serde(skip_serializing_if = "BTreeSet::is_empty")]
+    pub options: BTreeSet<String>,
     /// The reported horizons' indices into the per-frame errors.
     pub reported_frames: Vec<usize>,
     /// Their labels, milliseconds.
@@ -539,6 +544,25 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .iter()
             .filter(|r| r.config.as_ref().is_some_and(|c| c.dataset.mirror))
             .map(|r| r.model.name().to_string())
+            .collect(),
+        options: runs
+            .iter()
+            .filter_map(|r| {
+                let c = r.config.as_ref()?;
+                let m = c.model_config.to_json();
+                let field = |k: &str| m.get(k).and_then(serde_json::Value::as_f64).filter(|v| *v > 0.0);
+                let mut parts = Vec::new();
+                if let Some(deg) = c.dataset.cut_root_jumps {
+                    parts.push(format!("training takes cut at root jumps over {deg} deg/s"));
+                }
+                if let Some(p) = field("autoregression") {
+                    parts.push(format!("autoregression {p}"));
+                }
+                if let Some(l) = field("level") {
+                    parts.push(format!("level {l}"));
+                }
+                (!parts.is_empty()).then(|| format!("{}: {}", r.model.name(), parts.join(", ")))
+            })
             .collect(),
         reported_frames: first.map(|b| b.reported_frames.clone()).unwrap_or_default(),
         reported_ms: first.map(|b| b.reported_ms.clone()).unwrap_or_default(),
