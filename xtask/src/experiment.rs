@@ -415,6 +415,11 @@ fn grid(o: &Options) -> Result<Grid, String> {
     if o.bands.is_empty() || o.bands.contains(&0) {
         return Err("--bands needs band counts of at least 1".into());
     }
+    for (i, (m, _)) in o.configs.iter().enumerate() {
+        if o.configs[..i].iter().any(|(n, _)| n == m) {
+            return Err(format!("--config names {} twice: one configuration per model", m.name()));
+        }
+    }
     let seeds = o.seeds.clone().unwrap_or_else(|| p.seeds.to_vec());
     let steps = o.steps.unwrap_or(p.steps);
     let out = o.out.clone().unwrap_or_else(|| root().join("target/experiments").join(p.name));
@@ -705,5 +710,9 @@ mod tests {
         let (vrnn, storn) = (train(ModelKind::Vrnn), train(ModelKind::Storn));
         assert!(vrnn.contains("--cut-root-jumps 1000") && vrnn.contains("--config /x/ar.json"), "{vrnn}");
         assert!(storn.contains("--cut-root-jumps 1000") && !storn.contains("--config"), "{storn}");
+        // Two configurations for one model: refused before anything runs.
+        let twice = Options { configs: vec![o.configs[0].clone(), o.configs[0].clone()], ..o.clone() };
+        let err = grid(&twice).err().expect("refused");
+        assert!(err.contains("--config names vrnn twice"), "{err}");
     }
 }
