@@ -205,8 +205,8 @@ fn ci(tests_only: bool) -> Result<(), String> {
     Ok(())
 }
 
-/// `--config MODEL=FILE`: a model the experiment knows and a file that is there (made absolute: the runs'
-/// commands read it from the run folders' launcher).
+/// `--config MODEL=FILE`: a model the experiment knows and a file that is there, made absolute (the commands
+/// recorded in `experiment.json` and a Slurm task's script then name it wherever they run).
 fn model_config_arg(v: &str) -> Result<(ModelKind, PathBuf), String> {
     let (model, file) = v.split_once('=').ok_or_else(|| format!("{v}: expected MODEL=FILE"))?;
     let model = ModelKind::from_str(model, true).map_err(|_| format!("{v}: no model {model}"))?;
