@@ -73,8 +73,22 @@ pub struct Carry {
     /// The base band's largest coefficient, `(K, 1, D)` (the textures' unbounded), when bounded.
     limit: Option<Tensor>,
     /// With an autoregression: the bound `s` (`(K, 1, D)`) of the level the head's means set
-    /// ([`Carry::with_level`]) and how many of each band's RMS values it is.
-    level: Option<(Tensor, f64)>,
+    /// ([`Carry::with_level`]), how many of each band's RMS values it is, and how the head's mean reaches it.
+    level: Option<(Tensor, f64, LevelForm)>,
+}
+
+/// How a head's mean `m` sets the level bounded by `s` ([`Carry::with_level`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LevelForm {
+    /// `s ⊙ tanh(m)`: the head's mean is the level as a share of its bound, in every band's own units. What
+    /// the head must learn is then of one scale in every band and dimension, and a network's first outputs,
+    /// about 1 in size, start inside the bound.
+    Share,
+    /// `s ⊙ tanh(m / s)` (runs trained with `level` before `level_bound`): the head's mean is the level itself
+    /// until it nears the bound. Where a band's RMS value is small (the finest texture of a smooth joint: `s`
+    /// about 0.02 in normalised units) a network's first outputs lie far beyond the bound, the tanh is
+    /// saturated and passes no gradient, and the mean stays at the bound for good.
+    Ratio,
 }
 
 impl Carry {
@@ -104,32 +118,38 @@ impl Carry {
 
     /// This carry with its autoregression's heads setting a level instead of adding to the mean (`rms` > 0 and
     /// an autoregression; otherwise as it is): the mean of frame `t` is `sum_i φ_i ⊙ x_{t-i} + (1 - sum_i φ_i) ⊙
-    /// s ⊙ tanh(m_t / s)`, `m_t` the head's mean, so a constant head output `m` is the level the frames settle
-    /// at (the filter's gain at zero frequency is 1) and no level lies beyond `s`. The bound `s` is the tensor
+    /// s ⊙ tanh(m_t)` ([`LevelForm::Share`]; `s ⊙ tanh(m_t / s)` for [`LevelForm::Ratio`]), `m_t` the head's
+    /// mean, so a constant head output is the level the frames settle at (the filter's gain at zero frequency
+    /// is 1) and no level lies beyond `s`. The bound `s` is the tensor
     /// `level_scale` (`(K, 1, D)`, not trained), `rms` times each band's RMS value per dimension over the training
     /// windows the autoregression is fitted to ([`fit_carry_autoregression`]; `rms` before it). Without it the
     /// head's mean is added to the autoregression, and what it adds frame after frame is integrated by a filter
     /// whose roots are near 1: samples spread and fall.
-    pub fn with_level(self, rms: f64, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
+    pub fn with_level(self, rms: f64, form: LevelForm, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
         if rms <= 0.0 || self.ar.is_none() {
             return Ok(self);
         }
         let (k, _, d) = self.base.dims3()?;
         let s = vb.get_with_hints((k, 1, d), "level_scale", candle_nn::Init::Const(rms))?;
-        Ok(Carry { level: Some((s, rms)), ..self })
+        Ok(Carry { level: Some((s, rms, form)), ..self })
     }
 
     /// A head's raw output (`(K, N, 2D)` or `(K, T, N, 2D)`) as the residual decoder adds it to its offset: as it
-    /// is, or with a level ([`Carry::with_level`]) its means mapped to `(1 - sum_i φ_i) ⊙ s ⊙ tanh(m / s)`.
+    /// is, or with a level ([`Carry::with_level`]) its means mapped to `(1 - sum_i φ_i) ⊙ s ⊙ tanh(m)` (or
+    /// `tanh(m / s)`, [`LevelForm::Ratio`]).
     pub fn head(&self, raw: &Tensor) -> Result<Tensor> {
-        let (Some((s, _)), Some(ar)) = (&self.level, &self.ar) else { return Ok(raw.clone()) };
+        let (Some((s, _, form)), Some(ar)) = (&self.level, &self.ar) else { return Ok(raw.clone()) };
         let axis = raw.rank() - 1;
         let d = raw.dim(axis)? / 2;
         let gain = ar.coefficients()?.sum_keepdim(1)?.affine(-1.0, 1.0)?; // (K, 1, D)
         let s = s.detach();
         let (gain, s) = if raw.rank() == 4 { (gain.unsqueeze(1)?, s.unsqueeze(1)?) } else { (gain, s) };
         let m = raw.narrow(axis, 0, d)?;
-        let level = m.broadcast_div(&s)?.tanh()?.broadcast_mul(&s)?.broadcast_mul(&gain)?;
+        let share = match form {
+            LevelForm::Share => m.tanh()?,
+            LevelForm::Ratio => m.broadcast_div(&s)?.tanh()?,
+        };
+        let level = share.broadcast_mul(&s)?.broadcast_mul(&gain)?;
         Tensor::cat(&[&level, &raw.narrow(axis, d, d)?], axis)
     }
 
@@ -250,7 +270,8 @@ pub fn fit_carry_autoregression(
     let Some(ar) = c.autoregression() else { return Ok(()) };
     let bands = band_major(batch, 1)?;
     var.set(&ar.fit(&bands)?)?;
-    let (Some((_, rms)), Some(scale)) = (&c.level, store.get(&name.replace("autoregression", "level_scale")))
+    let (Some((_, rms, _)), Some(scale)) =
+        (&c.level, store.get(&name.replace("autoregression", "level_scale")))
     else {
         return Ok(());
     };
@@ -572,6 +593,39 @@ fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
+/// Sets where a decoder's texture variances start: the variance half of `bias` (the head's last layer's
+/// `(K, 1, 2D)` bias in the store) shifted per texture band and dimension so that the variances `var` the
+/// head gives the batch `xs` (each `(K, T, N, D)`; frames from `skip` on) are on average, in the softplus's
+/// raw units, each texture's mean square: what a texture predicted outright must explain at first. The base
+/// band is left as it is. A network's first raw outputs are about 0, variances about 0.7 in every band and
+/// dimension, while the finest texture of a smooth joint holds some 1e-4 in normalised units: its head would
+/// have to learn a scale four orders of magnitude away, channel by channel, and in a short training it does
+/// not (its draws then add several times the texture's energy to such joints).
+pub fn init_texture_variances(
+    bias: &candle_core::Var,
+    var: &Tensor,
+    xs: &Tensor,
+    skip: usize,
+    floor: f64,
+) -> Result<()> {
+    let (k, t, _, d) = xs.dims4()?;
+    if k < 2 {
+        return Ok(());
+    }
+    let skip = skip.min(t - 1);
+    let tail = |x: &Tensor| x.narrow(1, skip, t - skip)?.narrow(0, 1, k - 1)?.to_dtype(DType::F64);
+    let per_dim = |x: Tensor| x.mean((1, 2))?.reshape((k - 1, 1, d));
+    let inv_softplus = |y: &Tensor| -> Result<Tensor> { y + (y.neg()?.exp()?.neg()? + 1.0)?.log()? };
+    let target = per_dim(tail(xs)?.sqr()?)?;
+    let want = inv_softplus(&(target - floor)?.maximum(floor)?)?;
+    let raw = per_dim(inv_softplus(&(tail(var)? - floor)?.maximum(floor * 1e-3)?)?)?;
+    let dev = xs.device();
+    let shift = Tensor::cat(&[&Tensor::zeros((1, 1, d), DType::F64, dev)?, &(want - raw)?], 0)?;
+    let shift = Tensor::cat(&[&Tensor::zeros((k, 1, d), DType::F64, dev)?, &shift], 2)?;
+    let b = bias.as_tensor();
+    bias.set(&(b.to_dtype(DType::F64)? + shift)?.to_dtype(b.dtype())?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -685,39 +739,88 @@ mod tests {
         Ok(())
     }
 
-    /// With a level, a constant head mean `m` is where the draws settle (`s tanh(m / s)`: the filter's gain at
-    /// zero frequency is 1), however large `m`, never past the bound `s`; the autoregression's own dynamics are
-    /// kept.
+    /// With a level, a constant head mean `m` is where the draws settle (`s tanh(m)`, or `s tanh(m / s)` in the
+    /// earlier form: the filter's gain at zero frequency is 1), however large `m`, never past the bound `s`; the
+    /// autoregression's own dynamics are kept.
     #[test]
     fn a_level_is_where_the_frames_settle_and_never_past_its_bound() -> Result<()> {
         let dev = Device::Cpu;
-        let store = mosyn_elbo::ParamStore::new(0);
-        let vb = store.var_builder(DType::F64, &dev);
-        let carry = Carry::new(1, 1, true, false, 2, vb.clone())?.with_level(2.0, vb)?;
-        assert_eq!(store.vars().len(), 2, "the autoregression and the level's bound");
-        store
-            .get("autoregression")
-            .expect("it")
-            .set(&Tensor::new(&[[[0.95f64.atanh()], [(-0.3f64).atanh()]]], &dev)?)?;
-        for (m, want) in [(0.5f64, 2.0 * (0.25f64).tanh()), (-1e3, -2.0)] {
-            let mut record = Ancestral::new(400, 1e-12, Some(&carry), None)?;
-            let mut prev = Tensor::zeros((1, 1, 1), DType::F64, &dev)?;
-            let mut largest = 0f64;
-            for _ in 0..400 {
-                prev = record.push(Tensor::new(&[[[m, -80.0]]], &dev)?, &prev, &mut SeededRng::new(0))?;
-                largest = largest.max(prev.flatten_all()?.to_vec1::<f64>()?[0].abs());
+        for (form, half) in [(LevelForm::Share, 0.5f64.tanh()), (LevelForm::Ratio, 0.25f64.tanh())] {
+            let store = mosyn_elbo::ParamStore::new(0);
+            let vb = store.var_builder(DType::F64, &dev);
+            let carry = Carry::new(1, 1, true, false, 2, vb.clone())?.with_level(2.0, form, vb)?;
+            assert_eq!(store.vars().len(), 2, "the autoregression and the level's bound");
+            store
+                .get("autoregression")
+                .expect("it")
+                .set(&Tensor::new(&[[[0.95f64.atanh()], [(-0.3f64).atanh()]]], &dev)?)?;
+            for (m, want) in [(0.5f64, 2.0 * half), (-1e3, -2.0)] {
+                let mut record = Ancestral::new(400, 1e-12, Some(&carry), None)?;
+                let mut prev = Tensor::zeros((1, 1, 1), DType::F64, &dev)?;
+                let mut largest = 0f64;
+                for _ in 0..400 {
+                    prev = record.push(Tensor::new(&[[[m, -80.0]]], &dev)?, &prev, &mut SeededRng::new(0))?;
+                    largest = largest.max(prev.flatten_all()?.to_vec1::<f64>()?[0].abs());
+                }
+                let last = prev.flatten_all()?.to_vec1::<f64>()?[0];
+                assert!((last - want).abs() < 1e-3, "{form:?}, head mean {m}: settled at {last}, not {want}");
+                assert!(largest <= 2.0 + 1e-3, "{form:?}, head mean {m}: reached {largest}");
             }
-            let last = prev.flatten_all()?.to_vec1::<f64>()?[0];
-            assert!((last - want).abs() < 1e-3, "head mean {m}: settled at {last}, not {want}");
-            assert!(largest <= 2.0 + 1e-3, "head mean {m}: reached {largest}");
+            // Teacher forcing maps the head the same way: a zero head mean adds nothing to the offset.
+            let x = Tensor::new(&[1.0f64, 2.0, 4.0], &dev)?.reshape((1, 3, 1, 1))?;
+            let raw = Tensor::zeros((1, 3, 1, 2), DType::F64, &dev)?;
+            let g = FrameGaussians::residual(raw, 1e-4, Some(&carry), &x, None)?;
+            let (mean, _) = g.mean_var()?;
+            let o = carry.offset_frames(&x, &x)?;
+            assert!((mean - o)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()? < 1e-12);
         }
-        // Teacher forcing maps the head the same way: a zero head mean adds nothing to the offset.
-        let x = Tensor::new(&[1.0f64, 2.0, 4.0], &dev)?.reshape((1, 3, 1, 1))?;
-        let raw = Tensor::zeros((1, 3, 1, 2), DType::F64, &dev)?;
-        let g = FrameGaussians::residual(raw, 1e-4, Some(&carry), &x, None)?;
-        let (mean, _) = g.mean_var()?;
-        let o = carry.offset_frames(&x, &x)?;
-        assert!((mean - o)?.abs()?.flatten_all()?.max(0)?.to_scalar::<f64>()? < 1e-12);
+        Ok(())
+    }
+
+    /// The texture heads' variances start at each texture's mean square per dimension (frames from `skip` on);
+    /// the base band's and the means' halves of the bias are left as they were; one band is left alone.
+    #[test]
+    fn texture_variances_start_at_each_textures_scale() -> Result<()> {
+        let dev = Device::Cpu;
+        let (k, t, n, d, floor) = (3, 6, 4, 2, 1e-9);
+        // Band j, dimension i: values of size 10^-(j + i), the first frame far larger (skipped).
+        let xs: Vec<f64> = (0..k * t * n * d)
+            .map(|f| {
+                let (j, frame, i) = (f / (t * n * d), f / (n * d) % t, f % d);
+                let sign = if f % 3 == 0 { -1.0 } else { 1.0 };
+                sign * 10f64.powi(-((j + i) as i32))
+                    * if frame == 0 { 100.0 } else { 1.0 + (f % 5) as f64 * 0.1 }
+            })
+            .collect();
+        let xs = Tensor::from_vec(xs, (k, t, n, d), &dev)?;
+        let raw0: Vec<f64> = (0..k * 2 * d).map(|i| 0.1 * i as f64 - 0.3).collect();
+        let bias = candle_core::Var::from_tensor(&Tensor::from_vec(raw0.clone(), (k, 1, 2 * d), &dev)?)?;
+        let var_of = |b: &Tensor| -> Result<Tensor> {
+            let (_, v) = gaussian_head(&b.broadcast_as((k, 1, 2 * d))?.unsqueeze(1)?, floor)?;
+            v.broadcast_as((k, t, n, d))?.contiguous()
+        };
+        init_texture_variances(&bias, &var_of(bias.as_tensor())?, &xs, 1, floor)?;
+        let after = bias.as_tensor().flatten_all()?.to_vec1::<f64>()?;
+        let v =
+            var_of(bias.as_tensor())?.narrow(1, 0, 1)?.narrow(2, 0, 1)?.flatten_all()?.to_vec1::<f64>()?;
+        let ms = xs.narrow(1, 1, t - 1)?.sqr()?.mean((1, 2))?.flatten_all()?.to_vec1::<f64>()?;
+        for j in 0..k {
+            for i in 0..d {
+                let (mean_half, var_half) = (j * 2 * d + i, j * 2 * d + d + i);
+                assert_eq!(after[mean_half], raw0[mean_half], "band {j}: the means' bias is kept");
+                if j == 0 {
+                    assert_eq!(after[var_half], raw0[var_half], "the base band is left as it was");
+                } else {
+                    let want = ms[j * d + i];
+                    assert!((v[j * d + i] - want).abs() < 1e-9 * want.max(1.0), "band {j}, dim {i}");
+                }
+            }
+        }
+        let one =
+            candle_core::Var::from_tensor(&Tensor::from_vec(raw0[..2 * d].to_vec(), (1, 1, 2 * d), &dev)?)?;
+        let x1 = xs.narrow(0, 0, 1)?.contiguous()?;
+        init_texture_variances(&one, &x1.ones_like()?, &x1, 1, floor)?;
+        assert_eq!(one.as_tensor().flatten_all()?.to_vec1::<f64>()?, raw0[..2 * d].to_vec());
         Ok(())
     }
 

@@ -22,8 +22,9 @@ use mosyn_elbo::{
 };
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, gaussian_head, log_weights, noisy_frames, previous_frames,
+    Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
+    fit_carry_autoregression, gaussian_head, init_texture_variances, log_weights, noisy_frames,
+    previous_frames,
 };
 use mosyn_nn::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 
@@ -198,6 +199,10 @@ impl BandElbo for Storn {
         cfg.validate()
             .map_err(|reason| mosyn_elbo::ElboError::Config { model: Self::NAME, reason }.into_candle())?;
         let k = spec.bands;
+        let (level, form) = match cfg.level_bound > 0.0 {
+            true => (cfg.level_bound, LevelForm::Share),
+            false => (cfg.level, LevelForm::Ratio),
+        };
         Ok(Storn {
             cfg: cfg.clone(),
             k,
@@ -215,7 +220,7 @@ impl BandElbo for Storn {
                 .residual
                 .then(|| {
                     Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
-                        .with_level(cfg.level, vb.pp("decoder"))
+                        .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,
         })
@@ -257,6 +262,16 @@ impl BandElbo for Storn {
     }
 
     /// `E_q[z_t]` of every window and frame.
+    /// With `level_bound`, the texture heads' variances start at each texture's scale in the first batch
+    /// ([`mosyn_nn::recurrent::init_texture_variances`]).
+    fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
+        let name = format!("decoder.l{}.bias", self.decoder.layers.len() - 1);
+        let (Some(bias), true) = (store.get(&name), self.cfg.level_bound > 0.0) else { return Ok(()) };
+        let (_, var) = self.forward(batch, 1, &mut ElboCtx::eval(0))?.0.mean_var()?;
+        let skip = 1 + self.carry.as_ref().map_or(0, Carry::history);
+        init_texture_variances(&bias, &var, &band_major(batch, 1)?, skip, self.cfg.var_floor)
+    }
+
     fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
         let q = self.infer(&band_major(batch, 1)?, &mut SeededRng::new(0))?;
         let (k, t, n, z) = q.mu.dims4()?;

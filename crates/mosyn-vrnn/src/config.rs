@@ -47,8 +47,15 @@ pub struct VrnnConfig {
     pub autoregression: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
     /// each band's RMS values, instead of adding to the autoregression (`mosyn_nn::recurrent::Carry::with_level`;
-    /// added, what the network adds is integrated and the samples fall). 0 (configs without the field): off.
-    /// Written only when on.
+    /// added, what the network adds is integrated and the samples fall). The head's mean is the level as a share
+    /// of its bound (`mosyn_nn::recurrent::LevelForm::Share`), so it is learned at one scale in every band and
+    /// dimension. 0 (configs without the field): off. Written only when on.
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub level_bound: f64,
+    /// The earlier form of `level_bound`, kept so that runs trained with it load and sample as trained: the
+    /// head's mean is the level itself until it nears the bound (`mosyn_nn::recurrent::LevelForm::Ratio`), and
+    /// where a band's RMS value is small (the finest textures) the network's first outputs saturate the bound
+    /// and stay there. 0 (configs without the field): off. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub level: f64,
     /// Training only: the residual carry's previous frames are the data plus Gaussian noise of this many times
@@ -92,6 +99,7 @@ impl Default for VrnnConfig {
             carry: true,
             velocity: false,
             autoregression: 0,
+            level_bound: 0.0,
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
@@ -146,8 +154,20 @@ impl ModelConfig for VrnnConfig {
         let texture = self.texture_input_noise.unwrap_or(0.0);
         check_non_negative(
             "vrnn",
-            &[("input_noise", self.input_noise), ("texture_input_noise", texture), ("level", self.level)],
-        )
+            &[
+                ("input_noise", self.input_noise),
+                ("texture_input_noise", texture),
+                ("level_bound", self.level_bound),
+                ("level", self.level),
+            ],
+        )?;
+        if self.level_bound > 0.0 && self.level > 0.0 {
+            return Err("vrnn: level_bound and level (its earlier form) exclude each other".to_string());
+        }
+        if self.level_bound > 0.0 && self.autoregression == 0 {
+            return Err("vrnn: level_bound needs autoregression".to_string());
+        }
+        Ok(())
     }
 }
 
@@ -180,22 +200,30 @@ mod tests {
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
 
-    /// The autoregression's fields: off by default and left out of a written config; bad values refused by name.
+    /// The autoregression's fields: off by default and left out of a written config; bad values refused by name;
+    /// a config of the earlier level form reads as it was written.
     #[test]
     fn the_autoregression_is_off_by_default_and_checked() {
         let d = VrnnConfig::default();
-        assert_eq!((d.autoregression, d.level), (0, 0.0));
+        assert_eq!((d.autoregression, d.level_bound, d.level), (0, 0.0, 0.0));
         let written = serde_json::to_string(&d).unwrap();
         assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
-        let on = VrnnConfig { autoregression: 8, level: 3.0, ..VrnnConfig::default() };
+        let on = VrnnConfig { autoregression: 8, level_bound: 3.0, ..VrnnConfig::default() };
         assert!(on.validate().is_ok());
         let back: VrnnConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
-        assert_eq!((back.autoregression, back.level), (8, 3.0));
+        assert_eq!((back.autoregression, back.level_bound, back.level), (8, 3.0, 0.0));
+        let earlier: VrnnConfig =
+            serde_json::from_str(r#"{"residual": true, "autoregression": 8, "level": 3.0}"#).unwrap();
+        assert!(earlier.validate().is_ok());
+        assert_eq!((earlier.level_bound, earlier.level), (0.0, 3.0));
         let cases = [
             (VrnnConfig { autoregression: 65, ..on.clone() }, "64 lags"),
             (VrnnConfig { residual: false, ..on.clone() }, "needs residual"),
-            (VrnnConfig { level: -1.0, ..on.clone() }, "level"),
-            (VrnnConfig { level: f64::NAN, ..on.clone() }, "level"),
+            (VrnnConfig { level_bound: -1.0, ..on.clone() }, "level_bound"),
+            (VrnnConfig { level_bound: f64::NAN, ..on.clone() }, "level_bound"),
+            (VrnnConfig { level: 3.0, ..on.clone() }, "exclude each other"),
+            (VrnnConfig { autoregression: 0, ..on.clone() }, "level_bound needs autoregression"),
+            (VrnnConfig { level: -1.0, ..earlier.clone() }, "level"),
         ];
         for (cfg, want) in cases {
             let err = cfg.validate().unwrap_err();

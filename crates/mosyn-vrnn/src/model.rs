@@ -18,8 +18,8 @@ use mosyn_elbo::{
 };
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
-    Ancestral, Carry, FrameGaussians, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, gaussian_head, log_weights, noisy_frames,
+    Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
+    fit_carry_autoregression, gaussian_head, init_texture_variances, log_weights, noisy_frames,
 };
 use mosyn_nn::{Activation, BandLinear, BandMlp, gru_update};
 
@@ -331,6 +331,10 @@ impl BandElbo for Vrnn {
             .map_err(|reason| mosyn_elbo::ElboError::Config { model: Self::NAME, reason }.into_candle())?;
         let k = spec.bands;
         let (h, z, f, m, act) = (cfg.hidden, cfg.latent, cfg.features, cfg.mlp_hidden, cfg.activation);
+        let (level, form) = match cfg.level_bound > 0.0 {
+            true => (cfg.level_bound, LevelForm::Share),
+            false => (cfg.level, LevelForm::Ratio),
+        };
         Ok(Vrnn {
             cfg: cfg.clone(),
             k,
@@ -347,7 +351,7 @@ impl BandElbo for Vrnn {
                 .residual
                 .then(|| {
                     Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
-                        .with_level(cfg.level, vb.pp("decoder"))
+                        .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,
         })
@@ -386,6 +390,16 @@ impl BandElbo for Vrnn {
             Some(_) => &["decoder.autoregression", "decoder.level_scale"],
             None => &[],
         }
+    }
+
+    /// With `level_bound`, the texture heads' variances start at each texture's scale in the first batch
+    /// ([`mosyn_nn::recurrent::init_texture_variances`]).
+    fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
+        let name = format!("decoder.l{}.bias", self.decoder.layers.len() - 1);
+        let (Some(bias), true) = (store.get(&name), self.cfg.level_bound > 0.0) else { return Ok(()) };
+        let (_, var) = self.forward(batch, 1, &mut ElboCtx::eval(0))?.0.mean_var()?;
+        let skip = 1 + self.carry.as_ref().map_or(0, Carry::history);
+        init_texture_variances(&bias, &var, &band_major(batch, 1)?, skip, self.cfg.var_floor)
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).

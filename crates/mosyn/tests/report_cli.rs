@@ -76,13 +76,15 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&config).unwrap()).unwrap();
     c["dataset"]["cut_root_jumps"] = 1000.0.into();
     c["model_config"]["autoregression"] = 8.into();
-    c["model_config"]["level"] = 3.0.into();
+    c["model_config"]["level_bound"] = 3.0.into();
     std::fs::write(&config, c.to_string()).unwrap();
     let out = mosyn(&["report", options.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let md = std::fs::read_to_string(options.join("report.md")).unwrap();
     assert!(
-        md.contains("`vrnn: training takes cut at root jumps over 1000 deg/s, autoregression 8, level 3`"),
+        md.contains(
+            "`vrnn: training takes cut at root jumps over 1000 deg/s, autoregression 8, level bound 3`"
+        ),
         "{md}"
     );
 

@@ -454,7 +454,7 @@ pub struct Results {
     pub mirrored: BTreeSet<String>,
     /// What some runs trained with beyond their preset, each once: a model's name and its training takes' cut
     /// at root jumps and its autoregression (docs/training.md), e.g. `vrnn: training takes cut at root jumps
-    /// over 1000 deg/s, autoregression 8, level 3`.
+    /// over 1000 deg/s, autoregression 8, level bound 3`.
     #[serde(skip_serializing_if = "BTreeSet::is_empty")]
     pub options: BTreeSet<String>,
     /// The reported horizons' indices into the per-frame errors.
@@ -558,8 +558,11 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 if let Some(p) = field("autoregression") {
                     parts.push(format!("autoregression {p}"));
                 }
+                if let Some(l) = field("level_bound") {
+                    parts.push(format!("level bound {l}"));
+                }
                 if let Some(l) = field("level") {
-                    parts.push(format!("level {l}"));
+                    parts.push(format!("level {l} (the earlier form)"));
                 }
                 (!parts.is_empty()).then(|| format!("{}: {}", r.model.name(), parts.join(", ")))
             })
