@@ -261,7 +261,6 @@ impl BandElbo for Storn {
         }
     }
 
-    /// `E_q[z_t]` of every window and frame.
     /// With `level_bound`, the texture heads' variances start at each texture's scale in the first batch
     /// ([`mosyn_nn::recurrent::init_texture_variances`]).
     fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
@@ -272,6 +271,7 @@ impl BandElbo for Storn {
         init_texture_variances(&bias, &var, &band_major(batch, 1)?, skip, self.cfg.var_floor)
     }
 
+    /// `E_q[z_t]` of every window and frame.
     fn posterior_means(&self, batch: &BandBatch) -> Result<Option<Tensor>> {
         let q = self.infer(&band_major(batch, 1)?, &mut SeededRng::new(0))?;
         let (k, t, n, z) = q.mu.dims4()?;
