@@ -593,37 +593,63 @@ fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
-/// Sets where a decoder's texture variances start: the variance half of `bias` (the head's last layer's
-/// `(K, 1, 2D)` bias in the store) shifted per texture band and dimension so that the variances `var` the
-/// head gives the batch `xs` (each `(K, T, N, D)`; frames from `skip` on) are on average, in the softplus's
-/// raw units, each texture's mean square: what a texture predicted outright must explain at first. The base
-/// band is left as it is. A network's first raw outputs are about 0, variances about 0.7 in every band and
-/// dimension, while the finest texture of a smooth joint holds some 1e-4 in normalised units: its head would
-/// have to learn a scale four orders of magnitude away, channel by channel, and in a short training it does
-/// not (its draws then add several times the texture's energy to such joints).
-pub fn init_texture_variances(
+/// Sets where a decoder's variances start: the variance half of `bias` (the head's last layer's `(K, 1, 2D)`
+/// bias in the store) shifted, for band `from` on, per band and dimension so that the variances `var` the head
+/// gives a batch (`(K, T, N, D)`; frames from `skip` on) are on average, in the softplus's raw units, the mean
+/// square of `residual`, what the head must explain at first (the frames less the means it adds nothing to,
+/// [`means_without_head`]). The bands before `from` are left as they are. A network's first raw outputs are
+/// about 0, variances about 0.7 in every band and dimension, while the finest texture of a smooth joint holds
+/// some 1e-4 in normalised units and what a fitted autoregression leaves of the base band a tenth of its
+/// energy: the head would have to learn a scale up to four orders of magnitude away, channel by channel, and
+/// in a short training it does not (its draws then add several times the data's energy to such channels).
+pub fn init_head_variances(
     bias: &candle_core::Var,
     var: &Tensor,
-    xs: &Tensor,
+    residual: &Tensor,
     skip: usize,
     floor: f64,
+    from: usize,
 ) -> Result<()> {
-    let (k, t, _, d) = xs.dims4()?;
-    if k < 2 {
+    let (k, t, _, d) = residual.dims4()?;
+    if from >= k {
         return Ok(());
     }
     let skip = skip.min(t - 1);
-    let tail = |x: &Tensor| x.narrow(1, skip, t - skip)?.narrow(0, 1, k - 1)?.to_dtype(DType::F64);
-    let per_dim = |x: Tensor| x.mean((1, 2))?.reshape((k - 1, 1, d));
+    let tail = |x: &Tensor| x.narrow(1, skip, t - skip)?.narrow(0, from, k - from)?.to_dtype(DType::F64);
+    let per_dim = |x: Tensor| x.mean((1, 2))?.reshape((k - from, 1, d));
     let inv_softplus = |y: &Tensor| -> Result<Tensor> { y + (y.neg()?.exp()?.neg()? + 1.0)?.log()? };
-    let target = per_dim(tail(xs)?.sqr()?)?;
+    let target = per_dim(tail(residual)?.sqr()?)?;
     let want = inv_softplus(&(target - floor)?.maximum(floor)?)?;
     let raw = per_dim(inv_softplus(&(tail(var)? - floor)?.maximum(floor * 1e-3)?)?)?;
-    let dev = xs.device();
-    let shift = Tensor::cat(&[&Tensor::zeros((1, 1, d), DType::F64, dev)?, &(want - raw)?], 0)?;
-    let shift = Tensor::cat(&[&Tensor::zeros((k, 1, d), DType::F64, dev)?, &shift], 2)?;
+    let dev = residual.device();
+    let mut shift = vec![(want - raw)?];
+    if from > 0 {
+        shift.insert(0, Tensor::zeros((from, 1, d), DType::F64, dev)?);
+    }
+    let shift = Tensor::cat(&[&Tensor::zeros((k, 1, d), DType::F64, dev)?, &Tensor::cat(&shift, 0)?], 2)?;
     let b = bias.as_tensor();
     bias.set(&(b.to_dtype(DType::F64)? + shift)?.to_dtype(b.dtype())?)
+}
+
+/// The means `means()` gives with the mean half of a head's last layer (`weight` `(K, M, 2D)`, `bias` `(K, 1,
+/// 2D)`) at zero: what the carry or autoregression and a level of zero set without the network; the layer is
+/// restored after.
+pub fn means_without_head(
+    weight: &candle_core::Var,
+    bias: &candle_core::Var,
+    means: impl Fn() -> Result<Tensor>,
+) -> Result<Tensor> {
+    let kept = (weight.as_tensor().copy()?, bias.as_tensor().copy()?);
+    let zero_means = |x: &Tensor| -> Result<Tensor> {
+        let d = x.dim(2)? / 2;
+        Tensor::cat(&[&x.narrow(2, 0, d)?.zeros_like()?, &x.narrow(2, d, d)?], 2)
+    };
+    weight.set(&zero_means(&kept.0)?)?;
+    bias.set(&zero_means(&kept.1)?)?;
+    let bare = means();
+    weight.set(&kept.0)?;
+    bias.set(&kept.1)?;
+    bare
 }
 
 #[cfg(test)]
@@ -777,10 +803,11 @@ mod tests {
         Ok(())
     }
 
-    /// The texture heads' variances start at each texture's mean square per dimension (frames from `skip` on);
-    /// the base band's and the means' halves of the bias are left as they were; one band is left alone.
+    /// A head's variances start at each band's and dimension's mean square of what it must explain (frames from
+    /// `skip` on), from band `from` on; the bands before it and the means' half of the bias are left as they
+    /// were; `from` past the last band changes nothing.
     #[test]
-    fn texture_variances_start_at_each_textures_scale() -> Result<()> {
+    fn head_variances_start_at_each_bands_scale() -> Result<()> {
         let dev = Device::Cpu;
         let (k, t, n, d, floor) = (3, 6, 4, 2, 1e-9);
         // Band j, dimension i: values of size 10^-(j + i), the first frame far larger (skipped).
@@ -793,34 +820,52 @@ mod tests {
             })
             .collect();
         let xs = Tensor::from_vec(xs, (k, t, n, d), &dev)?;
+        let ms = xs.narrow(1, 1, t - 1)?.sqr()?.mean((1, 2))?.flatten_all()?.to_vec1::<f64>()?;
         let raw0: Vec<f64> = (0..k * 2 * d).map(|i| 0.1 * i as f64 - 0.3).collect();
-        let bias = candle_core::Var::from_tensor(&Tensor::from_vec(raw0.clone(), (k, 1, 2 * d), &dev)?)?;
         let var_of = |b: &Tensor| -> Result<Tensor> {
             let (_, v) = gaussian_head(&b.broadcast_as((k, 1, 2 * d))?.unsqueeze(1)?, floor)?;
             v.broadcast_as((k, t, n, d))?.contiguous()
         };
-        init_texture_variances(&bias, &var_of(bias.as_tensor())?, &xs, 1, floor)?;
-        let after = bias.as_tensor().flatten_all()?.to_vec1::<f64>()?;
-        let v =
-            var_of(bias.as_tensor())?.narrow(1, 0, 1)?.narrow(2, 0, 1)?.flatten_all()?.to_vec1::<f64>()?;
-        let ms = xs.narrow(1, 1, t - 1)?.sqr()?.mean((1, 2))?.flatten_all()?.to_vec1::<f64>()?;
-        for j in 0..k {
-            for i in 0..d {
-                let (mean_half, var_half) = (j * 2 * d + i, j * 2 * d + d + i);
-                assert_eq!(after[mean_half], raw0[mean_half], "band {j}: the means' bias is kept");
-                if j == 0 {
-                    assert_eq!(after[var_half], raw0[var_half], "the base band is left as it was");
-                } else {
-                    let want = ms[j * d + i];
-                    assert!((v[j * d + i] - want).abs() < 1e-9 * want.max(1.0), "band {j}, dim {i}");
+        for from in [0, 1, 3] {
+            let bias = candle_core::Var::from_tensor(&Tensor::from_vec(raw0.clone(), (k, 1, 2 * d), &dev)?)?;
+            init_head_variances(&bias, &var_of(bias.as_tensor())?, &xs, 1, floor, from)?;
+            let after = bias.as_tensor().flatten_all()?.to_vec1::<f64>()?;
+            let v = var_of(bias.as_tensor())?
+                .narrow(1, 0, 1)?
+                .narrow(2, 0, 1)?
+                .flatten_all()?
+                .to_vec1::<f64>()?;
+            for j in 0..k {
+                for i in 0..d {
+                    let (mean_half, var_half) = (j * 2 * d + i, j * 2 * d + d + i);
+                    assert_eq!(after[mean_half], raw0[mean_half], "from {from}, band {j}: the means' bias");
+                    if j < from {
+                        assert_eq!(after[var_half], raw0[var_half], "from {from}: band {j} left as it was");
+                    } else {
+                        let want = ms[j * d + i];
+                        let got = v[j * d + i];
+                        assert!((got - want).abs() < 1e-9 * want.max(1.0), "from {from}, band {j}, dim {i}");
+                    }
                 }
             }
         }
-        let one =
-            candle_core::Var::from_tensor(&Tensor::from_vec(raw0[..2 * d].to_vec(), (1, 1, 2 * d), &dev)?)?;
-        let x1 = xs.narrow(0, 0, 1)?.contiguous()?;
-        init_texture_variances(&one, &x1.ones_like()?, &x1, 1, floor)?;
-        assert_eq!(one.as_tensor().flatten_all()?.to_vec1::<f64>()?, raw0[..2 * d].to_vec());
+        Ok(())
+    }
+
+    /// The means of a head whose last layer's mean half is zeroed, and the layer restored to the bit after.
+    #[test]
+    fn means_without_the_head_and_the_head_restored() -> Result<()> {
+        let dev = Device::Cpu;
+        let w0 = Tensor::new(&[[[1.0f64, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]], &dev)?; // (1, 2, 2D), D = 2
+        let b0 = Tensor::new(&[[[0.5f64, -0.5, 0.25, 0.75]]], &dev)?;
+        let (w, b) = (candle_core::Var::from_tensor(&w0)?, candle_core::Var::from_tensor(&b0)?);
+        let h = Tensor::new(&[[[1.0f64, -1.0]]], &dev)?; // (1, N = 1, M = 2)
+        let means = || h.matmul(w.as_tensor())?.broadcast_add(b.as_tensor())?.narrow(2, 0, 2);
+        assert_eq!(means()?.flatten_all()?.to_vec1::<f64>()?, [-3.5, -4.5]);
+        let bare = means_without_head(&w, &b, means)?;
+        assert_eq!(bare.flatten_all()?.to_vec1::<f64>()?, [0.0, 0.0]);
+        assert_eq!(w.as_tensor().flatten_all()?.to_vec1::<f64>()?, w0.flatten_all()?.to_vec1::<f64>()?);
+        assert_eq!(b.as_tensor().flatten_all()?.to_vec1::<f64>()?, b0.flatten_all()?.to_vec1::<f64>()?);
         Ok(())
     }
 

@@ -49,9 +49,8 @@ pub struct StornConfig {
     /// each band's RMS values, instead of adding to the autoregression (`mosyn_nn::recurrent::Carry::with_level`;
     /// added, what the network adds is integrated and the samples fall). The head's mean is the level as a share
     /// of its bound (`mosyn_nn::recurrent::LevelForm::Share`), so it is learned at one scale in every band and
-    /// dimension, and the texture heads' variances start at each texture's mean square in the first batch
-    /// (`mosyn_nn::recurrent::init_texture_variances`). 0 (configs without the field): off. Written only when
-    /// on.
+    /// dimension, and the heads' variances start at what each band leaves them in the first batch
+    /// (`mosyn_nn::recurrent::init_head_variances`). 0 (configs without the field): off. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub level_bound: f64,
     /// The earlier form of `level_bound`, kept so that runs trained with it load and sample as trained: the

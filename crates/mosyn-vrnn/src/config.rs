@@ -50,7 +50,7 @@ pub struct VrnnConfig {
     /// added, what the network adds is integrated and the samples fall). The head's mean is the level as a share
     /// of its bound (`mosyn_nn::recurrent::LevelForm::Share`), so it is learned at one scale in every band and
     /// dimension, and the texture heads' variances start at each texture's mean square in the first batch
-    /// (`mosyn_nn::recurrent::init_texture_variances`). 0 (configs without the field): off. Written only when
+    /// (`mosyn_nn::recurrent::init_head_variances`). 0 (configs without the field): off. Written only when
     /// on.
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub level_bound: f64,
