@@ -593,6 +593,26 @@ fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
+/// [`init_head_variances`] for the decoder whose last layer is `layer` in `store` (`decoder.l1`: its `weight`
+/// and `bias`), whose Gaussians over the batch `xs` (`(K, T, N, D)`) `gaussians()` gives, from band `from` on:
+/// the residual is `xs` less [`means_without_head`]. Does nothing when the store holds no such layer.
+pub fn init_decoder_variances(
+    store: &mosyn_elbo::ParamStore,
+    layer: &str,
+    gaussians: impl Fn() -> Result<(Tensor, Tensor)>,
+    xs: &Tensor,
+    (skip, floor, from): (usize, f64, usize),
+) -> Result<()> {
+    let (Some(weight), Some(bias)) =
+        (store.get(&format!("{layer}.weight")), store.get(&format!("{layer}.bias")))
+    else {
+        return Ok(());
+    };
+    let (_, var) = gaussians()?;
+    let bare = means_without_head(&weight, &bias, || Ok(gaussians()?.0))?;
+    init_head_variances(&bias, &var, &(xs - bare)?, skip, floor, from)
+}
+
 /// Sets where a decoder's variances start: the variance half of `bias` (the head's last layer's `(K, 1, 2D)`
 /// bias in the store) shifted, for band `from` on, per band and dimension so that the variances `var` the head
 /// gives a batch (`(K, T, N, D)`; frames from `skip` on) are on average, in the softplus's raw units, the mean

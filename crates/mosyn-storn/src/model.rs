@@ -23,8 +23,8 @@ use mosyn_elbo::{
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, gaussian_head, init_head_variances, log_weights, means_without_head,
-    noisy_frames, previous_frames,
+    fit_carry_autoregression, gaussian_head, init_decoder_variances, log_weights, noisy_frames,
+    previous_frames,
 };
 use mosyn_nn::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
 
@@ -265,21 +265,19 @@ impl BandElbo for Storn {
     /// ([`mosyn_nn::recurrent::init_head_variances`]): the textures all of theirs, the base band what the
     /// fitted autoregression leaves.
     fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
-        let last = format!("decoder.l{}", self.decoder.layers.len() - 1);
-        let (Some(weight), Some(bias)) =
-            (store.get(&format!("{last}.weight")), store.get(&format!("{last}.bias")))
-        else {
-            return Ok(());
-        };
         if self.cfg.level_bound <= 0.0 {
             return Ok(());
         }
+        let layer = format!("decoder.l{}", self.decoder.layers.len() - 1);
         let gaussians = || self.forward(batch, 1, &mut ElboCtx::eval(0))?.0.mean_var();
-        let (_, var) = gaussians()?;
-        let bare = means_without_head(&weight, &bias, || Ok(gaussians()?.0))?;
-        let residual = (band_major(batch, 1)? - bare)?;
         let skip = 1 + self.carry.as_ref().map_or(0, Carry::history);
-        init_head_variances(&bias, &var, &residual, skip, self.cfg.var_floor, 0)
+        init_decoder_variances(
+            store,
+            &layer,
+            gaussians,
+            &band_major(batch, 1)?,
+            (skip, self.cfg.var_floor, 0),
+        )
     }
 
     /// `E_q[z_t]` of every window and frame.

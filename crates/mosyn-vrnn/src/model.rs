@@ -19,8 +19,7 @@ use mosyn_elbo::{
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, gaussian_head, init_head_variances, log_weights, means_without_head,
-    noisy_frames,
+    fit_carry_autoregression, gaussian_head, init_decoder_variances, log_weights, noisy_frames,
 };
 use mosyn_nn::{Activation, BandLinear, BandMlp, gru_update};
 
@@ -398,21 +397,19 @@ impl BandElbo for Vrnn {
     /// autoregression leaves, the VRNN's base latent closes (its KL 3.6 -> 0.4 nats per window, one band) and
     /// its likelihood falls (docs/notes/2026-12-24-level-bound.md).
     fn init_from_data(&self, batch: &BandBatch, store: &ParamStore) -> Result<()> {
-        let last = format!("decoder.l{}", self.decoder.layers.len() - 1);
-        let (Some(weight), Some(bias)) =
-            (store.get(&format!("{last}.weight")), store.get(&format!("{last}.bias")))
-        else {
-            return Ok(());
-        };
         if self.cfg.level_bound <= 0.0 {
             return Ok(());
         }
+        let layer = format!("decoder.l{}", self.decoder.layers.len() - 1);
         let gaussians = || self.forward(batch, 1, &mut ElboCtx::eval(0))?.0.mean_var();
-        let (_, var) = gaussians()?;
-        let bare = means_without_head(&weight, &bias, || Ok(gaussians()?.0))?;
-        let residual = (band_major(batch, 1)? - bare)?;
         let skip = 1 + self.carry.as_ref().map_or(0, Carry::history);
-        init_head_variances(&bias, &var, &residual, skip, self.cfg.var_floor, 1)
+        init_decoder_variances(
+            store,
+            &layer,
+            gaussians,
+            &band_major(batch, 1)?,
+            (skip, self.cfg.var_floor, 1),
+        )
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
