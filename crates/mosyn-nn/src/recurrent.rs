@@ -91,6 +91,32 @@ pub enum LevelForm {
     Ratio,
 }
 
+/// Checks a residual decoder's carry fields as a model's config names them (`autoregression`, `level_bound`,
+/// `level`; `model` prefixes the message): at most 64 lags, an autoregression only with `residual`, the levels
+/// finite and not negative, `level_bound` only with an autoregression and not with `level`, its earlier form.
+pub fn check_carry_fields(
+    model: &str,
+    residual: bool,
+    autoregression: usize,
+    level_bound: f64,
+    level: f64,
+) -> std::result::Result<(), String> {
+    if autoregression > 64 {
+        return Err(format!("{model}: autoregression must be 64 lags or fewer, got {autoregression}"));
+    }
+    if autoregression > 0 && !residual {
+        return Err(format!("{model}: autoregression needs residual"));
+    }
+    mosyn_elbo::check_non_negative(model, &[("level_bound", level_bound), ("level", level)])?;
+    if level_bound > 0.0 && level > 0.0 {
+        return Err(format!("{model}: level_bound and level (its earlier form) exclude each other"));
+    }
+    if level_bound > 0.0 && autoregression == 0 {
+        return Err(format!("{model}: level_bound needs autoregression"));
+    }
+    Ok(())
+}
+
 impl Carry {
     /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first; `velocity`:
     /// with the velocity carry `velocity`, zeros at first; `autoregression` > 0: instead of both, an

@@ -144,32 +144,15 @@ impl ModelConfig for VrnnConfig {
             ],
             &[("var_floor", self.var_floor)],
         )?;
-        if self.autoregression > 64 {
-            return Err(format!(
-                "vrnn: autoregression must be 64 lags or fewer, got {}",
-                self.autoregression
-            ));
-        }
-        if self.autoregression > 0 && !self.residual {
-            return Err("vrnn: autoregression needs residual".to_string());
-        }
         let texture = self.texture_input_noise.unwrap_or(0.0);
-        check_non_negative(
+        check_non_negative("vrnn", &[("input_noise", self.input_noise), ("texture_input_noise", texture)])?;
+        mosyn_nn::recurrent::check_carry_fields(
             "vrnn",
-            &[
-                ("input_noise", self.input_noise),
-                ("texture_input_noise", texture),
-                ("level_bound", self.level_bound),
-                ("level", self.level),
-            ],
-        )?;
-        if self.level_bound > 0.0 && self.level > 0.0 {
-            return Err("vrnn: level_bound and level (its earlier form) exclude each other".to_string());
-        }
-        if self.level_bound > 0.0 && self.autoregression == 0 {
-            return Err("vrnn: level_bound needs autoregression".to_string());
-        }
-        Ok(())
+            self.residual,
+            self.autoregression,
+            self.level_bound,
+            self.level,
+        )
     }
 }
 
