@@ -170,8 +170,10 @@ pub struct Options {
     /// Train on the recorded takes alone, without `mosyn train --mirror`.
     pub no_mirror: bool,
     /// Train every run on the takes cut where the root jumps faster than this many degrees a second
-    /// (`mosyn train --cut-root-jumps`).
+    /// (`mosyn train --cut-root-jumps`; `None`: each model's default, [`cut_by_default`]).
     pub cut_root_jumps: Option<f64>,
+    /// Train every run on the training takes as recorded.
+    pub no_cut: bool,
     /// A run configuration per model (`mosyn train --config`): its runs train with it.
     pub configs: Vec<(ModelKind, PathBuf)>,
     /// The Slurm launcher's choices; `None`: the runs go on this machine.
@@ -224,6 +226,22 @@ fn mirrored(model: ModelKind) -> bool {
     model != ModelKind::LatentOde
 }
 
+/// Whether a model's runs train on the takes cut at root jumps over
+/// [`mosyn_data::ROOT_JUMP_DEGREES_PER_SECOND`] unless the command line says otherwise. The VRNN and STORN do: the
+/// CMU training takes' recording glitches (the root flipping by 80-156 degrees in a frame) make their fitted
+/// autoregression's least-squares fit and their heads' variances of the root's channels several times too wide,
+/// and their draws tremble (docs/notes/2026-12-24-fitted-autoregression.md). The latent ODE does not: it fits no
+/// recursion, and its runs were measured on the recorded takes.
+fn cut_by_default(model: ModelKind) -> bool {
+    model != ModelKind::LatentOde
+}
+
+/// The root-jump limit a run's training takes are cut at, if any.
+fn cut(o: &Options, model: ModelKind) -> Option<f64> {
+    let default = cut_by_default(model).then_some(mosyn_data::ROOT_JUMP_DEGREES_PER_SECOND);
+    if o.no_cut { None } else { o.cut_root_jumps.or(default) }
+}
+
 /// The test take `<action>_1` of a CMU-layout data folder (the embedded set by default), for prediction
 /// figures and animations.
 fn test_take(data: Option<&Path>, action: &str) -> Option<PathBuf> {
@@ -255,7 +273,7 @@ fn commands(
     if mirrored(r.model) && !o.no_mirror {
         train.push("--mirror".into());
     }
-    if let Some(deg) = o.cut_root_jumps {
+    if let Some(deg) = cut(o, r.model) {
         train.extend(s(&["--cut-root-jumps", &deg.to_string()]));
     }
     for (_, file) in o.configs.iter().filter(|(m, _)| *m == r.model) {
@@ -684,7 +702,8 @@ pub fn experiment(o: &Options) -> Result<(), String> {
 mod tests {
     use super::*;
 
-    /// `--cut-root-jumps` reaches every run's training, `--config MODEL=FILE` only that model's.
+    /// `--cut-root-jumps` reaches every run's training, `--config MODEL=FILE` only that model's; by default the
+    /// VRNN's and STORN's runs are cut and the latent ODE's are not, and `--no-cut` cuts none.
     #[test]
     fn a_cut_reaches_every_run_and_a_config_only_its_model() {
         let o = Options {
@@ -697,19 +716,28 @@ mod tests {
             jobs: None,
             steps: None,
             no_mirror: false,
-            cut_root_jumps: Some(1000.0),
+            cut_root_jumps: Some(500.0),
+            no_cut: false,
             configs: vec![(ModelKind::Vrnn, PathBuf::from("/x/ar.json"))],
             slurm: None,
             args: Vec::new(),
         };
-        let train = |model| {
+        let train = |o: &Options, model| {
             let r =
                 Run { model, bands: 3, seed: 1, id: "r".into(), dir: PathBuf::from("/runs/r"), weight: 1.0 };
-            commands(&PRESETS[1], &o, &r, 10, false).remove(0).1.join(" ")
+            commands(&PRESETS[1], o, &r, 10, false).remove(0).1.join(" ")
         };
-        let (vrnn, storn) = (train(ModelKind::Vrnn), train(ModelKind::Storn));
-        assert!(vrnn.contains("--cut-root-jumps 1000") && vrnn.contains("--config /x/ar.json"), "{vrnn}");
-        assert!(storn.contains("--cut-root-jumps 1000") && !storn.contains("--config"), "{storn}");
+        let (vrnn, storn) = (train(&o, ModelKind::Vrnn), train(&o, ModelKind::Storn));
+        assert!(vrnn.contains("--cut-root-jumps 500") && vrnn.contains("--config /x/ar.json"), "{vrnn}");
+        assert!(storn.contains("--cut-root-jumps 500") && !storn.contains("--config"), "{storn}");
+        assert!(train(&o, ModelKind::LatentOde).contains("--cut-root-jumps 500"));
+        let default = Options { cut_root_jumps: None, ..o.clone() };
+        for model in [ModelKind::Vrnn, ModelKind::Storn] {
+            assert!(train(&default, model).contains("--cut-root-jumps 1000"), "{model:?}");
+        }
+        assert!(!train(&default, ModelKind::LatentOde).contains("--cut-root-jumps"));
+        let none = Options { no_cut: true, ..default };
+        assert!(ModelKind::ALL.iter().all(|m| !train(&none, *m).contains("--cut-root-jumps")));
         // Two configurations for one model: refused before anything runs.
         let twice = Options { configs: vec![o.configs[0].clone(), o.configs[0].clone()], ..o.clone() };
         let err = grid(&twice).err().expect("refused");

@@ -82,9 +82,14 @@ enum Task {
         #[arg(long)]
         no_mirror: bool,
         /// Train every run on the takes cut where the root jumps faster than this many degrees a second (`mosyn
-        /// train --cut-root-jumps`, docs/data.md: the CMU training takes' recording glitches).
+        /// train --cut-root-jumps`, docs/data.md: the CMU training takes' recording glitches). By default the
+        /// VRNN's and STORN's runs are cut at 1000 and the latent ODE's are not.
         #[arg(long, value_name = "DEG")]
         cut_root_jumps: Option<f64>,
+        /// Train every run on the training takes as recorded (by default the VRNN's and STORN's are cut at root
+        /// jumps over 1000 degrees a second).
+        #[arg(long, conflicts_with = "cut_root_jumps")]
+        no_cut: bool,
         /// A run configuration for one model's runs, MODEL=FILE (`mosyn train --config FILE`; once per model),
         /// e.g. `vrnn=ar.json` for an option of docs/training.md.
         #[arg(long = "config", value_name = "MODEL=FILE", value_parser = model_config_arg)]
@@ -197,6 +202,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
         steps: None,
         no_mirror: false,
         cut_root_jumps: None,
+        no_cut: false,
         configs: Vec::new(),
         slurm: None,
         args: Vec::new(),
@@ -228,6 +234,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         steps,
         no_mirror,
         cut_root_jumps,
+        no_cut,
         configs,
         jobs,
         out,
@@ -249,6 +256,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         steps,
         no_mirror,
         cut_root_jumps,
+        no_cut,
         configs,
         slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),

@@ -41,8 +41,8 @@ pub struct StornConfig {
     /// sum: a band is the motion filtered, and the motion's recursion holds for it) before training and not
     /// trained: the mean continues a motion and brakes it as the data do, so a draw's noise is filtered like the
     /// data's frame-to-frame changes and samples cannot drift away. The texture bands are predicted outright.
-    /// Scored by the graph of candle ops, not the fused op; the carry limit does not apply. 0 (configs without
-    /// the field): off. Written only when on.
+    /// Scored by the graph of candle ops, not the fused op; the carry limit does not apply. 8 in every preset;
+    /// 0 (configs without the field, runs made before it was the default): off, the carry. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub autoregression: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
@@ -50,7 +50,8 @@ pub struct StornConfig {
     /// added, what the network adds is integrated and the samples fall). The head's mean is the level as a share
     /// of its bound (`mosyn_nn::recurrent::LevelForm::Share`), so it is learned at one scale in every band and
     /// dimension, and the heads' variances start at what each band leaves them in the first batch
-    /// (`mosyn_nn::recurrent::init_head_variances`). 0 (configs without the field): off. Written only when on.
+    /// (`mosyn_nn::recurrent::init_head_variances`). 3 in every preset; 0 (configs without the field): off.
+    /// Written only when on.
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub level_bound: f64,
     /// The earlier form of `level_bound`, kept so that runs trained with it load and sample as trained: the
@@ -94,8 +95,8 @@ impl Default for StornConfig {
             residual: true,
             carry: true,
             velocity: false,
-            autoregression: 0,
-            level_bound: 0.0,
+            autoregression: 8,
+            level_bound: 3.0,
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: None,
@@ -172,16 +173,22 @@ mod tests {
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
 
-    /// The autoregression's fields: off by default and left out of a written config; bad values refused by name;
+    /// The autoregression's fields: on in every preset and written; a config without them (a run made before
+    /// they were the default) reads as off, the carry, and writes back without them; bad values refused by name;
     /// a config of the earlier level form reads as it was written.
     #[test]
-    fn the_autoregression_is_off_by_default_and_checked() {
-        let d = StornConfig::default();
-        assert_eq!((d.autoregression, d.level_bound, d.level), (0, 0.0, 0.0));
-        let written = serde_json::to_string(&d).unwrap();
+    fn the_autoregression_is_on_in_the_presets_off_in_earlier_configs_and_checked() {
+        for name in ["small", "dvae", "large"] {
+            let p = StornConfig::preset(name).unwrap();
+            assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
+            assert!(p.validate().is_ok(), "{name}");
+        }
+        let before: StornConfig =
+            serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
+        assert_eq!((before.autoregression, before.level_bound, before.level), (0, 0.0, 0.0));
+        let written = serde_json::to_string(&before).unwrap();
         assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
-        let on = StornConfig { autoregression: 8, level_bound: 3.0, ..StornConfig::default() };
-        assert!(on.validate().is_ok());
+        let on = StornConfig::default();
         let back: StornConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
         assert_eq!((back.autoregression, back.level_bound, back.level), (8, 3.0, 0.0));
         let earlier: StornConfig =

@@ -324,6 +324,8 @@ mod tests {
                     carry: form.carry,
                     velocity: form.velocity,
                     input_noise,
+                    autoregression: 0,
+                    level_bound: 0.0,
                     ..StornConfig::default()
                 };
                 Storn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))

@@ -1,6 +1,7 @@
 //! One training step (band ELBO forward + backward) of the banded VRNN and STORN at two sizes — `small` (the
 //! default presets: GRU 64, latent 8, features and MLPs 32) and `dvae` (GRU 64, latent 16, features and MLPs 64)
-//! — and 1 or 3 bands, on 32 real CMU windows of 64 frames (30 fps, D = 76).
+//! — and 1 or 3 bands, on 32 real CMU windows of 64 frames (30 fps, D = 76), with the residual decoder's learned
+//! carry (the fused op; the presets' fitted autoregression is scored by the graph of candle ops and has no peer).
 //! The peer is `scripts/peer/recurrent_torch.py`, which reads the same batches from
 //! `target/bench/recurrent_batch_k{1,3}.npy` (written here) and builds the same models in PyTorch.
 //! Each case's FLOP count (products only: `2 in out` a row for every `(K, in, out)` weight, applied once a frame
@@ -81,10 +82,12 @@ fn step<M: BandElbo>(cfg: &M::Config, case: &str, bencher: divan::Bencher<'_, '_
 
 #[divan::bench(args = CASES, sample_count = 20)]
 fn vrnn(bencher: divan::Bencher<'_, '_>, case: &str) {
-    step::<Vrnn>(&VrnnConfig::preset(self::case(case).0).unwrap(), case, bencher);
+    let preset = VrnnConfig::preset(self::case(case).0).unwrap();
+    step::<Vrnn>(&VrnnConfig { autoregression: 0, level_bound: 0.0, ..preset }, case, bencher);
 }
 
 #[divan::bench(args = CASES, sample_count = 20)]
 fn storn(bencher: divan::Bencher<'_, '_>, case: &str) {
-    step::<Storn>(&StornConfig::preset(self::case(case).0).unwrap(), case, bencher);
+    let preset = StornConfig::preset(self::case(case).0).unwrap();
+    step::<Storn>(&StornConfig { autoregression: 0, level_bound: 0.0, ..preset }, case, bencher);
 }

@@ -117,31 +117,40 @@ fn the_latent_ode_conforms() -> Result<()> {
     Ok(())
 }
 
-/// With the residual decoder and its learned carry (the default), with a fixed carry, and without either.
+/// With the fitted autoregression and its bounded level (the default), with the residual decoder's learned
+/// carry (the fused op), with a fixed carry, without either, and with the autoregression alone or with the
+/// earlier level form.
 #[test]
 fn the_vrnn_conforms() -> Result<()> {
     let tiny = VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() };
-    assert!(tiny.residual && tiny.carry);
+    assert!(tiny.residual && tiny.carry && tiny.autoregression > 0 && tiny.level_bound > 0.0);
     assert!(has_draws::<Vrnn>()?);
     conforms::<Vrnn>(&tiny, 30)?;
-    conforms::<Vrnn>(&VrnnConfig { carry: false, ..tiny.clone() }, 30)?;
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..tiny.clone() })?;
-    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, level: 3.0, ..tiny.clone() })?;
-    conforms::<Vrnn>(&VrnnConfig { residual: false, ..tiny }, 30)
+    let carried = VrnnConfig { autoregression: 0, level_bound: 0.0, ..tiny };
+    conforms::<Vrnn>(&carried, 30)?;
+    conforms::<Vrnn>(&VrnnConfig { carry: false, ..carried.clone() }, 30)?;
+    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..carried.clone() })?;
+    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, level: 3.0, ..carried.clone() })?;
+    conforms::<Vrnn>(&VrnnConfig { residual: false, ..carried }, 30)
 }
 
-/// With the residual decoder and its learned carry (the default), with a fixed carry, and without either.
+/// As the VRNN: the default, the learned carry (the fused op), a fixed carry, neither, and the
+/// autoregression alone or with the earlier level form.
 #[test]
 fn the_storn_conforms() -> Result<()> {
     let tiny =
         StornConfig { hidden: 5, inference_hidden: 4, latent: 3, mlp_hidden: 4, ..StornConfig::default() };
-    assert!(tiny.residual && tiny.carry);
+    assert!(tiny.residual && tiny.carry && tiny.autoregression > 0 && tiny.level_bound > 0.0);
     assert!(has_draws::<Storn>()?);
     conforms::<Storn>(&tiny, 30)?;
-    conforms::<Storn>(&StornConfig { carry: false, ..tiny.clone() }, 30)?;
     lagged_conforms::<Storn>(&StornConfig { autoregression: 3, ..tiny.clone() })?;
-    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, level: 3.0, ..tiny.clone() })?;
-    conforms::<Storn>(&StornConfig { residual: false, ..tiny }, 30)
+    let carried = StornConfig { autoregression: 0, level_bound: 0.0, ..tiny };
+    conforms::<Storn>(&carried, 30)?;
+    conforms::<Storn>(&StornConfig { carry: false, ..carried.clone() }, 30)?;
+    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, ..carried.clone() })?;
+    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, level: 3.0, ..carried.clone() })?;
+    conforms::<Storn>(&StornConfig { residual: false, ..carried }, 30)
 }
 
 /// A run folder written before the residual decoder (or its learned carry) existed has no `residual` (`carry`)

@@ -190,9 +190,12 @@ fn a_resumed_run_equals_an_uninterrupted_one_bitwise() {
     let storn =
         StornConfig { hidden: 16, inference_hidden: 16, latent: 4, mlp_hidden: 16, ..StornConfig::default() };
     resumed_equals_uninterrupted::<Storn>(&storn, "storn");
-    // A fitted autoregression is fitted at step 0 only; the resumed run reads it from the checkpoint.
-    let lagged = VrnnConfig { autoregression: 4, level: 3.0, ..vrnn };
-    resumed_equals_uninterrupted::<Vrnn>(&lagged, "vrnn-autoregression");
+    // The default's fitted autoregression is fitted at step 0 only; the resumed run reads it from the
+    // checkpoint. The learned carry (the fused op) and the earlier level form resume alike.
+    let carried = VrnnConfig { autoregression: 0, level_bound: 0.0, ..vrnn.clone() };
+    resumed_equals_uninterrupted::<Vrnn>(&carried, "vrnn-carry");
+    let earlier = VrnnConfig { level_bound: 0.0, level: 3.0, ..vrnn };
+    resumed_equals_uninterrupted::<Vrnn>(&earlier, "vrnn-level");
 }
 
 /// A recurrent model with an autoregressive carry: the trainer fits it (and its level's bound) once, to the
@@ -249,8 +252,9 @@ fn a_fitted_autoregression_is_fitted_once_and_not_trained() {
         let scale = value(&t, fitted[1]).to_dtype(DType::F32).unwrap();
         assert!(diff(&scale, &rms) < 1e-5, "{}: the level's bound is not 3 band RMS", M::NAME);
     }
-    check::<Vrnn>(&VrnnConfig { autoregression: 4, level: 3.0, ..vrnn }, &d, &tc);
-    check::<Storn>(&StornConfig { autoregression: 4, level: 3.0, ..storn }, &d, &tc);
+    check::<Vrnn>(&VrnnConfig { autoregression: 4, ..vrnn.clone() }, &d, &tc);
+    check::<Vrnn>(&VrnnConfig { autoregression: 4, level_bound: 0.0, level: 3.0, ..vrnn }, &d, &tc);
+    check::<Storn>(&StornConfig { autoregression: 4, ..storn }, &d, &tc);
 }
 
 /// A latent ODE whose training ELBO turns NaN on the chosen calls (1-based), to exercise the guard.

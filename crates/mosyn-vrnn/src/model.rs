@@ -458,6 +458,8 @@ mod tests {
                     velocity: form.velocity,
                     input_noise,
                     texture_input_noise: None,
+                    autoregression: 0,
+                    level_bound: 0.0,
                     ..VrnnConfig::default()
                 };
                 Vrnn::new(&cfg, spec, d, store.var_builder(DType::F64, &Device::Cpu))

@@ -452,7 +452,8 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     if !res.options.is_empty() {
         let _ = writeln!(
             out,
-            "Runs trained with options beyond their preset (docs/training.md): {}.\n",
+            "How the runs' training takes were cut and what their recurrent decoders' means start from \
+             (docs/training.md): {}.\n",
             res.options.iter().map(|o| format!("`{o}`")).collect::<Vec<_>>().join("; ")
         );
     }
@@ -612,6 +613,13 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
          what `mosyn sample` writes by default) and the **ancestral draws** (`--noise`: the frames the VRNN and \
          STORN fed back while generating; for the latent ODE, each frame drawn from its Gaussian).\n"
     );
+    let fitted = (!res.autoregressive.is_empty()).then(|| {
+        let models = res.autoregressive.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ");
+        format!(
+            " The {models} runs' base band starts from a fitted autoregression, which the limit does not touch: it \
+             brakes a motion as the data do."
+        )
+    });
     match res.carry_limit {
         Some(l) => {
             let _ = writeln!(
@@ -619,13 +627,15 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
                 "The VRNN and STORN generate (and predict) with their base band's carry at most {l} \
                  (`--carry-limit`; docs/training.md, \"Long samples\"): trained on short windows, the learned \
                  carry is about 1 and long samples drift out of the data's range. The likelihoods are of the \
-                 model as trained.\n"
+                 model as trained.{}\n",
+                fitted.unwrap_or_default()
             );
         }
         None => {
             let _ = writeln!(
                 out,
-                "The VRNN and STORN generate with their carry as learned (no `--carry-limit`).\n"
+                "The VRNN and STORN generate with their carry as learned (no `--carry-limit`).{}\n",
+                fitted.unwrap_or_default()
             );
         }
     }

@@ -452,11 +452,16 @@ pub struct Results {
     pub model_spaces: BTreeSet<String>,
     /// The models whose runs also trained on the training takes' mirror images (`mosyn train --mirror`).
     pub mirrored: BTreeSet<String>,
-    /// What some runs trained with beyond their preset, each once: a model's name and its training takes' cut
-    /// at root jumps and its autoregression (docs/training.md), e.g. `vrnn: training takes cut at root jumps
-    /// over 1000 deg/s, autoregression 8, level bound 3`.
+    /// How the runs' training takes were cut and what their recurrent decoders' means start from, each once: a
+    /// model's name, its training takes' cut at root jumps, and its autoregression or learned carry
+    /// (docs/training.md), e.g. `vrnn: training takes cut at root jumps over 1000 deg/s, autoregression 8, level
+    /// bound 3`.
     #[serde(skip_serializing_if = "BTreeSet::is_empty")]
     pub options: BTreeSet<String>,
+    /// The models (by name) some of whose runs' base band starts from a fitted autoregression, which the carry
+    /// limit does not touch.
+    #[serde(skip_serializing_if = "BTreeSet::is_empty")]
+    pub autoregressive: BTreeSet<String>,
     /// The reported horizons' indices into the per-frame errors.
     pub reported_frames: Vec<usize>,
     /// Their labels, milliseconds.
@@ -564,8 +569,20 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 if let Some(l) = field("level") {
                     parts.push(format!("level {l} (the earlier form)"));
                 }
+                let carried = m.get("carry").and_then(serde_json::Value::as_bool) == Some(true);
+                if r.model.feeds_back_draws() && field("autoregression").is_none() && carried {
+                    parts.push("learned carry".into());
+                }
                 (!parts.is_empty()).then(|| format!("{}: {}", r.model.name(), parts.join(", ")))
             })
+            .collect(),
+        autoregressive: runs
+            .iter()
+            .filter(|r| {
+                let m = r.config.as_ref().map(|c| c.model_config.to_json());
+                m.and_then(|m| m.get("autoregression")?.as_f64()).is_some_and(|p| p > 0.0)
+            })
+            .map(|r| r.model.name().to_string())
             .collect(),
         reported_frames: first.map(|b| b.reported_frames.clone()).unwrap_or_default(),
         reported_ms: first.map(|b| b.reported_ms.clone()).unwrap_or_default(),
