@@ -69,7 +69,7 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
     let md = std::fs::read_to_string(mirrored.join("report.md")).unwrap();
     assert!(md.contains("(the `vrnn` runs trained on its training takes and their mirror images)"), "{md}");
     assert!(md.contains("means start from (docs/training.md): `vrnn: learned carry`."), "{md}");
-    assert!(!md.contains("fitted autoregression, which the limit"), "{md}");
+    assert!(!md.contains("fitted autoregression, which a carry limit"), "{md}");
 
     // A run trained on cut takes with the fitted autoregression (docs/training.md) is named with both.
     let options = experiment("options");
@@ -88,7 +88,10 @@ fn a_report_from_earlier_records_and_one_line_for_a_bad_one() {
         ),
         "{md}"
     );
-    assert!(md.contains("The `vrnn` runs' base band starts from a fitted autoregression"), "{md}");
+    assert!(
+        md.contains("The `vrnn` runs' base band starts from a fitted autoregression, which a carry"),
+        "{md}"
+    );
 
     // Records with the training windows (`body.training`, `body.joints.training`): a third figure in every cell
     // of the body table, and their ratios to the test windows in the joints table.

@@ -616,8 +616,8 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
     let fitted = (!res.autoregressive.is_empty()).then(|| {
         let models = res.autoregressive.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ");
         format!(
-            " The {models} runs' base band starts from a fitted autoregression, which the limit does not touch: it \
-             brakes a motion as the data do."
+            " The {models} runs' base band starts from a fitted autoregression, which a carry limit does not touch: \
+             it brakes a motion as the data do."
         )
     });
     match res.carry_limit {
