@@ -619,16 +619,19 @@ fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
     Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
 }
 
-/// [`init_head_variances`] for the decoder whose last layer is `layer` in `store` (`decoder.l1`: its `weight`
-/// and `bias`), whose Gaussians over the batch `xs` (`(K, T, N, D)`) `gaussians()` gives, from band `from` on:
-/// the residual is `xs` less [`means_without_head`]. Does nothing when the store holds no such layer.
+/// [`init_head_variances`] for the decoder `name` (`decoder`: its last layer is `decoder.l{n - 1}` in `store`,
+/// its `weight` and `bias`) of a model residual with `carry`, whose Gaussians over `batch` `gaussians()` gives,
+/// from band `from` on: the residual is the batch's bands less [`means_without_head`], scored from the first
+/// frame that has every lag the carry reads. Does nothing when the store holds no such layer.
 pub fn init_decoder_variances(
     store: &mosyn_elbo::ParamStore,
-    layer: &str,
+    (name, decoder): (&str, &crate::BandMlp),
+    carry: Option<&Carry>,
+    batch: &BandBatch,
     gaussians: impl Fn() -> Result<(Tensor, Tensor)>,
-    xs: &Tensor,
-    (skip, floor, from): (usize, f64, usize),
+    (floor, from): (f64, usize),
 ) -> Result<()> {
+    let layer = format!("{name}.l{}", decoder.layers.len().saturating_sub(1));
     let (Some(weight), Some(bias)) =
         (store.get(&format!("{layer}.weight")), store.get(&format!("{layer}.bias")))
     else {
@@ -636,7 +639,8 @@ pub fn init_decoder_variances(
     };
     let (_, var) = gaussians()?;
     let bare = means_without_head(&weight, &bias, || Ok(gaussians()?.0))?;
-    init_head_variances(&bias, &var, &(xs - bare)?, skip, floor, from)
+    let skip = 1 + carry.map_or(0, Carry::history);
+    init_head_variances(&bias, &var, &(band_major(batch, 1)? - bare)?, skip, floor, from)
 }
 
 /// Sets where a decoder's variances start: the variance half of `bias` (the head's last layer's `(K, 1, 2D)`

@@ -400,16 +400,9 @@ impl BandElbo for Vrnn {
         if self.cfg.level_bound <= 0.0 {
             return Ok(());
         }
-        let layer = format!("decoder.l{}", self.decoder.layers.len() - 1);
         let gaussians = || self.forward(batch, 1, &mut ElboCtx::eval(0))?.0.mean_var();
-        let skip = 1 + self.carry.as_ref().map_or(0, Carry::history);
-        init_decoder_variances(
-            store,
-            &layer,
-            gaussians,
-            &band_major(batch, 1)?,
-            (skip, self.cfg.var_floor, 1),
-        )
+        let decoder = ("decoder", &self.decoder);
+        init_decoder_variances(store, decoder, self.carry.as_ref(), batch, gaussians, (self.cfg.var_floor, 1))
     }
 
     /// `E_q[z_t]` of every window and frame (the history `h_{t-1}` from one posterior draw).
