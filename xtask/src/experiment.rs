@@ -174,6 +174,8 @@ pub struct Options {
     pub cut_root_jumps: Option<f64>,
     /// Train every run on the training takes as recorded.
     pub no_cut: bool,
+    /// Train every run with each hinge joint modelled by its angle (`mosyn train --hinge-angles`).
+    pub hinge_angles: bool,
     /// A run configuration per model (`mosyn train --config`): its runs train with it.
     pub configs: Vec<(ModelKind, PathBuf)>,
     /// The Slurm launcher's choices; `None`: the runs go on this machine.
@@ -275,6 +277,9 @@ fn commands(
     }
     if let Some(deg) = cut(o, r.model) {
         train.extend(s(&["--cut-root-jumps", &deg.to_string()]));
+    }
+    if o.hinge_angles {
+        train.push("--hinge-angles".into());
     }
     for (_, file) in o.configs.iter().filter(|(m, _)| *m == r.model) {
         train.extend(s(&["--config", &file.display().to_string()]));
@@ -718,6 +723,7 @@ mod tests {
             no_mirror: false,
             cut_root_jumps: Some(500.0),
             no_cut: false,
+            hinge_angles: false,
             configs: vec![(ModelKind::Vrnn, PathBuf::from("/x/ar.json"))],
             slurm: None,
             args: Vec::new(),

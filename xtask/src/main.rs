@@ -90,6 +90,10 @@ enum Task {
         /// jumps over 1000 degrees a second).
         #[arg(long, conflicts_with = "cut_root_jumps")]
         no_cut: bool,
+        /// Train every run with each hinge joint modelled by its one angle (`mosyn train --hinge-angles`,
+        /// docs/data.md, "Hinge joints"): another model space.
+        #[arg(long)]
+        hinge_angles: bool,
         /// A run configuration for one model's runs, MODEL=FILE (`mosyn train --config FILE`; once per model),
         /// e.g. `vrnn=ar.json` for an option of docs/training.md.
         #[arg(long = "config", value_name = "MODEL=FILE", value_parser = model_config_arg)]
@@ -203,6 +207,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
         no_mirror: false,
         cut_root_jumps: None,
         no_cut: false,
+        hinge_angles: false,
         configs: Vec::new(),
         slurm: None,
         args: Vec::new(),
@@ -235,6 +240,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         no_mirror,
         cut_root_jumps,
         no_cut,
+        hinge_angles,
         configs,
         jobs,
         out,
@@ -257,6 +263,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         no_mirror,
         cut_root_jumps,
         no_cut,
+        hinge_angles,
         configs,
         slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),

@@ -9,7 +9,7 @@ use ndarray::{Array2, ArrayView2, s};
 use crate::collection::{Collection, split_by_take};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
-use crate::hinge::Hinges;
+use crate::hinge::{HingeAngles, Hinges};
 use crate::mirror::Mirror;
 use crate::repr::{Representation, decode, encode, feature_names};
 use crate::rest_pose::shared_rest_frames;
@@ -88,6 +88,14 @@ pub struct DatasetConfig {
     /// configurations written before the choice; written only when on; ignored by the world root.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub compand_steps: bool,
+    /// Model every hinge joint of an expmap layout ([`Dataset::hinges`]: the CMU knees, elbows, wrists, fingers
+    /// and toes) by its one angle about its axis instead of the representation's three or four columns
+    /// ([`HingeAngles`]): a joint that can only bend about one axis then cannot be drawn turning about another,
+    /// nor trembling between the axes. Another model space (likelihoods are not comparable with those of the
+    /// same representation without it). Ignored for layouts without hinges; off for configurations written
+    /// before the choice; written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub hinge_angles: bool,
 }
 
 /// A limit for [`DatasetConfig::cut_root_jumps`]: 1000 degrees a second, 33 a frame at 30 frames/s (the CMU
@@ -125,6 +133,7 @@ impl Default for DatasetConfig {
             mirror: false,
             cut_root_jumps: None,
             compand_steps: false,
+            hinge_angles: false,
         }
     }
 }
@@ -227,6 +236,9 @@ pub struct Dataset {
     /// The hinge joints of an expmap layout, found on the training takes (none for other layouts):
     /// [`Self::to_skeleton_take`] keeps their rotations to their axis.
     pub hinges: Hinges,
+    /// The model space's hinge angles ([`DatasetConfig::hinge_angles`]), `None` when the representation's
+    /// columns are modelled as they are.
+    pub hinge_angles: Option<HingeAngles>,
     /// The root in its heading frame (with the vertical found on the training takes), or `None` for the
     /// stored root ([`RootFrame::World`]).
     pub heading: Option<Heading>,
@@ -315,6 +327,22 @@ impl Dataset {
             ),
         };
         let recorded = train.len();
+        let hinges = match layout {
+            Layout::Expmap(_) => Hinges::fit(
+                &uncut.as_ref().unwrap_or(&train).iter().map(|t| t.values.view()).collect::<Vec<_>>(),
+            ),
+            _ => Hinges::default(),
+        };
+        let full_names = match &heading {
+            Some(h) => h.feature_names(&layout, repr)?,
+            None => feature_names(&layout, repr)?,
+        };
+        let hinge_angles = config
+            .hinge_angles
+            .then(|| HingeAngles::new(&hinges, &layout, &full_names, repr))
+            .filter(|h| !h.is_empty());
+        let names = hinge_angles.as_ref().map_or(full_names, HingeAngles::names);
+        let ha = hinge_angles.as_ref();
         if config.mirror {
             let mirror = Mirror::of(&layout).map_err(|e| Error::invalid(&root, e.to_string()))?;
             let mirrored = train.iter().map(|t| mirror.take(t)).collect::<Result<Vec<_>>>()?;
@@ -324,7 +352,7 @@ impl Dataset {
             takes
                 .into_iter()
                 .map(|t| {
-                    let f = features(heading.as_ref(), &t.layout, t.values.view(), repr)?;
+                    let f = features(heading.as_ref(), ha, &t.layout, t.values.view(), repr)?;
                     Ok((t, f))
                 })
                 .collect()
@@ -334,10 +362,6 @@ impl Dataset {
             Some(takes) => takes.iter().collect(),
             None => train[..recorded].iter().map(|(t, _)| t).collect(),
         };
-        let names = match &heading {
-            Some(h) => h.feature_names(&layout, repr)?,
-            None => feature_names(&layout, repr)?,
-        };
         // The statistics of what the model is given: every training window converted on its own, or the
         // whole takes (also when no training take is as long as a window).
         let own: Vec<Array2<f64>> = if config.encode_windows {
@@ -345,7 +369,7 @@ impl Dataset {
             for t in &recorded_train {
                 for start in starts(t.values.nrows(), config.window, config.stride) {
                     let v = t.values.slice(s![start..start + config.window, ..]);
-                    out.push(features(heading.as_ref(), &t.layout, v, repr)?);
+                    out.push(features(heading.as_ref(), ha, &t.layout, v, repr)?);
                 }
             }
             out
@@ -353,7 +377,7 @@ impl Dataset {
             Vec::new()
         };
         let whole: Vec<Array2<f64>> = if own.is_empty() {
-            let f = |t: &&Take| features(heading.as_ref(), &t.layout, t.values.view(), repr);
+            let f = |t: &&Take| features(heading.as_ref(), ha, &t.layout, t.values.view(), repr);
             recorded_train.iter().map(f).collect::<Result<_>>()?
         } else {
             Vec::new()
@@ -361,12 +385,6 @@ impl Dataset {
         let views: Vec<ArrayView2<'_, f64>> = own.iter().chain(&whole).map(|f| f.view()).collect();
         let space = FeatureSpace::fit(repr, names, &views, config.constant_tolerance, config.normalize)?;
         drop((own, whole));
-        let hinges = match layout {
-            Layout::Expmap(_) => {
-                Hinges::fit(&recorded_train.iter().map(|t| t.values.view()).collect::<Vec<_>>())
-            }
-            _ => Hinges::default(),
-        };
         let to_model = |v: Vec<(Take, Array2<f64>)>, recorded: usize| -> Result<Vec<ModelTake>> {
             v.into_iter()
                 .enumerate()
@@ -384,7 +402,7 @@ impl Dataset {
         };
         let (train, valid, test) =
             (to_model(train, recorded)?, to_model(valid, usize::MAX)?, to_model(test, usize::MAX)?);
-        Ok(Dataset { config, layout, space, hinges, heading, train, valid, test, rest_frames })
+        Ok(Dataset { config, layout, space, hinges, hinge_angles, heading, train, valid, test, rest_frames })
     }
 
     /// The takes of one split.
@@ -433,7 +451,13 @@ impl Dataset {
             return Ok(t.x.slice(s![start..start + len, ..]).to_owned());
         }
         let v = t.values.slice(s![start..start + len, ..]);
-        let f = features(self.heading.as_ref(), &self.layout, v, self.space.representation)?;
+        let f = features(
+            self.heading.as_ref(),
+            self.hinge_angles.as_ref(),
+            &self.layout,
+            v,
+            self.space.representation,
+        )?;
         self.space.to_model(f.view())
     }
 
@@ -466,7 +490,9 @@ impl Dataset {
             )));
         }
         let t = take.downsample(self.config.downsample)?;
-        let f = features(self.heading.as_ref(), &t.layout, t.values.view(), self.space.representation)?;
+        let repr = self.space.representation;
+        let f =
+            features(self.heading.as_ref(), self.hinge_angles.as_ref(), &t.layout, t.values.view(), repr)?;
         self.space.to_model(f.view())
     }
 
@@ -493,7 +519,10 @@ impl Dataset {
         x: ArrayView2<'_, f64>,
         anchor: &Anchor,
     ) -> Result<Take> {
-        let features = self.space.from_model(x)?;
+        let mut features = self.space.from_model(x)?;
+        if let Some(h) = &self.hinge_angles {
+            features = h.expand(features.view())?;
+        }
         let repr = self.space.representation;
         let values = match &self.heading {
             Some(h) => h.decode(&self.layout, features.view(), repr, anchor)?,
@@ -516,16 +545,22 @@ impl Dataset {
     }
 }
 
-/// Stored values in representation `repr`, with the root in its heading frame when `heading` is given.
+/// Stored values in representation `repr`, with the root in its heading frame when `heading` is given and
+/// every hinge joint by its angle when `hinges` is.
 fn features(
     heading: Option<&Heading>,
+    hinges: Option<&HingeAngles>,
     layout: &Layout,
     values: ArrayView2<'_, f64>,
     repr: Representation,
 ) -> Result<Array2<f64>> {
-    match heading {
-        Some(h) => Ok(h.encode(layout, values, repr)?.0),
-        None => encode(layout, values, repr),
+    let f = match heading {
+        Some(h) => h.encode(layout, values, repr)?.0,
+        None => encode(layout, values, repr)?,
+    };
+    match hinges {
+        Some(h) => h.collapse(values, f.view()),
+        None => Ok(f),
     }
 }
 

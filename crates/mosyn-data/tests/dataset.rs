@@ -345,6 +345,80 @@ fn windows_are_converted_on_their_own() {
     assert!(a < 0.5 * b, "rhumerus.euler_1 std {a} against the whole takes' {b}");
 }
 
+/// `hinge_angles`: every hinge joint is one column, its angle about its axis; a take encodes and decodes to its
+/// rotations kept to the hinges' axes (the stored rows differ from them by their 6 digits' rounding), any model
+/// values decode onto the axes, and the mirrored training takes' hinges turn about the same axes.
+#[test]
+fn hinge_angles_give_each_hinge_joint_one_column() {
+    let c = load_collection(&common::fixtures().join("cmu")).unwrap();
+    let config =
+        DatasetConfig { downsample: 2, window: 32, stride: 8, mirror: true, ..DatasetConfig::default() };
+    let plain = Dataset::build(c.clone(), config.clone()).unwrap();
+    let d = Dataset::build(c.clone(), DatasetConfig { hinge_angles: true, ..config }).unwrap();
+    assert_eq!(d.hinges, plain.hinges);
+    let hinge_names: Vec<&String> = d.space.names.iter().filter(|n| n.ends_with(".hinge")).collect();
+    assert_eq!(hinge_names.len(), 10, "{hinge_names:?}");
+    assert!(
+        hinge_names.iter().any(|n| *n == "lradius.hinge")
+            && !d.space.names.iter().any(|n| n.starts_with("lradius.euler"))
+    );
+    assert_eq!(d.space.names.len(), plain.space.names.len() - 2 * 10);
+    // Every other column is kept as without the angles; a hinge's Euler angles about axes it hardly turns about
+    // were constant and dropped already (the CMU hinges' axes are near a coordinate axis).
+    let stored = d.layout.column_names();
+    let prefixes: Vec<String> =
+        d.hinges.joints.iter().map(|(c, _)| format!("{}.", stored[*c].split('.').next().unwrap())).collect();
+    let kept = |ds: &Dataset| {
+        ds.space.kept_names().into_iter().filter(|n| prefixes.iter().any(|p| n.starts_with(p))).count()
+    };
+    assert_eq!(d.space.dims() - kept(&d), plain.space.dims() - kept(&plain));
+    assert_eq!((kept(&d), kept(&plain)), (10, 22));
+    // A real test take there and back: its rotations, each hinge kept to its axis.
+    let original = c.test.iter().find(|t| t.name == "walking/walking_1").unwrap();
+    let stored = original.downsample(2).unwrap();
+    let anchor = d.anchor(original).unwrap().expect("the heading frame");
+    let back = d.to_take_from("w", 30.0, d.prepare(original).unwrap().view(), &anchor).unwrap();
+    let mut kept = stored.values.clone();
+    d.hinges.project(&mut kept);
+    let rotations = |v: &ndarray::Array2<f64>| v.slice(ndarray::s![.., 3..]).to_owned();
+    let err = (&rotations(&back.values) - &rotations(&kept)).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(err < 1e-9, "rotations moved by {err}");
+    let moved = (&back.positions().unwrap() - &stored.positions().unwrap())
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(moved < 5e-3, "positions moved by {moved} mm: the projection of the rows' rounding");
+    // Model values anywhere decode onto the axes.
+    let i = d.test.iter().position(|t| t.name == "walking/walking_1").unwrap();
+    let x = &d.test[i].x
+        + &ndarray::Array2::from_shape_fn(d.test[i].x.dim(), |(f, k)| 0.3 * ((f * 7 + k * 13) as f64).sin());
+    let off_axis = |values: &ndarray::Array2<f64>, min_angle: f64| -> f64 {
+        let mut worst = 0.0f64;
+        for &(c, a) in &d.hinges.joints {
+            for r in values.rows() {
+                let v = [r[c], r[c + 1], r[c + 2]];
+                let along = v[0] * a[0] + v[1] * a[1] + v[2] * a[2];
+                if along.abs() < min_angle {
+                    continue;
+                }
+                let off = (0..3).map(|j| (v[j] - along * a[j]).powi(2)).sum::<f64>().sqrt();
+                worst = worst.max(off / along.abs());
+            }
+        }
+        worst
+    };
+    let raw = d.to_take("w", 30.0, x.view()).unwrap();
+    assert!(off_axis(&raw.values, 0.0) < 1e-12, "off-axis {}", off_axis(&raw.values, 0.0));
+    // The mirror images of the training takes bend their hinges about the same axes (the CMU skeleton's halves
+    // mirror each other), so their angles lose nothing either.
+    let n = d.train.len() / 2;
+    let worst = d.train[n..].iter().map(|t| off_axis(&t.values, 0.05)).fold(0.0f64, f64::max);
+    assert!(worst < 1e-4, "the mirrored takes' hinges leave their axes by {worst}");
+    // Configurations written before the choice read without it, and it is written only when on.
+    let text = serde_json::to_string(&plain.config).unwrap();
+    assert!(!text.contains("hinge_angles"));
+    assert!(serde_json::to_string(&d.config).unwrap().contains("\"hinge_angles\":true"));
+}
+
 /// `mirror` adds every training take's mirror image (and so twice the training windows) and nothing else: the
 /// held-out takes, the root's frame, the hinge axes and the normalisation (so the model space) are those of the
 /// recorded takes; the mirrored take's windows decode to its mirrored rows. A layout it cannot mirror is refused

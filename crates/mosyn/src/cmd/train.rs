@@ -86,6 +86,10 @@ pub struct Args {
     /// (docs/data.md, "The ground frame").
     #[arg(long)]
     pub compand_steps: bool,
+    /// Model every hinge joint (the CMU knees, elbows, wrists, fingers and toes) by its one angle about its
+    /// axis: it cannot be drawn turning about another. Another model space (docs/data.md, "Hinge joints").
+    #[arg(long)]
+    pub hinge_angles: bool,
     /// Windows per step.
     #[arg(long)]
     pub batch: Option<usize>,
@@ -210,6 +214,9 @@ fn apply_flags(c: &mut RunConfig, a: &Args) -> Result<()> {
     }
     if a.compand_steps {
         d.compand_steps = true;
+    }
+    if a.hinge_angles {
+        d.hinge_angles = true;
     }
     if let Some(v) = a.bands {
         c.bands.bands = v;
