@@ -36,11 +36,22 @@ pub struct BodyJoints {
     pub up: Vertical,
     /// Each joint's parent (bends are measured between a joint's bone and its parent's).
     pub parents: Vec<Option<usize>>,
+    /// The arms' joints (upper arms to fingers), for the arms' own jitter.
+    pub arms: Vec<usize>,
+    /// The legs' joints (thighs to toes), for the legs' own jitter.
+    pub legs: Vec<usize>,
 }
 
+/// Parts of joint names (any case) that make a joint an arm's: CMU `lhumerus` .. `lthumb`, BVH `UpperArm_L`,
+/// `Hand_L`, `LeftForeArm` and the like.
+const ARM_WORDS: [&str; 8] = ["humerus", "radius", "wrist", "hand", "finger", "thumb", "arm", "elbow"];
+/// Parts of joint names that make a joint a leg's.
+const LEG_WORDS: [&str; 8] = ["femur", "tibia", "foot", "toe", "leg", "thigh", "knee", "ankle"];
+
 impl BodyJoints {
-    /// The joints of a skeleton from its joint names: `head` (else a name containing it), and every joint whose
-    /// name contains `foot` or `toe` (any case). `None` without a head or feet.
+    /// The joints of a skeleton from its joint names: `head` (else a name containing it), every joint whose
+    /// name contains `foot` or `toe` (any case), and the arms' and legs' joints by the words of their names.
+    /// `None` without a head or feet.
     pub fn from_names(
         names: &[String],
         parents: Vec<Option<usize>>,
@@ -51,7 +62,11 @@ impl BodyJoints {
         let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
         let feet: Vec<usize> =
             (0..lower.len()).filter(|&j| lower[j].contains("foot") || lower[j].contains("toe")).collect();
-        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up, parents })
+        let with = |words: &[&str]| -> Vec<usize> {
+            (0..lower.len()).filter(|&j| words.iter().any(|w| lower[j].contains(w))).collect()
+        };
+        let (arms, legs) = (with(&ARM_WORDS), with(&LEG_WORDS));
+        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up, parents, arms, legs })
     }
 
     /// The angle (degrees) at frame `f` between joint `j`'s bone (from its parent) and its parent's bone, or
@@ -172,6 +187,13 @@ pub struct BodyStats {
     /// Files written before the field read 0.
     #[serde(default)]
     pub jitter: f64,
+    /// [`BodyStats::jitter`] of the arms' joints alone ([`BodyJoints::arms`]): trembling arms on a smooth body
+    /// show here. `None` for a skeleton without arms and in files written before the field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_jitter: Option<f64>,
+    /// The same of the legs' joints ([`BodyJoints::legs`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leg_jitter: Option<f64>,
 }
 
 impl BodyStats {
@@ -183,8 +205,13 @@ impl BodyStats {
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
         let mut odd = 0usize;
         let (mut vel_e, mut acc_e) = (0.0, 0.0);
+        // Per joint, the velocity and acceleration energies.
+        let mut per_joint: Vec<(f64, f64)> = Vec::new();
         for p in seqs {
             let (t, nj, _) = p.dim();
+            if per_joint.len() < nj {
+                per_joint.resize(nj, (0.0, 0.0));
+            }
             for f in 0..t {
                 let d = [0, 1, 2].map(|c| p[[f, joints.head, c]] - p[[f, joints.root, c]]);
                 let l = joints.up.lean_degrees(d);
@@ -216,13 +243,17 @@ impl BodyStats {
                     let r = |g: usize, c: usize| p[[g, j, c]] - p[[g, joints.root, c]];
                     let v = [0, 1, 2].map(|c| r(f, c) - r(f - 1, c));
                     speed += norm3(&v);
-                    vel_e += v.iter().map(|x| x * x).sum::<f64>();
+                    let ve = v.iter().map(|x| x * x).sum::<f64>();
+                    vel_e += ve;
+                    per_joint[j].0 += ve;
                     if f >= 2 {
-                        acc_e += [0, 1, 2]
+                        let ae = [0, 1, 2]
                             .map(|c| r(f, c) - 2.0 * r(f - 1, c) + r(f - 2, c))
                             .iter()
                             .map(|x| x * x)
                             .sum::<f64>();
+                        acc_e += ae;
+                        per_joint[j].1 += ae;
                     }
                 }
                 still += usize::from(speed / nj as f64 * fps / h < STILL);
@@ -230,6 +261,13 @@ impl BodyStats {
             }
         }
         let n = frames.max(1) as f64;
+        let jitter_of = |js: &[usize]| {
+            let (v, a) = js
+                .iter()
+                .filter_map(|&j| per_joint.get(j))
+                .fold((0.0, 0.0), |(v, a), &(jv, ja)| (v + jv, a + ja));
+            (!js.is_empty()).then_some(if v > 0.0 { a / v } else { 0.0 })
+        };
         BodyStats {
             frames,
             lean_mean: lean / n,
@@ -240,6 +278,8 @@ impl BodyStats {
             still_share: still as f64 / moved.max(1) as f64,
             odd_bend_share: odd as f64 / n,
             jitter: if vel_e > 0.0 { acc_e / vel_e } else { 0.0 },
+            arm_jitter: jitter_of(&joints.arms),
+            leg_jitter: jitter_of(&joints.legs),
         }
     }
 }
@@ -271,6 +311,8 @@ mod tests {
             feet: vec![2],
             up: Vertical::Y_UP,
             parents: vec![None, Some(0), Some(0)],
+            arms: vec![1],
+            legs: vec![2],
         }
     }
 
@@ -311,9 +353,9 @@ mod tests {
             for f in 0..4000 {
                 p[[f, 1, 0]] = step(f);
             }
-            BodyStats::of(&joints(), &scale, &[p.view()], 30.0).jitter
+            BodyStats::of(&joints(), &scale, &[p.view()], 30.0)
         };
-        let smooth = moving(&|f| (0.05 * f as f64).sin());
+        let smooth = moving(&|f| (0.05 * f as f64).sin()).jitter;
         assert!(smooth < 0.01, "{smooth}");
         // A deterministic white sequence: a hash of the frame, uniform in [-0.5, 0.5).
         let white = |f: usize| {
@@ -328,8 +370,10 @@ mod tests {
                 walk
             })
             .collect();
-        let trembling = moving(&|f| steps[f]);
-        assert!((trembling - 2.0).abs() < 0.15, "{trembling}");
+        let s = moving(&|f| steps[f]);
+        assert!((s.jitter - 2.0).abs() < 0.15, "{}", s.jitter);
+        // The trembling joint is the test body's arm; its leg (the foot) stands still.
+        assert!((s.arm_jitter.unwrap() - s.jitter).abs() < 1e-12 && s.leg_jitter == Some(0.0), "{s:?}");
     }
 
     #[test]
@@ -356,6 +400,18 @@ mod tests {
             ["root", "lfoot", "ltoes", "thorax", "head", "head_end"].iter().map(|s| s.to_string()).collect();
         let j = BodyJoints::from_names(&names, vec![None; 6], 0, Vertical::Y_UP).unwrap();
         assert_eq!((j.head, j.feet.clone()), (4, vec![1, 2]));
+        assert_eq!((j.arms.clone(), j.legs.clone()), (vec![], vec![1, 2]));
+        // The CMU skeleton's and a Bandai Namco BVH file's limbs.
+        let cmu = "root lhipjoint lfemur ltibia lfoot ltoes lowerback thorax lclavicle lhumerus lradius lwrist lhand \
+                   lfingers lthumb head";
+        let names: Vec<String> = cmu.split_whitespace().map(String::from).collect();
+        let j = BodyJoints::from_names(&names, vec![None; names.len()], 0, Vertical::Y_UP).unwrap();
+        assert_eq!((j.arms.clone(), j.legs.clone()), ((9..15).collect(), (2..6).collect()));
+        let bandai =
+            "Hips Spine Head Shoulder_L UpperArm_L LowerArm_L Hand_L UpperLeg_L LowerLeg_L Foot_L Toes_L";
+        let names: Vec<String> = bandai.split_whitespace().map(String::from).collect();
+        let j = BodyJoints::from_names(&names, vec![None; names.len()], 0, Vertical::Y_UP).unwrap();
+        assert_eq!((j.arms, j.legs), ((4..7).collect(), (7..11).collect()));
         assert!(BodyJoints::from_names(&names[..3], vec![None; 3], 0, Vertical::Y_UP).is_none());
     }
 
@@ -381,6 +437,8 @@ mod tests {
             feet: vec![1],
             up: Vertical::Y_UP,
             parents: vec![None, Some(0), Some(1), Some(2)],
+            arms: vec![2, 3],
+            legs: Vec::new(),
         };
         let truth = arm(&[0.0, 30.0, 60.0]);
         let scale = BodyScale::of(&j, &[truth.view()], &[truth.view()]);

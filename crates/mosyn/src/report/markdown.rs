@@ -278,8 +278,26 @@ fn verdict(g: &Movement) -> Option<(bool, String)> {
         )),
         _ => None,
     };
-    // Trembling: the joints' acceleration energy over their velocity energy at most twice the data's.
-    let jitter = b.jitter.means().map(|(j, jr)| (j <= 2.0 * jr, format!("jitter {j:.2} against {jr:.2}, ")));
+    // Trembling: the joints' acceleration energy over their velocity energy at most twice the data's, the
+    // whole body's and the arms' and legs' each (where the files have them).
+    let limb = |c: &super::results::Compared, name: &str| {
+        c.means()
+            .filter(|(_, r)| *r > 0.0)
+            .map(|(j, r)| (j <= 2.0 * r, format!("{name} {j:.2} against {r:.2}")))
+    };
+    let limbs: Vec<(bool, String)> =
+        [limb(&b.arm_jitter, "arms"), limb(&b.leg_jitter, "legs")].into_iter().flatten().collect();
+    let jitter = b.jitter.means().map(|(j, jr)| {
+        let parts = limbs.iter().map(|l| l.1.clone()).collect::<Vec<_>>().join(", ");
+        (
+            j <= 2.0 * jr && limbs.iter().all(|l| l.0),
+            if parts.is_empty() {
+                format!("jitter {j:.2} against {jr:.2}, ")
+            } else {
+                format!("jitter {j:.2} against {jr:.2} ({parts}), ")
+            },
+        )
+    });
     let body_ok = [&lean, &bends, &feet, &jitter].iter().all(|c| c.as_ref().is_none_or(|c| c.0));
     let ok = body_ok && within(sp.mean) && within(va.mean) && e.iter().all(|x| within(*x));
     Some((
@@ -320,15 +338,16 @@ fn body_table(out: &mut String, res: &Results) {
          lowest point), the planted feet's horizontal speed (body heights per second), the share of still \
          frames and of frames with a limb bent 10 degrees or more past any bend of that joint in the training \
          takes (the angle between a joint's bone and its parent's), and the jitter (the root-relative joints' \
-         acceleration energy over their velocity energy: 2 for steps that are white noise). Each cell is the samples' value / the test windows' / the training windows' (the \
+         acceleration energy over their velocity energy: 2 for steps that are white noise), of the whole body and of \
+         the arms' and the legs' joints alone. Each cell is the samples' value / the test windows' / the training windows' (the \
          takes the runs learned from, measured alike: what a model that moved like its data would read); the \
          VRNN and STORN by their draws (the frames they fed back), the latent ODE by its means.\n"
     );
     let _ = writeln!(
         out,
-        "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends | jitter |"
+        "| model | frames | lean (deg) | past 45 deg | below the floor | foot slide | still | odd bends | jitter | arms' jitter | legs' jitter |"
     );
-    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let lengths = sample_lengths(s);
     for r in rows {
         for (length, frames) in &lengths[..3] {
@@ -349,7 +368,7 @@ fn body_table(out: &mut String, res: &Results) {
             };
             let _ = writeln!(
                 out,
-                "| {} | {frames} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {frames} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.name(),
                 pair(&b.lean_mean, false),
                 pair(&b.fallen_share, true),
@@ -357,7 +376,9 @@ fn body_table(out: &mut String, res: &Results) {
                 pair(&b.foot_slide, false),
                 pair(&b.still_share, true),
                 pair(&b.odd_bend_share, true),
-                pair(&b.jitter, false)
+                pair(&b.jitter, false),
+                pair(&b.arm_jitter, false),
+                pair(&b.leg_jitter, false)
             );
         }
     }

@@ -81,6 +81,10 @@ pub struct BodyCompared {
     pub odd_bend_share: Compared,
     /// Acceleration energy over velocity energy.
     pub jitter: Compared,
+    /// The same of the arms' joints alone.
+    pub arm_jitter: Compared,
+    /// The same of the legs' joints alone.
+    pub leg_jitter: Compared,
 }
 
 /// How one kind of generated frames moves against the test windows, over seeds.
@@ -168,6 +172,12 @@ impl Movement {
             reference: Stat::of(bodies.iter().map(|b| f(&b.reference)).collect()),
             training: Stat::of(bodies.iter().filter_map(|b| b.training.as_ref().map(f)).collect()),
         };
+        // A figure files written before it lack.
+        let limb = |f: fn(&BodyStats) -> Option<f64>| Compared {
+            sample: Stat::of(bodies.iter().filter_map(|b| b.of(kind).and_then(f)).collect()),
+            reference: Stat::of(bodies.iter().filter_map(|b| f(&b.reference)).collect()),
+            training: Stat::of(bodies.iter().filter_map(|b| b.training.as_ref().and_then(f)).collect()),
+        };
         Movement {
             body: BodyCompared {
                 lean_mean: body(|b| b.lean_mean),
@@ -177,6 +187,8 @@ impl Movement {
                 still_share: body(|b| b.still_share),
                 odd_bend_share: body(|b| b.odd_bend_share),
                 jitter: body(|b| b.jitter),
+                arm_jitter: limb(|b| b.arm_jitter),
+                leg_jitter: limb(|b| b.leg_jitter),
             },
             speed_ratio: model_space.speed,
             variance_ratio: model_space.variance,
@@ -534,15 +546,17 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .iter()
             .filter_map(|r| {
                 let d = &r.config.as_ref()?.dataset;
-                Some(match d.root {
-                    mosyn_data::RootFrame::World => format!("{}, root frame world", d.representation),
-                    root => format!(
-                        "{}, root frame {root}, floor {}{}",
-                        d.representation,
-                        d.floor,
-                        if d.compand_steps { ", steps companded" } else { "" }
-                    ),
-                })
+                Some(
+                    match d.root {
+                        mosyn_data::RootFrame::World => format!("{}, root frame world", d.representation),
+                        root => format!(
+                            "{}, root frame {root}, floor {}{}",
+                            d.representation,
+                            d.floor,
+                            if d.compand_steps { ", steps companded" } else { "" }
+                        ),
+                    } + if d.hinge_angles { ", hinge angles" } else { "" },
+                )
             })
             .collect(),
         mirrored: runs
