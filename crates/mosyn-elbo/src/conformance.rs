@@ -74,8 +74,14 @@ pub fn check_fused_against_graph<M: BandElbo>(
     let views: Vec<_> = windows.iter().map(|w| w.view()).collect();
     let spec = BandSpec::with_bands(k);
     let batch = BandBatch::from_windows(&views, &spec, 30.0, DType::F64, &Device::Cpu)?;
-    let ctx =
-        |train| ElboCtx { rng: SeededRng::new(11), kl_weight: 0.7, samples: 2, train, carry_limit: None };
+    let ctx = |train| ElboCtx {
+        rng: SeededRng::new(11),
+        kl_weight: 0.7,
+        samples: 2,
+        train,
+        carry_limit: None,
+        texture_means: false,
+    };
     let forms = [(true, true, true), (true, true, false), (true, false, false), (false, false, false)];
     for (residual, carry, velocity) in forms {
         let mut elbos = Vec::new();

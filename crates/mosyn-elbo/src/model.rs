@@ -26,12 +26,24 @@ pub struct ElboCtx {
     /// integrates every small bias of the predicted change, so long samples drift out of the data's range;
     /// below 1 the base band's deviation from the training mean decays (0.985: it halves in 46 frames).
     pub carry_limit: Option<f64>,
+    /// Generation only: a banded recurrent model feeds back (and gives as its draws) each texture band's mean
+    /// instead of a draw from its Gaussian; the base band is drawn. Drawn independently frame by frame, a
+    /// texture's white noise spreads over every frequency while the band holds only its own, and summed the
+    /// bands no longer cancel as the data's do: the joints tremble (docs/training.md, "Texture means").
+    pub texture_means: bool,
 }
 
 impl ElboCtx {
     /// Evaluation with one sample and the full KL.
     pub fn eval(seed: u64) -> Self {
-        ElboCtx { rng: SeededRng::new(seed), kl_weight: 1.0, samples: 1, train: false, carry_limit: None }
+        ElboCtx {
+            rng: SeededRng::new(seed),
+            kl_weight: 1.0,
+            samples: 1,
+            train: false,
+            carry_limit: None,
+            texture_means: false,
+        }
     }
 }
 

@@ -506,6 +506,8 @@ pub struct Ancestral {
     history: Vec<Tensor>,
     /// Whether the next push's previous frame is a frame of the sequence (not the zeros generation starts from).
     started: bool,
+    /// Feed back the texture bands' means, not draws ([`crate::ElboCtx::texture_means`]).
+    texture_means: bool,
 }
 
 impl Ancestral {
@@ -515,12 +517,27 @@ impl Ancestral {
         let (raws, offsets, draws) =
             (Vec::with_capacity(frames), Vec::with_capacity(frames), Vec::with_capacity(frames));
         let carry = carry.map(|c| c.limited(limit)).transpose()?;
-        Ok(Ancestral { raws, offsets, draws, floor, carry, history: Vec::new(), started: false })
+        Ok(Ancestral {
+            raws,
+            offsets,
+            draws,
+            floor,
+            carry,
+            history: Vec::new(),
+            started: false,
+            texture_means: false,
+        })
     }
 
     /// The most frames before the previous one that the carry reads.
     fn lags(&self) -> usize {
         self.carry.as_ref().map_or(0, Carry::history)
+    }
+
+    /// This record feeding back the texture bands' means instead of draws when `means` is set
+    /// ([`crate::ElboCtx::texture_means`]); the base band (band 0) is drawn either way.
+    pub fn texture_means(self, means: bool) -> Self {
+        Ancestral { texture_means: means, ..self }
     }
 
     /// This record continuing observed frames: the first push's previous frame is the last observed one, and
@@ -551,6 +568,11 @@ impl Ancestral {
             None => raw,
         };
         let mut x = draw(&raw, self.floor, rng)?;
+        let k = x.dim(0)?;
+        if self.texture_means && k > 1 {
+            let (mean, _) = gaussian_head(&raw, self.floor)?;
+            x = Tensor::cat(&[&x.narrow(0, 0, 1)?, &mean.narrow(0, 1, k - 1)?], 0)?;
+        }
         if let Some(c) = &self.carry {
             let before: Vec<Tensor> = self.history.iter().rev().cloned().collect();
             let o = c.offset(x_prev, &before)?.detach();

@@ -169,6 +169,7 @@ impl Storn {
 
     /// Ancestral sampling of `frames` frames from state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`), the
     /// last of the `observed` frames (`(K, T, N, D)`) when it continues them.
+    /// The texture bands feed back their means when `texture_means` ([`mosyn_elbo::ElboCtx::texture_means`]).
     fn run_prior(
         &self,
         mut h: Tensor,
@@ -177,9 +178,11 @@ impl Storn {
         observed: Option<&Tensor>,
         rng: &mut SeededRng,
         limit: Option<f64>,
+        texture_means: bool,
     ) -> Result<BandGaussians> {
-        let mut record =
-            Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?.observed(observed)?;
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
+            .texture_means(texture_means)
+            .observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let z = rng.normal_tensor((k, n, self.cfg.latent), h.dtype(), h.device())?;
@@ -246,7 +249,7 @@ impl BandElbo for Storn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
     }
 
     /// An autoregressive carry is fitted to the training windows.
@@ -292,7 +295,7 @@ impl BandElbo for Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
     }
 }
 

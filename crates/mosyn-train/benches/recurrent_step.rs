@@ -64,8 +64,14 @@ fn step<M: BandElbo>(cfg: &M::Config, case: &str, bencher: divan::Bencher<'_, '_
         })
         .sum();
     FLOPS.lock().unwrap().insert(format!("{} {case}", M::NAME), 3.0 * forward);
-    let mut ctx =
-        ElboCtx { rng: SeededRng::new(3), kl_weight: 1.0, samples: 1, train: true, carry_limit: None };
+    let mut ctx = ElboCtx {
+        rng: SeededRng::new(3),
+        kl_weight: 1.0,
+        samples: 1,
+        train: true,
+        carry_limit: None,
+        texture_means: false,
+    };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
     eprintln!(
         "{} {case}: {} parameters, loss {:.4}, {:.2} GFLOP a step",

@@ -59,6 +59,7 @@ pub fn evaluate<M: BandElbo>(
             samples: 1,
             train: false,
             carry_limit: None,
+            texture_means: false,
         };
         let e = model.elbo(&b, &mut ctx)?.values()?;
         if let Some(m) = model.posterior_means(&b)? {

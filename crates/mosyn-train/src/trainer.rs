@@ -237,6 +237,7 @@ impl<M: BandElbo> Trainer<M> {
             samples: cfg.samples,
             train: true,
             carry_limit: None,
+            texture_means: false,
         };
         let terms = self.model.elbo(&batch, &mut ctx)?;
         let loss = terms.loss(klw)?;

@@ -294,6 +294,7 @@ impl Vrnn {
 
     /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`):
     /// band-major Gaussians.
+    /// The texture bands feed back their means when `texture_means` ([`mosyn_elbo::ElboCtx::texture_means`]).
     fn run_prior(
         &self,
         mut h: Tensor,
@@ -302,9 +303,11 @@ impl Vrnn {
         observed: Option<&Tensor>,
         rng: &mut SeededRng,
         limit: Option<f64>,
+        texture_means: bool,
     ) -> Result<BandGaussians> {
-        let mut record =
-            Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?.observed(observed)?;
+        let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
+            .texture_means(texture_means)
+            .observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
             let (pm, pv) = gaussian_head(&self.prior.forward(&h)?, self.cfg.var_floor)?;
@@ -377,7 +380,7 @@ impl BandElbo for Vrnn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
     }
 
     /// An autoregressive carry is fitted to the training windows.
@@ -425,7 +428,7 @@ impl BandElbo for Vrnn {
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let h = self.filter(&xs, &eps, &h0, None)?.h_last.expect("the stepped filter keeps it").detach();
         let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit)
+        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
     }
 }
 

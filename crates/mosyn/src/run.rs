@@ -147,6 +147,10 @@ pub struct DrawArgs {
     /// (a number in (0, 1], or `off` for the carry as learned; docs/training.md, "Long samples").
     #[arg(long, default_value_t = CarryLimit::DEFAULT)]
     pub carry_limit: CarryLimit,
+    /// Draw the banded VRNN's and STORN's texture bands from their Gaussians too (by default they feed back
+    /// their means and only the base band is drawn: docs/training.md, "Texture means").
+    #[arg(long)]
+    pub texture_noise: bool,
 }
 
 /// `--carry-limit`: the largest carry coefficient of a recurrent model's base band while it feeds back its own

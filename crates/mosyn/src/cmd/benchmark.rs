@@ -60,6 +60,9 @@ pub struct Args {
     /// number in (0, 1], or `off`; as in `mosyn sample`).
     #[arg(long, default_value_t = crate::run::CarryLimit::DEFAULT)]
     pub carry_limit: crate::run::CarryLimit,
+    /// Draw the banded VRNN's and STORN's texture bands too (as in `mosyn sample`).
+    #[arg(long)]
+    pub texture_noise: bool,
     /// Where to write the JSON results.
     #[arg(long)]
     pub out: PathBuf,
@@ -210,7 +213,8 @@ fn model_errors<M: Registered>(
         prepared.iter().map(|x| subsample_context(x.slice(s![..p.context, ..]), q)).collect();
     let views: Vec<_> = contexts.iter().map(|x| x.view()).collect();
     let batch = BandBatch::from_windows(&views, &c.bands, fps / q as f64, c.dtype(), &Device::Cpu)?;
-    let mut ctx = ElboCtx { carry_limit: a.carry_limit.0, ..ElboCtx::eval(a.seed) };
+    let mut ctx =
+        ElboCtx { carry_limit: a.carry_limit.0, texture_means: !a.texture_noise, ..ElboCtx::eval(a.seed) };
     let n = a.samples.max(1);
     let g = model.predict(&batch, coarse_horizon(p.horizon, q), n, &mut ctx)?;
     let (mean, _) = g.combined()?; // (windows n, coarse horizon, D)
@@ -402,6 +406,8 @@ pub fn run(a: &Args) -> Result<()> {
         multimodal: multi,
         mm_threshold: a.mm_threshold,
         carry_limit: a.carry_limit.0,
+        texture_means: !a.texture_noise
+            && run_config.as_ref().is_some_and(|c| c.bands.bands > 1 && c.model().feeds_back_draws()),
         npss_mpjpe: extras
             .iter()
             .map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.record())).collect()))

@@ -65,7 +65,11 @@ fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     );
     let ctx_frames = x.slice(s![start..start + a.context, ..]);
     let batch = BandBatch::from_windows(&[ctx_frames], &c.bands, fps, c.dtype(), &Device::Cpu)?;
-    let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
+    let mut ctx = ElboCtx {
+        carry_limit: a.draw.carry_limit.0,
+        texture_means: !a.draw.texture_noise,
+        ..ElboCtx::eval(a.draw.seed)
+    };
     let g = model.predict(&batch, a.horizon, a.samples, &mut ctx)?;
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;

@@ -139,7 +139,11 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.draw.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
-    let mut ctx = ElboCtx { carry_limit: a.draw.carry_limit.0, ..ElboCtx::eval(a.draw.seed) };
+    let mut ctx = ElboCtx {
+        carry_limit: a.draw.carry_limit.0,
+        texture_means: !a.draw.texture_noise,
+        ..ElboCtx::eval(a.draw.seed)
+    };
     let g = generate(&model, a, c, &data, fps, &mut ctx)?;
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
@@ -167,6 +171,8 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     // training windows without test takes.
     let split = if data.test.is_empty() { Split::Train } else { Split::Test };
     let mut stats = measure(&data, c, (&means, &draws), split, a.draw.noise, fps)?;
+    // Recorded where it made a difference: a banded model that feeds back its draws.
+    let texture_means = ctx.texture_means && c.bands.bands > 1 && c.model().feeds_back_draws();
     if let Some(tail) = a.tail.filter(|&t| t >= 2 && t < a.frames) {
         let last = |xs: &[Array2<f64>]| -> Vec<Array2<f64>> {
             xs.iter().map(|x| x.slice(ndarray::s![a.frames - tail.., ..]).to_owned()).collect()
@@ -174,9 +180,11 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         let mut t = measure(&data, c, (&last(&means), &last(&draws)), split, a.draw.noise, fps)?;
         t.frames = Some(tail);
         t.carry_limit = a.draw.carry_limit.0;
+        t.texture_means = texture_means;
         stats.tail = Some(Box::new(t));
     }
     stats.carry_limit = a.draw.carry_limit.0;
+    stats.texture_means = texture_means;
     stats.latents = (a.latents == Latents::Aggregate).then(|| "aggregate".to_string());
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let gen_stats = &stats.samples;
@@ -382,6 +390,7 @@ fn measure(
         tail: None,
         frames: None,
         carry_limit: None,
+        texture_means: false,
         reference_from: Some(data.rest_frames),
         latents: None,
     })

@@ -133,6 +133,10 @@ pub struct BenchmarkRecord {
     /// The recurrent models' carry limit while predicting (`None`: as learned).
     #[serde(default)]
     pub carry_limit: Option<f64>,
+    /// Whether a banded recurrent model predicted with its texture bands at their means (false in files written
+    /// before the choice, whose textures were drawn; written only when set).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub texture_means: bool,
     /// `action -> method key ->` NPSS and MPJPE.
     pub npss_mpjpe: BTreeMap<String, BTreeMap<String, NpssMpjpe>>,
 }

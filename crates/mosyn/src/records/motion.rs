@@ -42,6 +42,11 @@ pub struct MotionRecord {
     /// The carry limit the samples were drawn with (`None`: as learned).
     #[serde(default)]
     pub carry_limit: Option<f64>,
+    /// Whether a banded recurrent model generated with its texture bands at their means
+    /// ([`mosyn_elbo::ElboCtx::texture_means`]; false in files written before the choice, whose textures were
+    /// drawn; written only when set).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub texture_means: bool,
     /// The frame of every test take the reference windows start at: after the rest pose all takes share
     /// (`Dataset::rest_frames`; 1 for the CMU subset). `None` in files from before the choice, whose windows
     /// start at frame 0 (the CMU files' calibration pose in about half of the 128-frame windows).

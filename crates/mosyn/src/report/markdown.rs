@@ -641,6 +641,14 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
              it brakes a motion as the data do."
         )
     });
+    if res.texture_means {
+        let _ = writeln!(
+            out,
+            "The banded VRNN's and STORN's texture bands feed back their means while they generate and predict, \
+             and only the base band is drawn (`--texture-noise` draws them too; docs/training.md, \"Texture \
+             means\").\n"
+        );
+    }
     match res.carry_limit {
         Some(l) => {
             let _ = writeln!(

@@ -486,6 +486,8 @@ pub struct Results {
     pub mm_threshold: Option<f64>,
     /// The recurrent models' carry limit while generating, as the first recurrent run's samples recorded it.
     pub carry_limit: Option<f64>,
+    /// Whether the banded recurrent runs generated with their texture bands at their means.
+    pub texture_means: bool,
     /// The frame of the test takes every run's sample records measured from (`None` for records written
     /// before it was recorded, measured from frame 0), each value once.
     pub reference_from: Vec<Option<usize>>,
@@ -607,6 +609,7 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .iter()
             .filter(|r| r.model.feeds_back_draws())
             .find_map(|r| r.motion.as_ref()?.carry_limit),
+        texture_means: runs.iter().any(|r| r.motion.as_ref().is_some_and(|m| m.texture_means)),
         reference_from: runs
             .iter()
             .filter_map(|r| Some(r.motion.as_ref()?.reference_from))
