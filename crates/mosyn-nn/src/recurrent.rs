@@ -837,6 +837,29 @@ mod tests {
         Ok(())
     }
 
+    /// With texture means, the texture bands feed back exactly their heads' means and the base band is drawn
+    /// as before; without, every band is drawn.
+    #[test]
+    fn texture_means_feed_back_the_textures_means_and_draw_the_base_band() -> Result<()> {
+        let dev = Device::Cpu;
+        // Three bands, two dimensions: means 1..6, variances softplus(0) = ln 2.
+        let raw =
+            Tensor::new(&[[[1.0f64, 2.0, 0.0, 0.0]], [[3.0, 4.0, 0.0, 0.0]], [[5.0, 6.0, 0.0, 0.0]]], &dev)?;
+        let (mean, _) = gaussian_head(&raw, 1e-4)?;
+        let prev = Tensor::zeros((3, 1, 2), DType::F64, &dev)?;
+        let pushed = |means: bool| -> Result<Vec<f64>> {
+            let mut record = Ancestral::new(1, 1e-4, None, None)?.texture_means(means);
+            record.push(raw.clone(), &prev, &mut SeededRng::new(5))?.flatten_all()?.to_vec1::<f64>()
+        };
+        let (with, without) = (pushed(true)?, pushed(false)?);
+        let m = mean.flatten_all()?.to_vec1::<f64>()?;
+        assert_eq!(&with[2..], &m[2..], "the textures are their means");
+        assert_eq!(&with[..2], &without[..2], "the base band is drawn as without");
+        assert!(with[..2].iter().zip(&m[..2]).all(|(d, m)| (d - m).abs() > 1e-6), "{with:?}");
+        assert!(without[2..].iter().zip(&m[2..]).all(|(d, m)| (d - m).abs() > 1e-6), "{without:?}");
+        Ok(())
+    }
+
     /// With a level, a constant head mean `m` is where the draws settle (`s tanh(m)`, or `s tanh(m / s)` in the
     /// earlier form: the filter's gain at zero frequency is 1), however large `m`, never past the bound `s`; the
     /// autoregression's own dynamics are kept.

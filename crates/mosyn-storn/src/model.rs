@@ -169,17 +169,17 @@ impl Storn {
 
     /// Ancestral sampling of `frames` frames from state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`), the
     /// last of the `observed` frames (`(K, T, N, D)`) when it continues them.
-    /// The texture bands feed back their means when `texture_means` ([`mosyn_elbo::ElboCtx::texture_means`]).
+    /// `ctx` gives the draws' stream, the carry limit and whether the texture bands feed back their means
+    /// ([`ElboCtx::texture_means`]).
     fn run_prior(
         &self,
         mut h: Tensor,
         mut x_prev: Tensor,
         frames: usize,
         observed: Option<&Tensor>,
-        rng: &mut SeededRng,
-        limit: Option<f64>,
-        texture_means: bool,
+        ctx: &mut ElboCtx,
     ) -> Result<BandGaussians> {
+        let (limit, texture_means, rng) = (ctx.carry_limit, ctx.texture_means, &mut ctx.rng);
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
             .texture_means(texture_means)
             .observed(observed)?;
@@ -249,7 +249,7 @@ impl BandElbo for Storn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
+        self.run_prior(h, x, frames, None, ctx)
     }
 
     /// An autoregressive carry is fitted to the training windows.
@@ -295,7 +295,7 @@ impl BandElbo for Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let h = self.states(&q.z, &xs)?.narrow(1, c - 1, 1)?.squeeze(1)?.detach();
         let x = xs.narrow(1, c - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
+        self.run_prior(h, x, horizon, Some(&xs), ctx)
     }
 }
 

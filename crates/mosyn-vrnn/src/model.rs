@@ -13,9 +13,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use mosyn_bands::BandSpec;
 use mosyn_elbo::gaussian::{LN_2PI, kl_diag, log_density};
-use mosyn_elbo::{
-    BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore, SeededRng,
-};
+use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelConfig, ParamStore};
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
@@ -294,17 +292,17 @@ impl Vrnn {
 
     /// Ancestral sampling of `frames` frames from the state `h` (`(K, N, H)`) after frame `x_prev` (`(K, N, D)`):
     /// band-major Gaussians.
-    /// The texture bands feed back their means when `texture_means` ([`mosyn_elbo::ElboCtx::texture_means`]).
+    /// `ctx` gives the draws' stream, the carry limit and whether the texture bands feed back their means
+    /// ([`ElboCtx::texture_means`]).
     fn run_prior(
         &self,
         mut h: Tensor,
         mut x_prev: Tensor,
         frames: usize,
         observed: Option<&Tensor>,
-        rng: &mut SeededRng,
-        limit: Option<f64>,
-        texture_means: bool,
+        ctx: &mut ElboCtx,
     ) -> Result<BandGaussians> {
+        let (limit, texture_means, rng) = (ctx.carry_limit, ctx.texture_means, &mut ctx.rng);
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
             .texture_means(texture_means)
             .observed(observed)?;
@@ -380,7 +378,7 @@ impl BandElbo for Vrnn {
         let (dtype, device): (DType, Device) = (w.dtype(), w.device().clone());
         let h = Tensor::zeros((self.k, n, self.cfg.hidden), dtype, &device)?;
         let x = Tensor::zeros((self.k, n, self.dims), dtype, &device)?;
-        self.run_prior(h, x, frames, None, &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
+        self.run_prior(h, x, frames, None, ctx)
     }
 
     /// An autoregressive carry is fitted to the training windows.
@@ -428,7 +426,7 @@ impl BandElbo for Vrnn {
         let h0 = Tensor::zeros((k, n, self.cfg.hidden), xs.dtype(), xs.device())?;
         let h = self.filter(&xs, &eps, &h0, None)?.h_last.expect("the stepped filter keeps it").detach();
         let x = xs.narrow(1, t - 1, 1)?.squeeze(1)?;
-        self.run_prior(h, x, horizon, Some(&xs), &mut ctx.rng, ctx.carry_limit, ctx.texture_means)
+        self.run_prior(h, x, horizon, Some(&xs), ctx)
     }
 }
 

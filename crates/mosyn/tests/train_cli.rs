@@ -381,6 +381,21 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     ok(&mosyn(&["benchmark", s(&run), "--samples", "2", "--out", s(&scored)]));
     let b = json(&scored);
     assert_eq!(b["carry_limit"], 0.985, "the default carry limit is recorded");
+    assert_eq!(b["texture_means"], true, "a banded STORN predicts with its textures' means by default");
+    // Its textures drawn too (`--texture-noise`): recorded by the field's absence, and other draws.
+    let drawn = dir("bench-run-texture-noise");
+    ok(&mosyn(&[
+        "sample",
+        s(&run),
+        "--n",
+        "2",
+        "--frames",
+        "48",
+        "--noise",
+        "--texture-noise",
+        "--out",
+        s(&drawn),
+    ]));
     // Samples with the base band's carry limited (the default) and as learned: recorded, and other draws.
     let (limited, learned) = (dir("bench-run-limited"), dir("bench-run-learned"));
     for (out, extra) in [(&limited, None), (&learned, Some("off"))] {
@@ -391,6 +406,9 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     let limit = |d: &Path| json(&d.join("motion_stats.json"))["carry_limit"].clone();
     assert_eq!((limit(&limited), limit(&learned)), (0.985.into(), serde_json::Value::Null));
     let csv = |d: &Path| std::fs::read_to_string(d.join("sample_000.csv")).unwrap();
+    let means = |d: &Path| json(&d.join("motion_stats.json"))["texture_means"].clone();
+    assert_eq!((means(&limited), means(&drawn)), (true.into(), serde_json::Value::Null));
+    assert_ne!(csv(&limited), csv(&drawn), "the texture means changed nothing");
     assert_ne!(csv(&limited), csv(&learned), "the carry limit changed nothing");
     let r = mosyn(&["sample", s(&run), "--carry-limit", "1.5", "--out", s(&dir("bench-run-bad"))]);
     let err = String::from_utf8_lossy(&r.stderr);
