@@ -11,7 +11,7 @@
 #![allow(clippy::print_stderr)]
 
 use candle_core::{DType, Device};
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
 
 /// The allocator of the `mosyn` binary, so that a step costs here what it costs in training.
@@ -55,14 +55,7 @@ fn step(method: OdeMethod, case: &str, bencher: divan::Bencher<'_, '_>) {
     let store = ParamStore::new(1);
     let model = LatentOde::new(&cfg, &b.spec, b.dims(), store.var_builder(DType::F32, &Device::Cpu)).unwrap();
     model.init_from_data(&b, &store).unwrap();
-    let mut ctx = ElboCtx {
-        rng: SeededRng::new(3),
-        kl_weight: 1.0,
-        samples: 1,
-        train: true,
-        carry_limit: None,
-        texture_means: false,
-    };
+    let mut ctx = ElboCtx { train: true, ..ElboCtx::eval(3) };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
     eprintln!(
         "latent ODE {method:?} {case}: {} parameters, loss {:.4}, nfe {}",

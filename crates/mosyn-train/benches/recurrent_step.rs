@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::sync::Mutex;
 
 use candle_core::{DType, Device};
-use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore, SeededRng};
+use mosyn_elbo::{BandBatch, BandElbo, ElboCtx, ParamStore};
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
 
@@ -64,14 +64,7 @@ fn step<M: BandElbo>(cfg: &M::Config, case: &str, bencher: divan::Bencher<'_, '_
         })
         .sum();
     FLOPS.lock().unwrap().insert(format!("{} {case}", M::NAME), 3.0 * forward);
-    let mut ctx = ElboCtx {
-        rng: SeededRng::new(3),
-        kl_weight: 1.0,
-        samples: 1,
-        train: true,
-        carry_limit: None,
-        texture_means: false,
-    };
+    let mut ctx = ElboCtx { train: true, ..ElboCtx::eval(3) };
     let loss = model.elbo(&b, &mut ctx).unwrap().loss(1.0).unwrap();
     eprintln!(
         "{} {case}: {} parameters, loss {:.4}, {:.2} GFLOP a step",
