@@ -204,8 +204,7 @@ impl BodyStats {
         let (mut frames, mut lean, mut fallen, mut below, mut foot_h) = (0usize, 0.0, 0usize, 0usize, 0.0);
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
         let mut odd = 0usize;
-        let (mut vel_e, mut acc_e) = (0.0, 0.0);
-        // Per joint, the velocity and acceleration energies.
+        // Per joint, the velocity and acceleration energies (the jitters are ratios of their sums).
         let mut per_joint: Vec<(f64, f64)> = Vec::new();
         for p in seqs {
             let (t, nj, _) = p.dim();
@@ -243,17 +242,13 @@ impl BodyStats {
                     let r = |g: usize, c: usize| p[[g, j, c]] - p[[g, joints.root, c]];
                     let v = [0, 1, 2].map(|c| r(f, c) - r(f - 1, c));
                     speed += norm3(&v);
-                    let ve = v.iter().map(|x| x * x).sum::<f64>();
-                    vel_e += ve;
-                    per_joint[j].0 += ve;
+                    per_joint[j].0 += v.iter().map(|x| x * x).sum::<f64>();
                     if f >= 2 {
-                        let ae = [0, 1, 2]
+                        per_joint[j].1 += [0, 1, 2]
                             .map(|c| r(f, c) - 2.0 * r(f - 1, c) + r(f - 2, c))
                             .iter()
                             .map(|x| x * x)
                             .sum::<f64>();
-                        acc_e += ae;
-                        per_joint[j].1 += ae;
                     }
                 }
                 still += usize::from(speed / nj as f64 * fps / h < STILL);
@@ -261,13 +256,12 @@ impl BodyStats {
             }
         }
         let n = frames.max(1) as f64;
-        let jitter_of = |js: &[usize]| {
-            let (v, a) = js
-                .iter()
-                .filter_map(|&j| per_joint.get(j))
-                .fold((0.0, 0.0), |(v, a), &(jv, ja)| (v + jv, a + ja));
-            (!js.is_empty()).then_some(if v > 0.0 { a / v } else { 0.0 })
+        let jitter_of = |js: &mut dyn Iterator<Item = usize>| {
+            let (v, a) =
+                js.filter_map(|j| per_joint.get(j)).fold((0.0, 0.0), |(v, a), &(jv, ja)| (v + jv, a + ja));
+            if v > 0.0 { a / v } else { 0.0 }
         };
+        let limb = |js: &[usize]| (!js.is_empty()).then(|| jitter_of(&mut js.iter().copied()));
         BodyStats {
             frames,
             lean_mean: lean / n,
@@ -277,9 +271,9 @@ impl BodyStats {
             foot_slide: if planted > 0 { slide / planted as f64 } else { 0.0 },
             still_share: still as f64 / moved.max(1) as f64,
             odd_bend_share: odd as f64 / n,
-            jitter: if vel_e > 0.0 { acc_e / vel_e } else { 0.0 },
-            arm_jitter: jitter_of(&joints.arms),
-            leg_jitter: jitter_of(&joints.legs),
+            jitter: jitter_of(&mut (0..per_joint.len())),
+            arm_jitter: limb(&joints.arms),
+            leg_jitter: limb(&joints.legs),
         }
     }
 }

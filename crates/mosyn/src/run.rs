@@ -153,6 +153,17 @@ pub struct DrawArgs {
     pub texture_noise: bool,
 }
 
+impl DrawArgs {
+    /// The generation context these choices make: the seed, the carry limit and the texture means.
+    pub fn ctx(&self) -> mosyn_elbo::ElboCtx {
+        mosyn_elbo::ElboCtx {
+            carry_limit: self.carry_limit.0,
+            texture_means: !self.texture_noise,
+            ..mosyn_elbo::ElboCtx::eval(self.seed)
+        }
+    }
+}
+
 /// `--carry-limit`: the largest carry coefficient of a recurrent model's base band while it feeds back its own
 /// draws ([`mosyn_elbo::ElboCtx::carry_limit`]), or none.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -233,6 +244,12 @@ fn env_limit(name: &str, default: usize) -> Result<usize> {
 }
 
 impl RunConfig {
+    /// Whether a context's texture means ([`mosyn_elbo::ElboCtx::texture_means`]) change what this run
+    /// generates: a banded model that feeds back its draws.
+    pub fn has_texture_means(&self, texture_means: bool) -> bool {
+        texture_means && self.bands.bands > 1 && self.model().feeds_back_draws()
+    }
+
     /// Reads `RUN_DIR/config.json`.
     pub fn load(run_dir: &Path) -> Result<RunConfig> {
         let path = run_dir.join("config.json");

@@ -406,8 +406,7 @@ pub fn run(a: &Args) -> Result<()> {
         multimodal: multi,
         mm_threshold: a.mm_threshold,
         carry_limit: a.carry_limit.0,
-        texture_means: !a.texture_noise
-            && run_config.as_ref().is_some_and(|c| c.bands.bands > 1 && c.model().feeds_back_draws()),
+        texture_means: run_config.as_ref().is_some_and(|c| c.has_texture_means(!a.texture_noise)),
         npss_mpjpe: extras
             .iter()
             .map(|(a, m)| (a.clone(), m.iter().map(|(k, x)| (k.clone(), x.record())).collect()))

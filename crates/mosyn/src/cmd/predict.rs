@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use candle_core::Device;
 use mosyn_data::Take;
-use mosyn_elbo::{BandBatch, ElboCtx};
+use mosyn_elbo::BandBatch;
 use ndarray::{Axis, concatenate, s};
 
 use crate::animate::{Actor, View, animate};
@@ -65,11 +65,7 @@ fn predict<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     );
     let ctx_frames = x.slice(s![start..start + a.context, ..]);
     let batch = BandBatch::from_windows(&[ctx_frames], &c.bands, fps, c.dtype(), &Device::Cpu)?;
-    let mut ctx = ElboCtx {
-        carry_limit: a.draw.carry_limit.0,
-        texture_means: !a.draw.texture_noise,
-        ..ElboCtx::eval(a.draw.seed)
-    };
+    let mut ctx = a.draw.ctx();
     let g = model.predict(&batch, a.horizon, a.samples, &mut ctx)?;
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;

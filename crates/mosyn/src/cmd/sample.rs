@@ -139,11 +139,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let data = c.dataset(a.draw.data.as_deref())?;
     let (model, _) = c.load_model::<M>(&a.run, data.space.dims(), a.draw.last)?;
     let fps = data.train.first().map_or(1.0, |t| t.fps);
-    let mut ctx = ElboCtx {
-        carry_limit: a.draw.carry_limit.0,
-        texture_means: !a.draw.texture_noise,
-        ..ElboCtx::eval(a.draw.seed)
-    };
+    let mut ctx = a.draw.ctx();
     let g = generate(&model, a, c, &data, fps, &mut ctx)?;
     std::fs::create_dir_all(&a.draw.out)
         .with_context(|| format!("{}: cannot create", a.draw.out.display()))?;
@@ -172,7 +168,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let split = if data.test.is_empty() { Split::Train } else { Split::Test };
     let mut stats = measure(&data, c, (&means, &draws), split, a.draw.noise, fps)?;
     // Recorded where it made a difference: a banded model that feeds back its draws.
-    let texture_means = ctx.texture_means && c.bands.bands > 1 && c.model().feeds_back_draws();
+    let texture_means = c.has_texture_means(ctx.texture_means);
     if let Some(tail) = a.tail.filter(|&t| t >= 2 && t < a.frames) {
         let last = |xs: &[Array2<f64>]| -> Vec<Array2<f64>> {
             xs.iter().map(|x| x.slice(ndarray::s![a.frames - tail.., ..]).to_owned()).collect()

@@ -167,28 +167,23 @@ impl Movement {
             .filter_map(|j| Some((j.training.as_ref()?, &j.reference)))
             .collect();
         let bodies: Vec<&BodyRecord> = motions.iter().filter_map(|m| m.body.as_ref()).collect();
-        let body = |f: fn(&BodyStats) -> f64| Compared {
-            sample: Stat::of(bodies.iter().filter_map(|b| b.of(kind).map(f)).collect()),
-            reference: Stat::of(bodies.iter().map(|b| f(&b.reference)).collect()),
-            training: Stat::of(bodies.iter().filter_map(|b| b.training.as_ref().map(f)).collect()),
-        };
-        // A figure files written before it lack.
-        let limb = |f: fn(&BodyStats) -> Option<f64>| Compared {
+        // A figure over the runs' bodies (`None` where a file written before it lacks it).
+        let body = |f: &dyn Fn(&BodyStats) -> Option<f64>| Compared {
             sample: Stat::of(bodies.iter().filter_map(|b| b.of(kind).and_then(f)).collect()),
             reference: Stat::of(bodies.iter().filter_map(|b| f(&b.reference)).collect()),
             training: Stat::of(bodies.iter().filter_map(|b| b.training.as_ref().and_then(f)).collect()),
         };
         Movement {
             body: BodyCompared {
-                lean_mean: body(|b| b.lean_mean),
-                fallen_share: body(|b| b.fallen_share),
-                below_floor_share: body(|b| b.below_floor_share),
-                foot_slide: body(|b| b.foot_slide),
-                still_share: body(|b| b.still_share),
-                odd_bend_share: body(|b| b.odd_bend_share),
-                jitter: body(|b| b.jitter),
-                arm_jitter: limb(|b| b.arm_jitter),
-                leg_jitter: limb(|b| b.leg_jitter),
+                lean_mean: body(&|b| Some(b.lean_mean)),
+                fallen_share: body(&|b| Some(b.fallen_share)),
+                below_floor_share: body(&|b| Some(b.below_floor_share)),
+                foot_slide: body(&|b| Some(b.foot_slide)),
+                still_share: body(&|b| Some(b.still_share)),
+                odd_bend_share: body(&|b| Some(b.odd_bend_share)),
+                jitter: body(&|b| Some(b.jitter)),
+                arm_jitter: body(&|b| b.arm_jitter),
+                leg_jitter: body(&|b| b.leg_jitter),
             },
             speed_ratio: model_space.speed,
             variance_ratio: model_space.variance,
