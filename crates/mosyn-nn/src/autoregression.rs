@@ -11,9 +11,15 @@ use candle_core::{DType, Result, Tensor};
 /// before training and kept in the checkpoint, and no gradient reaches it (trained with the rest of a model,
 /// the coefficients move towards a unit root and its samples wander off:
 /// docs/notes/2026-12-24-fitted-autoregression.md).
+///
+/// With innovations ([`Autoregression::with_innovations`]) the base band's recursion has a second factor: what
+/// the motion's recursion leaves of the base band, `u_t = x_t - sum_i φ_i ⊙ x_{t-i}`, follows its own stationary
+/// autoregression `u_t ≈ sum_j θ_j ⊙ u_{t-j}`, and the two make one recursion of `P + Q` lags whose polynomial is
+/// the product of theirs (stable, as each factor is).
 #[derive(Debug, Clone)]
 pub struct Autoregression {
     raw: Tensor,
+    innovations: Option<Tensor>,
 }
 
 /// The largest reflection coefficient a fit keeps: a unit root (a dimension that never moves) becomes a slow
@@ -26,45 +32,79 @@ impl Autoregression {
     pub fn new(k: usize, p: usize, d: usize, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
         Ok(Autoregression {
             raw: vb.get_with_hints((k, p, d), "autoregression", candle_nn::Init::Const(0.0))?,
+            innovations: None,
         })
     }
 
-    /// Its order `P`.
+    /// This autoregression with a second factor of `q` lags on the base band's innovations, the tensor
+    /// `innovation_autoregression` (`(K, Q, D)`, reflection coefficients as for `ρ`) under `vb`, at zero (no
+    /// effect) until [`Autoregression::fit_innovations`] sets it; `q` = 0: as it is.
+    pub fn with_innovations(self, q: usize, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
+        if q == 0 {
+            return Ok(self);
+        }
+        let (k, _, d) = self.raw.dims3()?;
+        let raw = vb.get_with_hints((k, q, d), "innovation_autoregression", candle_nn::Init::Const(0.0))?;
+        Ok(Autoregression { innovations: Some(raw), ..self })
+    }
+
+    /// Its order `P`: how many past frames the motion's recursion reads.
     pub fn lags(&self) -> usize {
         self.raw.dims()[1]
     }
 
-    /// The coefficients `φ`, `(K, P, D)`, the first lag first.
-    pub fn coefficients(&self) -> Result<Tensor> {
-        let kappa = self.raw.detach().tanh()?;
-        let mut phi: Vec<Tensor> = Vec::new();
-        for m in 0..self.lags() {
-            let km = kappa.narrow(1, m, 1)?;
-            let mut next = Vec::with_capacity(m + 1);
-            for i in 0..m {
-                next.push((&phi[i] - km.broadcast_mul(&phi[m - 1 - i])?)?);
-            }
-            next.push(km);
-            phi = next;
-        }
-        Tensor::cat(&phi, 1)
+    /// The innovations' order `Q` (0: none).
+    pub fn innovation_lags(&self) -> usize {
+        self.innovations.as_ref().map_or(0, |t| t.dims()[1])
     }
 
-    /// `sum_i φ_i ⊙ lags[i]`, each lag `(K, N, D)` or `(K, T, N, D)` (the first lag first; all `P` given).
-    pub fn predict(&self, lags: &[Tensor]) -> Result<Tensor> {
-        let phi = self.coefficients()?;
-        let rank4 = lags[0].rank() == 4;
-        let mut out: Option<Tensor> = None;
-        for (i, x) in lags.iter().enumerate().take(self.lags()) {
-            let c = phi.narrow(1, i, 1)?;
-            let c = if rank4 { c.unsqueeze(1)? } else { c };
-            let term = x.broadcast_mul(&c)?;
-            out = Some(match out {
-                Some(o) => (o + term)?,
-                None => term,
-            });
+    /// The motion's coefficients `φ`, `(K, P, D)`, the first lag first.
+    pub fn motion_coefficients(&self) -> Result<Tensor> {
+        step_up(&self.raw)
+    }
+
+    /// The coefficients of the whole recursion on the frames, `(K, P + Q, D)`, the first lag first: `φ`, or
+    /// with innovations those of `(1 - sum_i φ_i L^i)(1 - sum_j θ_j L^j)`, `c_l = φ_l + θ_l - sum_{i + j = l}
+    /// φ_i θ_j`. Their sum sets the gain of a level ([`crate::recurrent::Carry::with_level`]).
+    pub fn coefficients(&self) -> Result<Tensor> {
+        let phi = step_up(&self.raw)?;
+        let Some(inner) = &self.innovations else { return Ok(phi) };
+        let theta = step_up(inner)?;
+        let (p, q) = (phi.dim(1)?, theta.dim(1)?);
+        let lag = |c: &Tensor, i: usize, n: usize| -> Result<Option<Tensor>> {
+            (1..=n).contains(&i).then(|| c.narrow(1, i - 1, 1)).transpose()
+        };
+        let mut out = Vec::with_capacity(p + q);
+        for l in 1..=p + q {
+            let mut c = phi.narrow(1, 0, 1)?.zeros_like()?;
+            for t in [lag(&phi, l, p)?, lag(&theta, l, q)?].into_iter().flatten() {
+                c = (c + t)?;
+            }
+            for i in 1..l {
+                if let (Some(a), Some(b)) = (lag(&phi, i, p)?, lag(&theta, l - i, q)?) {
+                    c = (c - (a * b)?)?;
+                }
+            }
+            out.push(c);
         }
-        out.ok_or_else(|| candle_core::Error::Msg("an autoregression of no lags".into()))
+        Tensor::cat(&out, 1)
+    }
+
+    /// The motion's recursion, `sum_i φ_i ⊙ lags[i]`, each lag `(K, N, D)` or `(K, T, N, D)` (the first lag
+    /// first; all `P` given).
+    pub fn predict(&self, lags: &[Tensor]) -> Result<Tensor> {
+        weighted(&self.motion_coefficients()?, lags)
+    }
+
+    /// The innovations' recursion, `sum_j θ_j ⊙ innovations[j]` (the latest first, each `(K, N, D)` or `(K, T,
+    /// N, D)`; fewer than `Q` given: the rest are zero); `None` without innovations or with none given.
+    pub fn predict_innovations(&self, innovations: &[Tensor]) -> Result<Option<Tensor>> {
+        let Some(inner) = &self.innovations else { return Ok(None) };
+        if innovations.is_empty() {
+            return Ok(None);
+        }
+        let q = innovations.len().min(inner.dims()[1]);
+        weighted(&step_up(inner)?.narrow(1, 0, q)?, &innovations[..q]).map(Some)
     }
 
     /// The lags of every frame of `x` (`(K, T, N, D)`), teacher forcing: lag `i` of frame `t` is frame
@@ -83,6 +123,35 @@ impl Autoregression {
             .collect()
     }
 
+    /// Teacher forcing's whole offset of every frame of `x` (`(K, T, N, D)`): the motion's recursion on
+    /// [`Autoregression::teacher_lags`], plus with innovations their recursion on the innovations `u_t = x_t -
+    /// sum_i φ_i ⊙ x_{t-i}` of the frames before (`u_0 = 0`: the first frame has no past; none before it), as
+    /// ancestral sampling keeps them ([`crate::recurrent::Ancestral`]).
+    pub fn teacher_offset(&self, x: &Tensor) -> Result<Tensor> {
+        let motion = self.predict(&self.teacher_lags(x)?)?;
+        let q = self.innovation_lags();
+        if q == 0 {
+            return Ok(motion);
+        }
+        let (k, t, n, d) = x.dims4()?;
+        let zero = Tensor::zeros((k, 1, n, d), x.dtype(), x.device())?;
+        let u = (x - &motion)?;
+        let u = Tensor::cat(&[&zero, &u.narrow(1, 1, t - 1)?], 1)?;
+        let lagged: Vec<Tensor> = (1..=q)
+            .map(|j| {
+                let pad = Tensor::zeros((k, j.min(t), n, d), x.dtype(), x.device())?;
+                match t > j {
+                    true => Tensor::cat(&[&pad, &u.narrow(1, 0, t - j)?], 1),
+                    false => Ok(pad),
+                }
+            })
+            .collect::<Result<_>>()?;
+        match self.predict_innovations(&lagged)? {
+            Some(o) => motion + o,
+            None => Ok(motion),
+        }
+    }
+
     /// The tensor `ρ` (`(K, P, D)`, this one's dtype) of the least-squares autoregression of the motion, the sum
     /// of `bands` (`(K, T, N, D)`, the data), over every frame of every window that has `P` frames before it, per
     /// dimension, stepped down to reflection coefficients (each at most [`MAX_REFLECTION`] in size), for the base
@@ -98,36 +167,110 @@ impl Autoregression {
     /// as without an autoregression. A ridge of 1e-6 of the regressors' mean energy keeps a dimension that never
     /// moves at zero.
     pub fn fit(&self, bands: &Tensor) -> Result<Tensor> {
-        let p = self.lags();
+        let p = self.raw.dims()[1];
         let (k, t, n, d) = bands.dims4()?;
         let motion = bands.to_dtype(DType::F64)?.sum(0)?.reshape((t, n * d))?.to_vec2::<f64>()?;
         // The base band's coefficients come first in `(K, P, D)`; the textures' stay zero.
         let mut out = vec![0.0; k * p * d];
         for dim in 0..d {
-            let mut xtx = vec![0.0; p * p];
-            let mut xty = vec![0.0; p];
-            for w in 0..n {
-                let v = |f: usize| motion[f][w * d + dim];
-                for f in p..t {
-                    for a in 0..p {
-                        xty[a] += v(f - 1 - a) * v(f);
-                        for b in 0..p {
-                            xtx[a * p + b] += v(f - 1 - a) * v(f - 1 - b);
-                        }
-                    }
-                }
-            }
-            let ridge = 1e-6 * (0..p).map(|a| xtx[a * p + a]).sum::<f64>() / p as f64 + 1e-300;
-            for a in 0..p {
-                xtx[a * p + a] += ridge;
-            }
-            let phi = solve(&mut xtx, &mut xty, p);
-            for (i, kappa) in reflections(&phi).into_iter().enumerate() {
-                out[i * d + dim] = kappa.clamp(-MAX_REFLECTION, MAX_REFLECTION).atanh();
+            let kappa = fit_reflections(|w, f| motion[f][w * d + dim], n, p..t, p);
+            for (i, r) in kappa.into_iter().enumerate() {
+                out[i * d + dim] = r;
             }
         }
         Tensor::from_vec(out, (k, p, d), self.raw.device())?.to_dtype(self.raw.dtype())
     }
+
+    /// The tensor `innovation_autoregression` (`(K, Q, D)`, this one's dtype) of the least-squares
+    /// autoregression of the base band's innovations, `u_t = x_t - sum_i φ_i ⊙ x_{t-i}` (`x` the first band of
+    /// `bands`, `(K, T, N, D)`, the data; `φ` the motion's, [`Autoregression::fit`], already set), per
+    /// dimension, stepped down to reflection coefficients; the textures' stay zero; `None` without innovations.
+    /// The base band is the motion through the band's low-pass filter, so its innovations are the motion's
+    /// filtered: not white, but smooth (lag-1 correlation about 0.8 on the CMU takes with 3 bands). Drawn white,
+    /// as a per-frame Gaussian draws them, the base band's samples move in steps rougher than the data's; this
+    /// factor predicts the smooth part, and the heads' variances learn what is left.
+    pub fn fit_innovations(&self, bands: &Tensor) -> Result<Option<Tensor>> {
+        let Some(inner) = &self.innovations else { return Ok(None) };
+        let (p, q) = (self.raw.dims()[1], inner.dims()[1]);
+        let (k, t, n, d) = bands.dims4()?;
+        let base = bands.get(0)?.to_dtype(DType::F64)?.reshape((t, n * d))?.to_vec2::<f64>()?;
+        let phi = step_up(&self.raw)?.get(0)?.to_dtype(DType::F64)?.to_vec2::<f64>()?; // (P, D)
+        let mut out = vec![0.0; k * q * d];
+        for dim in 0..d {
+            let x = |w: usize, f: usize| base[f][w * d + dim];
+            let u = |w: usize, f: usize| x(w, f) - (0..p).map(|i| phi[i][dim] * x(w, f - 1 - i)).sum::<f64>();
+            for (j, r) in fit_reflections(u, n, p + q..t, q).into_iter().enumerate() {
+                out[j * d + dim] = r;
+            }
+        }
+        Tensor::from_vec(out, (k, q, d), inner.device()).and_then(|t| t.to_dtype(inner.dtype())).map(Some)
+    }
+}
+
+/// The Levinson step-up recursion: the coefficients `(K, P, D)`, the first lag first, of the reflection
+/// coefficients `tanh raw` (`raw` `(K, P, D)`, detached: fitted, never trained).
+fn step_up(raw: &Tensor) -> Result<Tensor> {
+    let kappa = raw.detach().tanh()?;
+    let mut phi: Vec<Tensor> = Vec::new();
+    for m in 0..raw.dims()[1] {
+        let km = kappa.narrow(1, m, 1)?;
+        let mut next = Vec::with_capacity(m + 1);
+        for i in 0..m {
+            next.push((&phi[i] - km.broadcast_mul(&phi[m - 1 - i])?)?);
+        }
+        next.push(km);
+        phi = next;
+    }
+    Tensor::cat(&phi, 1)
+}
+
+/// `sum_i c_i ⊙ xs[i]` for coefficients `c` (`(K, L, D)`, at least as many lags as `xs`) and `xs` each `(K, N,
+/// D)` or `(K, T, N, D)`.
+fn weighted(c: &Tensor, xs: &[Tensor]) -> Result<Tensor> {
+    let rank4 = xs.first().is_some_and(|x| x.rank() == 4);
+    let mut out: Option<Tensor> = None;
+    for (i, x) in xs.iter().enumerate() {
+        let ci = c.narrow(1, i, 1)?;
+        let ci = if rank4 { ci.unsqueeze(1)? } else { ci };
+        let term = x.broadcast_mul(&ci)?;
+        out = Some(match out {
+            Some(o) => (o + term)?,
+            None => term,
+        });
+    }
+    out.ok_or_else(|| candle_core::Error::Msg("an autoregression of no lags".into()))
+}
+
+/// The least-squares autoregression of `p` lags of the series `v(window, frame)` (`n` windows), predicting the
+/// frames `frames` (each with `p` frames before it that `v` can give), stepped down to reflection coefficients
+/// each at most [`MAX_REFLECTION`] in size, as stored (`atanh`). A ridge of 1e-6 of the regressors' mean energy
+/// keeps a series that never moves at zero.
+fn fit_reflections(
+    v: impl Fn(usize, usize) -> f64,
+    n: usize,
+    frames: std::ops::Range<usize>,
+    p: usize,
+) -> Vec<f64> {
+    let mut xtx = vec![0.0; p * p];
+    let mut xty = vec![0.0; p];
+    for w in 0..n {
+        for f in frames.clone() {
+            let y = v(w, f);
+            let lags: Vec<f64> = (0..p).map(|a| v(w, f - 1 - a)).collect();
+            for a in 0..p {
+                xty[a] += lags[a] * y;
+                for b in 0..p {
+                    xtx[a * p + b] += lags[a] * lags[b];
+                }
+            }
+        }
+    }
+    let ridge = 1e-6 * (0..p).map(|a| xtx[a * p + a]).sum::<f64>() / p as f64 + 1e-300;
+    for a in 0..p {
+        xtx[a * p + a] += ridge;
+    }
+    let phi = solve(&mut xtx, &mut xty, p);
+    reflections(&phi).into_iter().map(|kappa| kappa.clamp(-MAX_REFLECTION, MAX_REFLECTION).atanh()).collect()
 }
 
 /// The reflection coefficients of the autoregression `phi` (the Levinson step-down recursion); a coefficient
@@ -247,6 +390,55 @@ mod tests {
         let lags = ar.teacher_lags(&seq)?;
         assert_eq!(lags[0].flatten_all()?.to_vec1::<f64>()?, [0.0, 1.0, 2.0, 3.0]);
         assert_eq!(lags[1].flatten_all()?.to_vec1::<f64>()?, [0.0, 1.0, 1.0, 2.0]);
+        Ok(())
+    }
+
+    /// The innovations factor: the base band's innovations under the motion's recursion are fitted by their own
+    /// autoregression (a known one recovered); the whole recursion's coefficients are the product of the two
+    /// polynomials; teacher forcing adds `θ ⊙ u_{t-1}` with `u_0 = 0`.
+    #[test]
+    fn the_innovations_factor_fits_the_base_bands_innovations() -> Result<()> {
+        let dev = Device::Cpu;
+        let (phi, t, n) = (0.9, 400, 4);
+        // The motion an AR(1) of white steps; the base band its two-frame average, whose innovations under the
+        // motion's recursion are `(e_t + e_{t-1}) / 2`: lag-one correlation 1/2, an AR(1) fit of 1/2.
+        let e = SeededRng::new(3).normal_tensor((t * n,), DType::F64, &dev)?.to_vec1::<f64>()?;
+        let (mut m, mut b) = (vec![0.0; t * n], vec![0.0; t * n]);
+        for w in 0..n {
+            for f in 1..t {
+                m[f * n + w] = phi * m[(f - 1) * n + w] + e[f * n + w];
+                b[f * n + w] = 0.5 * (m[f * n + w] + m[(f - 1) * n + w]);
+            }
+        }
+        let base = Tensor::from_vec(b, (1, t, n, 1), &dev)?;
+        let motion = Tensor::from_vec(m, (1, t, n, 1), &dev)?;
+        let bands = Tensor::cat(&[&base, &(&motion - &base)?], 0)?;
+        let store = ParamStore::new(0);
+        let vb = store.var_builder(DType::F64, &dev);
+        let ar = Autoregression::new(2, 1, 1, vb.clone())?.with_innovations(1, vb)?;
+        assert_eq!((ar.lags(), ar.innovation_lags()), (1, 1));
+        store.get("autoregression").expect("the motion's").set(&ar.fit(&bands)?)?;
+        let theta_raw = ar.fit_innovations(&bands)?.expect("an innovations factor");
+        store.get("innovation_autoregression").expect("the innovations'").set(&theta_raw)?;
+        let p = ar.motion_coefficients()?.flatten_all()?.to_vec1::<f64>()?[0];
+        let q = theta_raw.tanh()?.flatten_all()?.to_vec1::<f64>()?;
+        assert!((p - phi).abs() < 0.03, "the motion's {p}");
+        assert!(
+            (q[0] - 0.5).abs() < 0.06 && q[1] == 0.0,
+            "the base band's innovations {q:?}; the texture's none"
+        );
+        // (1 - φL)(1 - θL) = 1 - (φ + θ)L + φθL².
+        let c = ar.coefficients()?.flatten_all()?.to_vec1::<f64>()?;
+        assert!((c[0] - (p + q[0])).abs() < 1e-12 && (c[1] + p * q[0]).abs() < 1e-12, "{c:?}");
+        // Teacher forcing: frame f's offset is φ x_{f-1} + θ u_{f-1}, u_{f-1} = x_{f-1} - φ x_{f-2}; u_0 = 0.
+        let x = Tensor::new(&[1.0f64, 3.0, 2.0, 5.0], &dev)?.reshape((1, 4, 1, 1))?;
+        let x = Tensor::cat(&[&x, &x.zeros_like()?], 0)?;
+        let got = ar.teacher_offset(&x)?.get(0)?.flatten_all()?.to_vec1::<f64>()?;
+        let v = [1.0, 3.0, 2.0, 5.0];
+        let u = |f: usize| if f == 0 { 0.0 } else { v[f] - p * v[f - 1] };
+        let want: Vec<f64> =
+            (0..4).map(|f| if f == 0 { 0.0 } else { p * v[f - 1] + q[0] * u(f - 1) }).collect();
+        assert!(got.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-12), "{got:?} {want:?}");
         Ok(())
     }
 }

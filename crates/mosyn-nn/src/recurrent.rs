@@ -100,9 +100,13 @@ pub fn check_carry_fields(
     autoregression: usize,
     level_bound: f64,
     level: f64,
+    innovation_lags: usize,
 ) -> std::result::Result<(), String> {
     if autoregression > 64 {
         return Err(format!("{model}: autoregression must be 64 lags or fewer, got {autoregression}"));
+    }
+    if innovation_lags > 16 {
+        return Err(format!("{model}: innovation_lags must be 16 or fewer, got {innovation_lags}"));
     }
     if autoregression > 0 && !residual {
         return Err(format!("{model}: autoregression needs residual"));
@@ -140,6 +144,15 @@ impl Carry {
         let base: Vec<f64> = (0..k * d).map(|i| if i < d { 1.0 } else { 0.0 }).collect();
         let base = Tensor::from_vec(base, (k, 1, d), vb.device())?.to_dtype(vb.dtype())?;
         Ok(Carry { base, w, velocity, ar: None, limit: None, level: None })
+    }
+
+    /// This carry's autoregression with a second factor of `q` lags on the base band's innovations
+    /// ([`Autoregression::with_innovations`]); as it is for `q` = 0 or without an autoregression.
+    pub fn with_innovations(self, q: usize, vb: candle_nn::VarBuilder<'_>) -> Result<Self> {
+        match self.ar {
+            Some(ar) if q > 0 => Ok(Carry { ar: Some(ar.with_innovations(q, vb)?), ..self }),
+            ar => Ok(Carry { ar, ..self }),
+        }
     }
 
     /// This carry with its autoregression's heads setting a level instead of adding to the mean (`rms` > 0 and
@@ -201,6 +214,22 @@ impl Carry {
             (Some(ar), _) => ar.lags() - 1,
             (None, Some(_)) => 1,
             (None, None) => 0,
+        }
+    }
+
+    /// How many innovations of the frames before the autoregression's innovations factor reads (0: none;
+    /// [`Autoregression::with_innovations`]).
+    pub fn innovation_lags(&self) -> usize {
+        self.ar.as_ref().map_or(0, Autoregression::innovation_lags)
+    }
+
+    /// What the innovations factor adds to the offset, from the innovations of the frames before (the latest
+    /// first, each `(K, N, D)`; [`Autoregression::predict_innovations`]); `None` without one or with none
+    /// given.
+    pub fn innovation_offset(&self, innovations: &[Tensor]) -> Result<Option<Tensor>> {
+        match &self.ar {
+            Some(ar) => ar.predict_innovations(innovations),
+            None => Ok(None),
         }
     }
 
@@ -274,7 +303,7 @@ impl Carry {
     /// ([`Autoregression::teacher_lags`]).
     pub fn offset_frames(&self, frames: &Tensor, data: &Tensor) -> Result<Tensor> {
         if let Some(ar) = &self.ar {
-            return ar.predict(&ar.teacher_lags(data)?);
+            return ar.teacher_offset(data);
         }
         let o = previous_frames(frames)?.broadcast_mul(&self.coefficients()?.unsqueeze(1)?)?;
         match &self.velocity {
@@ -285,7 +314,9 @@ impl Carry {
 }
 
 /// Fits an autoregressive carry to `batch` (training windows, [`Autoregression::fit`]): the tensor `name` of
-/// `store`, and its level's bound `level_scale` beside it ([`Carry::with_level`]). Does nothing for another carry.
+/// `store`, then its innovations' factor `innovation_autoregression` beside it where it has one
+/// ([`Autoregression::fit_innovations`]) and its level's bound `level_scale` ([`Carry::with_level`]). Does
+/// nothing for another carry.
 pub fn fit_carry_autoregression(
     carry: Option<&Carry>,
     batch: &BandBatch,
@@ -296,6 +327,11 @@ pub fn fit_carry_autoregression(
     let Some(ar) = c.autoregression() else { return Ok(()) };
     let bands = band_major(batch, 1)?;
     var.set(&ar.fit(&bands)?)?;
+    if let (Some(theta), Some(inner)) =
+        (ar.fit_innovations(&bands)?, store.get(&name.replace("autoregression", "innovation_autoregression")))
+    {
+        inner.set(&theta)?;
+    }
     let (Some((_, rms, _)), Some(scale)) =
         (&c.level, store.get(&name.replace("autoregression", "level_scale")))
     else {
@@ -508,6 +544,11 @@ pub struct Ancestral {
     started: bool,
     /// Feed back the texture bands' means, not draws ([`crate::ElboCtx::texture_means`]).
     texture_means: bool,
+    /// With an innovations factor ([`Carry::innovation_lags`]): the innovations of the frames drawn so far, what
+    /// the motion's recursion left of each (the latest last, at most that many). None at the start: the first
+    /// frame of a draw from nothing has no past, and the innovations of observed frames are not continued (below,
+    /// [`Ancestral::continuing`]).
+    innovations: Vec<Tensor>,
 }
 
 impl Ancestral {
@@ -526,6 +567,7 @@ impl Ancestral {
             history: Vec::new(),
             started: false,
             texture_means: false,
+            innovations: Vec::new(),
         })
     }
 
@@ -543,7 +585,10 @@ impl Ancestral {
     /// This record continuing observed frames: the first push's previous frame is the last observed one, and
     /// `before` (each `(K, N, D)`, the latest last; empty for one observed frame) the ones before it. Without
     /// this, generation starts from zeros that are not a frame, and a velocity carry from no change, as in
-    /// training.
+    /// training. An innovations factor starts from none: the observed frames' bands end at the decomposition's
+    /// boundary, where a base band is not smoothed as inside a take, and what the motion's recursion leaves of
+    /// its last frames is not an innovation the factor should continue (continued, the banded VRNN's mean
+    /// prediction at 80 ms was 0.41 against 0.32).
     pub fn continuing(self, before: Vec<Tensor>) -> Self {
         let keep = before.len().saturating_sub(self.lags());
         Ancestral { history: before[keep..].to_vec(), started: true, ..self }
@@ -575,8 +620,21 @@ impl Ancestral {
         }
         if let Some(c) = &self.carry {
             let before: Vec<Tensor> = self.history.iter().rev().cloned().collect();
-            let o = c.offset(x_prev, &before)?.detach();
+            let motion = c.offset(x_prev, &before)?.detach();
+            let past: Vec<Tensor> = self.innovations.iter().rev().cloned().collect();
+            let o = match c.innovation_offset(&past)? {
+                Some(i) => (&motion + i.detach())?,
+                None => motion.clone(),
+            };
             x = (x + &o)?;
+            let q = c.innovation_lags();
+            if q > 0 {
+                let u = if self.started { (&x - &motion)? } else { x.zeros_like()? };
+                self.innovations.push(u);
+                if self.innovations.len() > q {
+                    self.innovations.remove(0);
+                }
+            }
             self.offsets.push(o);
             if self.started && c.history() > 0 {
                 self.history.push(x_prev.clone());
@@ -802,6 +860,41 @@ mod tests {
         // are drawn.
         let got = run(Ancestral::new(3, 1e-12, Some(&carry), None)?, frame(0.0)?, 1.0)?;
         assert!(close(&got, &[1.0, 2.0, 3.5]), "{got:?}");
+        Ok(())
+    }
+
+    /// With an innovations factor, ancestral sampling adds `θ ⊙ u` of the frames it drew, `u` what the motion's
+    /// recursion left of each: not of observed frames (their bands end at a boundary), nor of the first frame
+    /// drawn from nothing (it has no past).
+    #[test]
+    fn ancestral_draws_continue_their_own_innovations() -> Result<()> {
+        let dev = Device::Cpu;
+        let store = mosyn_elbo::ParamStore::new(0);
+        let vb = store.var_builder(DType::F64, &dev);
+        let carry = Carry::new(1, 1, false, false, 1, vb.clone())?.with_innovations(1, vb)?;
+        assert_eq!(carry.innovation_lags(), 1);
+        for (_, v) in store.vars() {
+            v.set(&Tensor::new(&[[[0.5f64.atanh()]]], &dev)?)?; // φ = θ = 1/2
+        }
+        let head = Tensor::new(&[[[1.0f64, -80.0]]], &dev)?; // mean 1, standard deviation 1e-6
+        let run = |mut record: Ancestral, mut x: Tensor| -> Result<Vec<f64>> {
+            let mut rng = SeededRng::new(0);
+            (0..3)
+                .map(|_| {
+                    x = record.push(head.clone(), &x, &mut rng)?;
+                    Ok(x.flatten_all()?.to_vec1::<f64>()?[0])
+                })
+                .collect()
+        };
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
+        // After the observed frame 2: 1 + 1; then 1 + 1/2 (u = 1) + 1; then 1.25 + 0.75 (u = 1.5) + 1.
+        let two = Tensor::new(&[[[2.0f64]]], &dev)?;
+        let got = run(Ancestral::new(3, 1e-12, Some(&carry), None)?.continuing(vec![]), two)?;
+        assert!(close(&got, &[2.0, 2.5, 3.0]), "{got:?}");
+        // From nothing: 1 (u = 0); 1/2 + 1 (u = 1); 3/4 + 1/2 + 1.
+        let got =
+            run(Ancestral::new(3, 1e-12, Some(&carry), None)?, Tensor::zeros((1, 1, 1), DType::F64, &dev)?)?;
+        assert!(close(&got, &[1.0, 1.5, 2.25]), "{got:?}");
         Ok(())
     }
 

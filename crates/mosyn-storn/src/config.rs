@@ -45,6 +45,13 @@ pub struct StornConfig {
     /// 0 (configs without the field, runs made before it was the default): off, the carry. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub autoregression: usize,
+    /// With `autoregression`: what the motion's recursion leaves of the base band (its innovations, smooth where
+    /// the base band is the motion low-passed) follows its own fitted autoregression of this many lags, a second
+    /// factor of the base band's recursion (`mosyn_nn::Autoregression::with_innovations`), so that the base band
+    /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"; sample with `mosyn sample
+    /// --burn-in`). 0 (none) in every preset and in configs without the field. Written only when on.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub innovation_lags: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
     /// each band's RMS values, instead of adding to the autoregression (`mosyn_nn::recurrent::Carry::with_level`;
     /// added, what the network adds is integrated and the samples fall). The head's mean is the level as a share
@@ -96,6 +103,7 @@ impl Default for StornConfig {
             carry: true,
             velocity: false,
             autoregression: 8,
+            innovation_lags: 0,
             level_bound: 3.0,
             level: 0.0,
             input_noise: 0.5,
@@ -146,6 +154,7 @@ impl ModelConfig for StornConfig {
             self.autoregression,
             self.level_bound,
             self.level,
+            self.innovation_lags,
         )
     }
 }
@@ -191,12 +200,15 @@ mod tests {
         let on = StornConfig::default();
         let back: StornConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
         assert_eq!((back.autoregression, back.level_bound, back.level), (8, 3.0, 0.0));
+        assert_eq!((before.innovation_lags, back.innovation_lags), (0, on.innovation_lags));
+        assert!(!written.contains("innovation"), "{written}");
         let earlier: StornConfig =
             serde_json::from_str(r#"{"residual": true, "autoregression": 8, "level": 3.0}"#).unwrap();
         assert!(earlier.validate().is_ok());
         assert_eq!((earlier.level_bound, earlier.level), (0.0, 3.0));
         let cases = [
             (StornConfig { autoregression: 65, ..on.clone() }, "64 lags"),
+            (StornConfig { innovation_lags: 17, ..on.clone() }, "16 or fewer"),
             (StornConfig { residual: false, ..on.clone() }, "needs residual"),
             (StornConfig { level_bound: -1.0, ..on.clone() }, "level_bound"),
             (StornConfig { level_bound: f64::NAN, ..on.clone() }, "level_bound"),

@@ -223,6 +223,7 @@ impl BandElbo for Storn {
                 .residual
                 .then(|| {
                     Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
+                        .with_innovations(cfg.innovation_lags, vb.pp("decoder"))?
                         .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,
@@ -259,7 +260,9 @@ impl BandElbo for Storn {
 
     fn fitted(&self) -> &'static [&'static str] {
         match self.carry.as_ref().and_then(Carry::autoregression) {
-            Some(_) => &["decoder.autoregression", "decoder.level_scale"],
+            Some(_) => {
+                &["decoder.autoregression", "decoder.innovation_autoregression", "decoder.level_scale"]
+            }
             None => &[],
         }
     }

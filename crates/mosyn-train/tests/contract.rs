@@ -51,8 +51,8 @@ fn conforms<M: BandElbo>(tiny: &M::Config, min_checked: usize) -> Result<()> {
 }
 
 /// An autoregressive carry (scored by the graph, fitted to the windows): the contract for 3 bands, with and
-/// without a level, and the gradient after the fit, which reaches neither the fitted coefficients nor the
-/// level's bound.
+/// without a level, and the gradient after the fit, which reaches neither the fitted coefficients (the
+/// innovations' too, where there are some) nor the level's bound.
 fn lagged_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
     let b = batch(4, 12, usize::MAX, 3, DType::F64);
     let (m, store) = model::<M>(cfg, &b, 1, DType::F64)?;
@@ -64,6 +64,11 @@ fn lagged_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
     let lags = store.get("decoder.autoregression").expect("an autoregression");
     assert_eq!(lags.dims(), [2, 3, 6], "{}", M::NAME);
     assert!(lags.as_tensor().abs()?.max_all()?.to_scalar::<f64>()? > 0.0, "{}: not fitted", M::NAME);
+    if let Some(inner) = store.get("decoder.innovation_autoregression") {
+        assert_eq!(inner.dims(), [2, 2, 6], "{}", M::NAME);
+        let fitted = inner.as_tensor().get(0)?.abs()?.max_all()?.to_scalar::<f64>()?;
+        assert!(fitted > 0.0, "{}: the innovations not fitted", M::NAME);
+    }
     let checked = check_gradient(&m, &store, &b, 1e-6)?;
     assert!(checked >= 30, "{}: {checked} entries", M::NAME);
     Ok(())
@@ -117,9 +122,9 @@ fn the_latent_ode_conforms() -> Result<()> {
     Ok(())
 }
 
-/// With the fitted autoregression and its bounded level (the default), with the residual decoder's learned
-/// carry (the fused op), with a fixed carry, without either, and with the autoregression alone or with the
-/// earlier level form.
+/// With the fitted autoregression and its bounded level (the default), with an innovations factor on it, with
+/// the residual decoder's learned carry (the fused op), with a fixed carry, without either, and with the
+/// autoregression alone or with the earlier level form.
 #[test]
 fn the_vrnn_conforms() -> Result<()> {
     let tiny = VrnnConfig { hidden: 5, latent: 3, features: 4, mlp_hidden: 4, ..VrnnConfig::default() };
@@ -127,6 +132,7 @@ fn the_vrnn_conforms() -> Result<()> {
     assert!(has_draws::<Vrnn>()?);
     conforms::<Vrnn>(&tiny, 30)?;
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..tiny.clone() })?;
+    lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
     let carried = VrnnConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Vrnn>(&carried, 30)?;
     conforms::<Vrnn>(&VrnnConfig { carry: false, ..carried.clone() }, 30)?;
@@ -135,7 +141,7 @@ fn the_vrnn_conforms() -> Result<()> {
     conforms::<Vrnn>(&VrnnConfig { residual: false, ..carried }, 30)
 }
 
-/// As the VRNN: the default, the learned carry (the fused op), a fixed carry, neither, and the
+/// As the VRNN: the default, with innovations, the learned carry (the fused op), a fixed carry, neither, and the
 /// autoregression alone or with the earlier level form.
 #[test]
 fn the_storn_conforms() -> Result<()> {
@@ -145,6 +151,7 @@ fn the_storn_conforms() -> Result<()> {
     assert!(has_draws::<Storn>()?);
     conforms::<Storn>(&tiny, 30)?;
     lagged_conforms::<Storn>(&StornConfig { autoregression: 3, ..tiny.clone() })?;
+    lagged_conforms::<Storn>(&StornConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
     let carried = StornConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Storn>(&carried, 30)?;
     conforms::<Storn>(&StornConfig { carry: false, ..carried.clone() }, 30)?;
