@@ -176,6 +176,8 @@ pub struct Options {
     pub no_cut: bool,
     /// Train every run with each hinge joint modelled by its angle (`mosyn train --hinge-angles`).
     pub hinge_angles: bool,
+    /// Frames the VRNN's and STORN's samples draw and drop first (`mosyn sample --burn-in`; `None`: its default).
+    pub burn_in: Option<usize>,
     /// A run configuration per model (`mosyn train --config`): its runs train with it.
     pub configs: Vec<(ModelKind, PathBuf)>,
     /// The Slurm launcher's choices; `None`: the runs go on this machine.
@@ -294,6 +296,9 @@ fn commands(
         let mut v = s(&["sample", &d, "--n", &p.gen_n.to_string(), "--frames", &frames.to_string()]);
         if dir == "samples_long" {
             v.extend(s(&["--tail", &p.gen_tail_frames.to_string()]));
+        }
+        if let Some(b) = o.burn_in {
+            v.extend(s(&["--burn-in", &b.to_string()]));
         }
         v.extend(s(&["--write", &p.gen_write.to_string()]));
         v.extend(s(&["--out", &format!("{d}/{dir}")]));
@@ -724,6 +729,7 @@ mod tests {
             cut_root_jumps: Some(500.0),
             no_cut: false,
             hinge_angles: false,
+            burn_in: None,
             configs: vec![(ModelKind::Vrnn, PathBuf::from("/x/ar.json"))],
             slurm: None,
             args: Vec::new(),

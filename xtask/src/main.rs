@@ -94,6 +94,10 @@ enum Task {
         /// docs/data.md, "Hinge joints"): another model space.
         #[arg(long)]
         hinge_angles: bool,
+        /// Frames the VRNN's and STORN's samples draw and drop before they begin (`mosyn sample --burn-in`;
+        /// docs/training.md, "Innovations"); by default `mosyn sample`'s.
+        #[arg(long, value_name = "FRAMES")]
+        burn_in: Option<usize>,
         /// A run configuration for one model's runs, MODEL=FILE (`mosyn train --config FILE`; once per model),
         /// e.g. `vrnn=ar.json` for an option of docs/training.md.
         #[arg(long = "config", value_name = "MODEL=FILE", value_parser = model_config_arg)]
@@ -208,6 +212,7 @@ fn ci(tests_only: bool) -> Result<(), String> {
         cut_root_jumps: None,
         no_cut: false,
         hinge_angles: false,
+        burn_in: None,
         configs: Vec::new(),
         slurm: None,
         args: Vec::new(),
@@ -241,6 +246,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         cut_root_jumps,
         no_cut,
         hinge_angles,
+        burn_in,
         configs,
         jobs,
         out,
@@ -264,6 +270,7 @@ fn experiment_options(t: Task) -> Option<experiment::Options> {
         cut_root_jumps,
         no_cut,
         hinge_angles,
+        burn_in,
         configs,
         slurm: (launcher == Launcher::Slurm).then_some(slurm),
         args: std::env::args().skip_while(|a| a != "experiment").skip(1).collect(),

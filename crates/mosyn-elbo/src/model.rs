@@ -61,6 +61,21 @@ pub struct BandGaussians {
 }
 
 impl BandGaussians {
+    /// These frames without the first `frames` (the burn-in of a draw from nothing): means, variances and draws
+    /// from frame `frames` on.
+    pub fn after(&self, frames: usize) -> Result<BandGaussians> {
+        if frames == 0 {
+            return Ok(self.clone());
+        }
+        let f = self.mean.dim(2)?;
+        let keep = |t: &Tensor| t.narrow(2, frames.min(f), f - frames.min(f));
+        Ok(BandGaussians {
+            mean: keep(&self.mean)?,
+            var: keep(&self.var)?,
+            draws: self.draws.as_ref().map(keep).transpose()?,
+        })
+    }
+
     /// Eq. 4: the Gaussian of `x_t`: means add, variances add; `(N, F, D)` each.
     pub fn combined(&self) -> Result<(Tensor, Tensor)> {
         Ok((self.mean.sum(1)?, self.var.sum(1)?))

@@ -410,6 +410,36 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
     assert_eq!((means(&limited), means(&drawn)), (true.into(), serde_json::Value::Null));
     assert_ne!(csv(&limited), csv(&drawn), "the texture means changed nothing");
     assert_ne!(csv(&limited), csv(&learned), "the carry limit changed nothing");
+    // A burn-in draws its frames and drops them: the last 48 frames of a 68-frame sample, recorded.
+    let (burnt, whole) = (dir("bench-run-burnt"), dir("bench-run-whole"));
+    for (out, frames, burn) in [(&burnt, "48", "20"), (&whole, "68", "0")] {
+        let a = [
+            "sample",
+            s(&run),
+            "--n",
+            "2",
+            "--frames",
+            frames,
+            "--burn-in",
+            burn,
+            "--noise",
+            "--out",
+            s(out),
+        ];
+        ok(&mosyn(&a));
+    }
+    let (b_csv, w_csv) = (csv(&burnt), csv(&whole));
+    let (b_rows, w_rows): (Vec<&str>, Vec<&str>) = (b_csv.lines().collect(), w_csv.lines().collect());
+    assert_eq!((b_rows.len(), w_rows.len()), (49, 69), "a header and the frames");
+    assert_eq!(b_rows[0], w_rows[0]);
+    // The joints' rotations are the same frames; the root's position and heading are integrated from where
+    // each written sample starts.
+    let joints = |r: &str| r.split(',').skip(6).map(str::to_string).collect::<Vec<_>>();
+    for (f, (b, w)) in b_rows[1..].iter().zip(&w_rows[21..]).enumerate() {
+        assert_eq!(joints(b), joints(w), "frame {f}: the burnt-in sample is the longer one's last frames");
+    }
+    let burn = |d: &Path| json(&d.join("motion_stats.json"))["burn_in"].clone();
+    assert_eq!((burn(&burnt), burn(&limited)), (20.into(), serde_json::Value::Null));
     let r = mosyn(&["sample", s(&run), "--carry-limit", "1.5", "--out", s(&dir("bench-run-bad"))]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("carry limit") && err.trim().lines().count() == 1, "{err}");

@@ -38,6 +38,13 @@ pub struct Args {
     /// (`motion_stats.json`'s `tail`): does the motion drift with time?
     #[arg(long)]
     pub tail: Option<usize>,
+    /// Frames a model that feeds its draws back (the VRNN, STORN) draws and drops before each sample: a draw
+    /// from nothing starts from a first frame with no past, whose Gaussians training made wide (a window's
+    /// first frames have none of the take before them), and a fitted recursion carries that start for a
+    /// hundred frames and more, while the data's windows are cut from the middle of takes (docs/training.md,
+    /// "Innovations"). 0: none. The latent ODE's samples are not burnt in.
+    #[arg(long, default_value_t = DEFAULT_BURN_IN)]
+    pub burn_in: usize,
     /// Also write an animated stick figure of every written sample (`sample_NNN.gif`, front and side views).
     #[arg(long)]
     pub gif: bool,
@@ -60,6 +67,9 @@ pub enum Latents {
     Aggregate,
 }
 
+/// `--burn-in`'s default: none (a run with an innovations factor wants about 128 frames, 4 s at 30 frames/s).
+pub const DEFAULT_BURN_IN: usize = 0;
+
 /// The most training windows encoded for `--latents aggregate`.
 pub const AGGREGATE_WINDOWS: usize = 2048;
 
@@ -73,7 +83,8 @@ fn generate<M: Registered>(
     ctx: &mut ElboCtx,
 ) -> Result<BandGaussians> {
     if a.latents == Latents::Prior {
-        return Ok(model.generate(a.n, a.frames, fps, ctx)?);
+        let burn = burn_in(a, c);
+        return Ok(model.generate(a.n, a.frames + burn, fps, ctx)?.after(burn)?);
     }
     let all = crate::run::windows(data, Split::Train)?;
     if all.is_empty() {
@@ -88,6 +99,11 @@ fn generate<M: Registered>(
             c.model()
         )
     })
+}
+
+/// The frames drawn and dropped before each sample: `--burn-in` for a model that feeds its draws back, else 0.
+fn burn_in(a: &Args, c: &RunConfig) -> usize {
+    if c.model().feeds_back_draws() && a.latents == Latents::Prior { a.burn_in } else { 0 }
 }
 
 /// `(N, F, D)` model-space frames of Gaussians: their means, or draws.
@@ -177,10 +193,12 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         t.frames = Some(tail);
         t.carry_limit = a.draw.carry_limit.0;
         t.texture_means = texture_means;
+        t.burn_in = burn_in(a, c);
         stats.tail = Some(Box::new(t));
     }
     stats.carry_limit = a.draw.carry_limit.0;
     stats.texture_means = texture_means;
+    stats.burn_in = burn_in(a, c);
     stats.latents = (a.latents == Latents::Aggregate).then(|| "aggregate".to_string());
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let gen_stats = &stats.samples;
@@ -387,6 +405,7 @@ fn measure(
         frames: None,
         carry_limit: None,
         texture_means: false,
+        burn_in: 0,
         reference_from: Some(data.rest_frames),
         latents: None,
     })

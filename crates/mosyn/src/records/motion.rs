@@ -47,6 +47,10 @@ pub struct MotionRecord {
     /// drawn; written only when set).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub texture_means: bool,
+    /// The frames a recurrent model drew and dropped before each sample (`mosyn sample --burn-in`; 0 in files
+    /// written before the choice, whose samples start at the first frame drawn; written only when set).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub burn_in: usize,
     /// The frame of every test take the reference windows start at: after the rest pose all takes share
     /// (`Dataset::rest_frames`; 1 for the CMU subset). `None` in files from before the choice, whose windows
     /// start at frame 0 (the CMU files' calibration pose in about half of the 128-frame windows).
@@ -130,4 +134,8 @@ impl BodyRecord {
             MotionKind::Draws => self.draws.as_ref(),
         }
     }
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }

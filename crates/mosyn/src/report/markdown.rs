@@ -641,6 +641,15 @@ pub fn report(res: &Results, figures: &[(String, String)]) -> String {
              it brakes a motion as the data do."
         )
     });
+    if res.burn_in > 0 {
+        let _ = writeln!(
+            out,
+            "The VRNN's and STORN's samples begin after {} frames drawn and dropped (`mosyn sample --burn-in`): \
+             a draw from nothing starts from a frame with no past, which the fitted recursion carries for a \
+             hundred frames and more, while the test windows are cut from the middle of takes.\n",
+            res.burn_in
+        );
+    }
     if res.texture_means {
         let _ = writeln!(
             out,

@@ -483,6 +483,9 @@ pub struct Results {
     pub carry_limit: Option<f64>,
     /// Whether the banded recurrent runs generated with their texture bands at their means.
     pub texture_means: bool,
+    /// The burn-in of the recurrent runs' samples (frames drawn and dropped first), as the first recurrent
+    /// run's samples recorded it (0: none, or records from before it).
+    pub burn_in: usize,
     /// The frame of the test takes every run's sample records measured from (`None` for records written
     /// before it was recorded, measured from frame 0), each value once.
     pub reference_from: Vec<Option<usize>>,
@@ -605,6 +608,11 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
             .filter(|r| r.model.feeds_back_draws())
             .find_map(|r| r.motion.as_ref()?.carry_limit),
         texture_means: runs.iter().any(|r| r.motion.as_ref().is_some_and(|m| m.texture_means)),
+        burn_in: runs
+            .iter()
+            .filter(|r| r.model.feeds_back_draws())
+            .find_map(|r| r.motion.as_ref().map(|m| m.burn_in))
+            .unwrap_or(0),
         reference_from: runs
             .iter()
             .filter_map(|r| Some(r.motion.as_ref()?.reference_from))
