@@ -185,6 +185,7 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
     let mut stats = measure(&data, c, (&means, &draws), split, a.draw.noise, fps)?;
     // Recorded where it made a difference: a banded model that feeds back its draws.
     let texture_means = c.has_texture_means(ctx.texture_means);
+    let burnt = burn_in(a, c);
     if let Some(tail) = a.tail.filter(|&t| t >= 2 && t < a.frames) {
         let last = |xs: &[Array2<f64>]| -> Vec<Array2<f64>> {
             xs.iter().map(|x| x.slice(ndarray::s![a.frames - tail.., ..]).to_owned()).collect()
@@ -193,12 +194,12 @@ fn sample<M: Registered>(a: &Args, c: &RunConfig) -> Result<()> {
         t.frames = Some(tail);
         t.carry_limit = a.draw.carry_limit.0;
         t.texture_means = texture_means;
-        t.burn_in = burn_in(a, c);
+        t.burn_in = burnt;
         stats.tail = Some(Box::new(t));
     }
     stats.carry_limit = a.draw.carry_limit.0;
     stats.texture_means = texture_means;
-    stats.burn_in = burn_in(a, c);
+    stats.burn_in = burnt;
     stats.latents = (a.latents == Latents::Aggregate).then(|| "aggregate".to_string());
     write_text_atomic(&a.draw.out.join("motion_stats.json"), &serde_json::to_string_pretty(&stats)?)?;
     let gen_stats = &stats.samples;

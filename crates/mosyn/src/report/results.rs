@@ -577,6 +577,9 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 if let Some(p) = field("autoregression") {
                     parts.push(format!("autoregression {p}"));
                 }
+                if let (Some(q), Some(_)) = (field("innovation_lags"), field("autoregression")) {
+                    parts.push(format!("its innovations' autoregression {q}"));
+                }
                 if let Some(l) = field("level_bound") {
                     parts.push(format!("level bound {l}"));
                 }
