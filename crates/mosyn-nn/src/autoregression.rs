@@ -59,41 +59,26 @@ impl Autoregression {
     }
 
     /// The motion's coefficients `φ`, `(K, P, D)`, the first lag first.
-    pub fn motion_coefficients(&self) -> Result<Tensor> {
+    pub fn coefficients(&self) -> Result<Tensor> {
         step_up(&self.raw)
     }
 
-    /// The coefficients of the whole recursion on the frames, `(K, P + Q, D)`, the first lag first: `φ`, or
-    /// with innovations those of `(1 - sum_i φ_i L^i)(1 - sum_j θ_j L^j)`, `c_l = φ_l + θ_l - sum_{i + j = l}
-    /// φ_i θ_j`. Their sum sets the gain of a level ([`crate::recurrent::Carry::with_level`]).
-    pub fn coefficients(&self) -> Result<Tensor> {
-        let phi = step_up(&self.raw)?;
-        let Some(inner) = &self.innovations else { return Ok(phi) };
-        let theta = step_up(inner)?;
-        let (p, q) = (phi.dim(1)?, theta.dim(1)?);
-        let lag = |c: &Tensor, i: usize, n: usize| -> Result<Option<Tensor>> {
-            (1..=n).contains(&i).then(|| c.narrow(1, i - 1, 1)).transpose()
-        };
-        let mut out = Vec::with_capacity(p + q);
-        for l in 1..=p + q {
-            let mut c = phi.narrow(1, 0, 1)?.zeros_like()?;
-            for t in [lag(&phi, l, p)?, lag(&theta, l, q)?].into_iter().flatten() {
-                c = (c + t)?;
-            }
-            for i in 1..l {
-                if let (Some(a), Some(b)) = (lag(&phi, i, p)?, lag(&theta, l - i, q)?) {
-                    c = (c - (a * b)?)?;
-                }
-            }
-            out.push(c);
+    /// The recursion's gain at zero frequency, inverted: `1 - sum_i φ_i`, times `1 - sum_j θ_j` with
+    /// innovations (the whole recursion's polynomial is the product of the two), `(K, 1, D)`. A level scaled by
+    /// it is where the frames settle ([`crate::recurrent::Carry::with_level`]).
+    pub fn level_gain(&self) -> Result<Tensor> {
+        let one_less = |c: Tensor| c.sum_keepdim(1)?.affine(-1.0, 1.0);
+        let gain = one_less(self.coefficients()?)?;
+        match &self.innovations {
+            Some(inner) => gain * one_less(step_up(inner)?)?,
+            None => Ok(gain),
         }
-        Tensor::cat(&out, 1)
     }
 
     /// The motion's recursion, `sum_i φ_i ⊙ lags[i]`, each lag `(K, N, D)` or `(K, T, N, D)` (the first lag
     /// first; all `P` given).
     pub fn predict(&self, lags: &[Tensor]) -> Result<Tensor> {
-        weighted(&self.motion_coefficients()?, lags)
+        weighted(&self.coefficients()?, lags)
     }
 
     /// The innovations' recursion, `sum_j θ_j ⊙ innovations[j]` (the latest first, each `(K, N, D)` or `(K, T,
@@ -394,8 +379,8 @@ mod tests {
     }
 
     /// The innovations factor: the base band's innovations under the motion's recursion are fitted by their own
-    /// autoregression (a known one recovered); the whole recursion's coefficients are the product of the two
-    /// polynomials; teacher forcing adds `θ ⊙ u_{t-1}` with `u_0 = 0`.
+    /// autoregression (a known one recovered); the level's gain is that of the product of the two polynomials;
+    /// teacher forcing adds `θ ⊙ u_{t-1}` with `u_0 = 0`.
     #[test]
     fn the_innovations_factor_fits_the_base_bands_innovations() -> Result<()> {
         let dev = Device::Cpu;
@@ -420,16 +405,16 @@ mod tests {
         store.get("autoregression").expect("the motion's").set(&ar.fit(&bands)?)?;
         let theta_raw = ar.fit_innovations(&bands)?.expect("an innovations factor");
         store.get("innovation_autoregression").expect("the innovations'").set(&theta_raw)?;
-        let p = ar.motion_coefficients()?.flatten_all()?.to_vec1::<f64>()?[0];
+        let p = ar.coefficients()?.flatten_all()?.to_vec1::<f64>()?[0];
         let q = theta_raw.tanh()?.flatten_all()?.to_vec1::<f64>()?;
         assert!((p - phi).abs() < 0.03, "the motion's {p}");
         assert!(
             (q[0] - 0.5).abs() < 0.06 && q[1] == 0.0,
             "the base band's innovations {q:?}; the texture's none"
         );
-        // (1 - φL)(1 - θL) = 1 - (φ + θ)L + φθL².
-        let c = ar.coefficients()?.flatten_all()?.to_vec1::<f64>()?;
-        assert!((c[0] - (p + q[0])).abs() < 1e-12 && (c[1] + p * q[0]).abs() < 1e-12, "{c:?}");
+        // (1 - φL)(1 - θL) = 1 - (φ + θ)L + φθL²: at zero frequency (1 - φ)(1 - θ); the texture's 1 - 0.
+        let g = ar.level_gain()?.flatten_all()?.to_vec1::<f64>()?;
+        assert!((g[0] - (1.0 - p) * (1.0 - q[0])).abs() < 1e-12 && g[1] == 1.0, "{g:?}");
         // Teacher forcing: frame f's offset is φ x_{f-1} + θ u_{f-1}, u_{f-1} = x_{f-1} - φ x_{f-2}; u_0 = 0.
         let x = Tensor::new(&[1.0f64, 3.0, 2.0, 5.0], &dev)?.reshape((1, 4, 1, 1))?;
         let x = Tensor::cat(&[&x, &x.zeros_like()?], 0)?;

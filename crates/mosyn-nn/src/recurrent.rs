@@ -180,7 +180,7 @@ impl Carry {
         let (Some((s, _, form)), Some(ar)) = (&self.level, &self.ar) else { return Ok(raw.clone()) };
         let axis = raw.rank() - 1;
         let d = raw.dim(axis)? / 2;
-        let gain = ar.coefficients()?.sum_keepdim(1)?.affine(-1.0, 1.0)?; // (K, 1, D)
+        let gain = ar.level_gain()?; // (K, 1, D)
         let s = s.detach();
         let (gain, s) = if raw.rank() == 4 { (gain.unsqueeze(1)?, s.unsqueeze(1)?) } else { (gain, s) };
         let m = raw.narrow(axis, 0, d)?;
