@@ -44,8 +44,8 @@ mod terms;
 pub use batch::{BandBatch, BandedWindows};
 pub use error::{ElboError, carry_in_candle, find_in_candle};
 pub use model::{
-    BandElbo, BandGaussians, ElboCtx, FIT_WINDOWS, ModelConfig, active_units, check_config,
-    check_non_negative, iwae_bound,
+    BandElbo, BandGaussians, ElboCtx, FIT_AFTER_WINDOWS, FIT_WINDOWS, ModelConfig, active_units,
+    check_config, check_non_negative, iwae_bound,
 };
 pub use params::{ModelSize, ParamStore};
 pub use rng::SeededRng;

@@ -128,6 +128,10 @@ pub fn check_non_negative(model: &str, values: &[(&str, f64)]) -> std::result::R
 /// The most training windows [`BandElbo::fit_to_windows`] is given (evenly spread over the training set).
 pub const FIT_WINDOWS: usize = 2048;
 
+/// The most training windows [`BandElbo::fit_after_training`] is given: a trained model's pass over them is
+/// held in memory at once.
+pub const FIT_AFTER_WINDOWS: usize = 512;
+
 /// A latent-variable model of banded motion (the paper's objective, per band).
 pub trait BandElbo: Sized {
     /// Its hyperparameters.
@@ -188,6 +192,21 @@ pub trait BandElbo: Sized {
     /// [`BandElbo::init_from_data`]; what it sets is kept in the checkpoint. The default does nothing.
     fn fit_to_windows(&self, _windows: &BandBatch, _store: &ParamStore) -> Result<()> {
         Ok(())
+    }
+
+    /// Parts of the model fitted to the data once after training, with the trained weights (the correlation of
+    /// what they leave of the data), from `windows`: at most [`FIT_AFTER_WINDOWS`] training windows spread evenly
+    /// over the training set, and as many validation windows, `held_out` (`None` without a validation split),
+    /// for what a fit must choose on data it was not fitted to. Runs on the best validation weights, which are
+    /// then the model; named in [`BandElbo::fitted`]. Returns what it chose (a shrinkage), `None` where it set
+    /// nothing. The default does nothing.
+    fn fit_after_training(
+        &self,
+        _windows: &BandBatch,
+        _held_out: Option<&BandBatch>,
+        _store: &ParamStore,
+    ) -> Result<Option<f64>> {
+        Ok(None)
     }
 
     /// The names of the tensors in the store that are fitted ([`BandElbo::fit_to_windows`]) or fixed, not

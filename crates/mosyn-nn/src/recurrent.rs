@@ -4,6 +4,7 @@
 
 use crate::NnError;
 use crate::autoregression::Autoregression;
+use crate::correlation::NoiseCorrelation;
 use candle_core::{DType, Result, Tensor};
 
 use crate::{gaussian_head_log_density, gaussian_head_log_density_carry};
@@ -452,6 +453,9 @@ pub struct FrameGaussians {
     pub floor: f64,
     /// Added to the heads' means (a residual decoder: the head predicts the change); `None` otherwise.
     pub offset: Option<Offset>,
+    /// The base band's (band 0's) noise correlated across its channels ([`NoiseCorrelation`]); `None`:
+    /// independent, the heads' diagonal Gaussians.
+    pub correlation: Option<NoiseCorrelation>,
 }
 
 impl FrameGaussians {
@@ -472,7 +476,12 @@ impl FrameGaussians {
             (Some(c), fed) => (offset_means(&c.head(&raw)?, &c.offset_frames(fed.unwrap_or(xs), xs)?)?, None),
             (None, _) => (raw, None),
         };
-        Ok(FrameGaussians { raw, floor, offset })
+        Ok(FrameGaussians { raw, floor, offset, correlation: None })
+    }
+
+    /// These Gaussians with the base band's noise correlated by `correlation` (`None`: independent).
+    pub fn correlated(self, correlation: Option<NoiseCorrelation>) -> Self {
+        FrameGaussians { correlation, ..self }
     }
 
     /// Means and variances, each `(K, T, N, D)`.
@@ -507,14 +516,36 @@ impl FrameGaussians {
             None => gaussian_head_log_density(&raw, &rows(bands)?, self.floor)?,
         };
         let ll = ll.affine(1.0 / n as f64, 0.0)?; // (K)
-        (0..k).map(|j| ll.get(j)).collect()
+        let mut out: Vec<Tensor> = (0..k).map(|j| ll.get(j)).collect::<Result<_>>()?;
+        if let Some(c) = &self.correlation {
+            // Band 0's frames are N(mean, S R S): the diagonal Gaussian's log-density plus the correlation's
+            // change, from the standardised residuals.
+            let (mean, var) = self.mean_var()?;
+            let e = ((bands.get(0)? - mean.get(0)?)? / var.get(0)?.sqrt()?)?;
+            let change = c.log_density_change(&e)?.sum_all()?.affine(1.0 / n as f64, 0.0)?;
+            out[0] = (&out[0] + change)?;
+        }
+        Ok(out)
     }
 
     /// Per sequence, `log p(x)` of the windows `x` (`(T, N, D)`) under Eq. 4 (means and variances add over
     /// bands): `(N)`.
     pub fn sequence_log_density(&self, x: &Tensor) -> Result<Tensor> {
         let (mean, var) = self.mean_var()?;
-        log_density(x, &mean.sum(0)?, &var.sum(0)?)?.sum((0, 2))
+        let Some(c) = &self.correlation else {
+            return log_density(x, &mean.sum(0)?, &var.sum(0)?)?.sum((0, 2));
+        };
+        // The base band correlated: a full Gaussian per frame, its covariance `S R S` plus the other bands'
+        // variances.
+        let (k, t, n, d) = var.dims4()?;
+        let rows = |v: &Tensor| v.reshape((t * n, d));
+        let rest = match k {
+            1 => var.get(0)?.zeros_like()?,
+            _ => var.narrow(0, 1, k - 1)?.sum(0)?,
+        };
+        let ll =
+            c.combined_log_density(&rows(x)?, &rows(&mean.sum(0)?)?, &rows(&var.get(0)?)?, &rows(&rest)?)?;
+        ll.reshape((t, n))?.sum(0)
     }
 
     /// As [`BandGaussians`] (`(N, K, T, D)`).
@@ -549,6 +580,8 @@ pub struct Ancestral {
     /// frame of a draw from nothing has no past, and the innovations of observed frames are not continued (below,
     /// [`Ancestral::continuing`]).
     innovations: Vec<Tensor>,
+    /// The base band's noise correlation ([`FrameGaussians::correlation`]); `None`: independent.
+    correlation: Option<NoiseCorrelation>,
 }
 
 impl Ancestral {
@@ -568,7 +601,13 @@ impl Ancestral {
             started: false,
             texture_means: false,
             innovations: Vec::new(),
+            correlation: None,
         })
+    }
+
+    /// This record drawing the base band's noise correlated by `correlation` (`None`: independent).
+    pub fn correlated(self, correlation: Option<NoiseCorrelation>) -> Self {
+        Ancestral { correlation, ..self }
     }
 
     /// The most frames before the previous one that the carry reads.
@@ -612,7 +651,17 @@ impl Ancestral {
             Some(c) => c.head(&raw)?,
             None => raw,
         };
-        let mut x = draw(&raw, self.floor, rng)?;
+        let mut x = match &self.correlation {
+            None => draw(&raw, self.floor, rng)?,
+            Some(c) => {
+                let (mean, var) = gaussian_head(&raw, self.floor)?;
+                let eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
+                let k = eps.dim(0)?;
+                let base = c.correlate(&eps.narrow(0, 0, 1)?)?;
+                let eps = if k > 1 { Tensor::cat(&[&base, &eps.narrow(0, 1, k - 1)?], 0)? } else { base };
+                (mean + (var.sqrt()? * eps)?)?
+            }
+        };
         let k = x.dim(0)?;
         if self.texture_means && k > 1 {
             let (mean, _) = gaussian_head(&raw, self.floor)?;
@@ -653,7 +702,12 @@ impl Ancestral {
     pub fn finish(self) -> Result<BandGaussians> {
         let offset =
             if self.carry.is_some() { Some(Offset::Frames(Tensor::stack(&self.offsets, 1)?)) } else { None };
-        let g = FrameGaussians { raw: Tensor::stack(&self.raws, 1)?, floor: self.floor, offset };
+        let g = FrameGaussians {
+            raw: Tensor::stack(&self.raws, 1)?,
+            floor: self.floor,
+            offset,
+            correlation: self.correlation,
+        };
         // (K, N, D) per frame -> (N, K, F, D).
         let draws = Tensor::stack(&self.draws, 2)?.permute((1, 0, 2, 3))?.contiguous()?;
         Ok(BandGaussians { draws: Some(draws), ..g.into_band_gaussians()? })
@@ -697,6 +751,55 @@ pub fn log_weights(batch: &BandBatch, s: usize, g: &FrameGaussians, log_pq: &Ten
 fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
     let d = offset.dim(3)?;
     Tensor::cat(&[&(raw.narrow(3, 0, d)? + offset)?, &raw.narrow(3, d, d)?], 3)
+}
+
+/// The fitted, not trained, tensors of a recurrent model ([`mosyn_elbo::BandElbo::fitted`]) with an
+/// autoregressive carry and with a noise correlation.
+pub fn fitted_names(autoregression: bool, noise: bool) -> &'static [&'static str] {
+    const AR: [&str; 3] =
+        ["decoder.autoregression", "decoder.innovation_autoregression", "decoder.level_scale"];
+    const BOTH: [&str; 4] = [AR[0], AR[1], AR[2], NOISE_CORRELATION];
+    match (autoregression, noise) {
+        (true, false) => &AR,
+        (true, true) => &BOTH,
+        (false, true) => &[NOISE_CORRELATION],
+        (false, false) => &[],
+    }
+}
+
+/// The name of a recurrent model's base-band noise correlation factor in its store ([`noise_correlation_factor`]).
+pub const NOISE_CORRELATION: &str = "decoder.noise_correlation";
+
+/// The base band's noise correlation factor (`(D, D)`, [`NoiseCorrelation::fit`]) as a tensor of the store under
+/// `vb` (named [`NOISE_CORRELATION`] when `vb` is the model's root), zeros until fitted: zeros and the identity
+/// are independent noise ([`NoiseCorrelation::from_factor`]).
+pub fn noise_correlation_factor(dims: usize, vb: candle_nn::VarBuilder<'_>) -> Result<Tensor> {
+    vb.pp("decoder").get_with_hints((dims, dims), "noise_correlation", candle_nn::Init::Const(0.0))
+}
+
+/// Fits the [`NOISE_CORRELATION`] factor in `store` to what a trained model (residual with `carry`) leaves of
+/// its base band in `train` (a batch and the model's Gaussians for it), shrunk by what it leaves in `held_out`
+/// ([`NoiseCorrelation::fit`]): the standardised residuals of every frame that has every lag the carry reads.
+/// Returns the shrinkage, `None` when the store has no factor.
+pub fn fit_noise_correlation(
+    train: (&BandBatch, &FrameGaussians),
+    held_out: Option<(&BandBatch, &FrameGaussians)>,
+    carry: Option<&Carry>,
+    store: &mosyn_elbo::ParamStore,
+) -> Result<Option<f64>> {
+    let Some(var) = store.get(NOISE_CORRELATION) else { return Ok(None) };
+    let residuals = |(batch, g): (&BandBatch, &FrameGaussians)| -> Result<Tensor> {
+        let (mean, v) = g.mean_var()?;
+        let xs = band_major(batch, 1)?;
+        let (_, t, n, d) = xs.dims4()?;
+        let skip = (1 + carry.map_or(0, Carry::history)).min(t.saturating_sub(1));
+        let e = ((xs.get(0)? - mean.get(0)?)? / v.get(0)?.sqrt()?)?.narrow(0, skip, t - skip)?;
+        e.reshape(((t - skip) * n, d))
+    };
+    let held_out = held_out.map(residuals).transpose()?;
+    let (factor, shrinkage) = NoiseCorrelation::fit(&residuals(train)?, held_out.as_ref())?;
+    var.set(&factor.to_dtype(var.dtype())?)?;
+    Ok(Some(shrinkage))
 }
 
 /// [`init_head_variances`] for the decoder `name` (`decoder`: its last layer is `decoder.l{n - 1}` in `store`,
@@ -895,6 +998,36 @@ mod tests {
         let got =
             run(Ancestral::new(3, 1e-12, Some(&carry), None)?, Tensor::zeros((1, 1, 1), DType::F64, &dev)?)?;
         assert!(close(&got, &[1.0, 1.5, 2.25]), "{got:?}");
+        Ok(())
+    }
+
+    /// With a noise correlation, the base band's draws are correlated across its channels as fitted and the
+    /// other bands' are not; the per-channel spread is the head's either way.
+    #[test]
+    fn ancestral_draws_correlate_the_base_bands_noise() -> Result<()> {
+        let dev = Device::Cpu;
+        let factor = Tensor::new(&[[1.0f64, 0.0], [0.8, 0.6]], &dev)?; // correlation 0.8
+        let c = NoiseCorrelation::from_factor(&factor)?.expect("fitted");
+        let n = 20_000;
+        // Two bands, mean 0 and variance 4 (softplus^-1(4) = ln(e^4 - 1)) in both channels.
+        let raw_var = (4.0f64.exp() - 1.0).ln();
+        let head = Tensor::cat(
+            &[Tensor::zeros((2, n, 2), DType::F64, &dev)?, Tensor::full(raw_var, (2, n, 2), &dev)?],
+            2,
+        )?;
+        let mut record = Ancestral::new(1, 0.0, None, None)?.correlated(Some(c));
+        let x = record.push(head, &Tensor::zeros((2, n, 2), DType::F64, &dev)?, &mut SeededRng::new(3))?;
+        for (band, want) in [(0usize, 0.8), (1, 0.0)] {
+            let v: Vec<Vec<f64>> = x.get(band)?.to_vec2()?;
+            let m = |f: &dyn Fn(&[f64]) -> f64| v.iter().map(|r| f(r)).sum::<f64>() / n as f64;
+            let (a, b, ab) = (m(&|r| r[0] * r[0]), m(&|r| r[1] * r[1]), m(&|r| r[0] * r[1]));
+            assert!((a - 4.0).abs() < 0.2 && (b - 4.0).abs() < 0.2, "band {band}: variances {a}, {b}");
+            assert!(
+                (ab / (a * b).sqrt() - want).abs() < 0.03,
+                "band {band}: correlation {}",
+                ab / (a * b).sqrt()
+            );
+        }
         Ok(())
     }
 

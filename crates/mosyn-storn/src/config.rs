@@ -79,6 +79,12 @@ pub struct StornConfig {
     /// base band).
     #[serde(default)]
     pub texture_input_noise: Option<f64>,
+    /// The base band's per-frame noise is correlated across its channels as what the trained model leaves of
+    /// the training windows is (`mosyn_nn::NoiseCorrelation`, fitted after training, not trained; as the VRNN's
+    /// `noise_correlation`, docs/training.md, "Correlated noise"). Off in every preset and in configs without
+    /// the field; written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub noise_correlation: bool,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -108,6 +114,7 @@ impl Default for StornConfig {
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: None,
+            noise_correlation: false,
         }
     }
 }

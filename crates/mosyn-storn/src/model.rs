@@ -23,10 +23,10 @@ use mosyn_elbo::{
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, gaussian_head, init_decoder_variances, log_weights, noisy_frames,
-    previous_frames,
+    fit_carry_autoregression, fit_noise_correlation, fitted_names, gaussian_head, init_decoder_variances,
+    log_weights, noise_correlation_factor, noisy_frames, previous_frames,
 };
-use mosyn_nn::{BandGruCell, BandLinear, BandMlp, band_gru_scan, band_gru_scan_gates};
+use mosyn_nn::{BandGruCell, BandLinear, BandMlp, NoiseCorrelation, band_gru_scan, band_gru_scan_gates};
 
 use crate::config::StornConfig;
 use crate::fused_elbo::{ElboKernel, Sizes};
@@ -47,6 +47,8 @@ pub struct Storn {
     decoder: BandMlp,
     /// The residual decoder's carry of the previous frame (`None`: not residual).
     carry: Option<Carry>,
+    /// With `noise_correlation`: the base band's noise correlation factor (zeros until fitted after training).
+    noise: Option<Tensor>,
 }
 
 /// The posterior of a batch and its draw, band-major `(K, T, N, Z)`, and the noise that made the draw.
@@ -105,12 +107,18 @@ impl Storn {
         let q = self.infer(&xs, &mut ctx.rng)?;
         let fed = self.fed_frames(&xs, ctx)?;
         let raw = self.decoder.forward_fused(&self.states(&q.z, fed.as_ref().unwrap_or(&xs))?)?;
-        let g = FrameGaussians::residual(raw, self.cfg.var_floor, self.carry.as_ref(), &xs, fed.as_ref())?;
+        let g = FrameGaussians::residual(raw, self.cfg.var_floor, self.carry.as_ref(), &xs, fed.as_ref())?
+            .correlated(self.correlation()?);
         Ok((g, q))
     }
 
+    /// The base band's fitted noise correlation; `None` without one or before it is fitted.
+    fn correlation(&self) -> Result<Option<NoiseCorrelation>> {
+        self.noise.as_ref().map_or(Ok(None), NoiseCorrelation::from_factor)
+    }
+
     fn terms(&self, batch: &BandBatch, ctx: &mut ElboCtx, sequence: bool) -> Result<ElboTerms> {
-        let fusable = self.carry.as_ref().is_none_or(Carry::fusable);
+        let fusable = self.carry.as_ref().is_none_or(Carry::fusable) && self.correlation()?.is_none();
         if sequence || !fusable {
             self.graph_terms(batch, ctx, sequence)
         } else {
@@ -182,6 +190,7 @@ impl Storn {
         let (limit, texture_means, rng) = (ctx.carry_limit, ctx.texture_means, &mut ctx.rng);
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
             .texture_means(texture_means)
+            .correlated(self.correlation()?)
             .observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
@@ -227,6 +236,7 @@ impl BandElbo for Storn {
                         .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,
+            noise: cfg.noise_correlation.then(|| noise_correlation_factor(dims, vb.clone())).transpose()?,
         })
     }
 
@@ -258,13 +268,26 @@ impl BandElbo for Storn {
         fit_carry_autoregression(self.carry.as_ref(), windows, store, "decoder.autoregression")
     }
 
-    fn fitted(&self) -> &'static [&'static str] {
-        match self.carry.as_ref().and_then(Carry::autoregression) {
-            Some(_) => {
-                &["decoder.autoregression", "decoder.innovation_autoregression", "decoder.level_scale"]
-            }
-            None => &[],
+    /// With `noise_correlation`, the base band's noise correlation is fitted to what the trained model leaves
+    /// of the training windows ([`fit_noise_correlation`]).
+    fn fit_after_training(
+        &self,
+        windows: &BandBatch,
+        held_out: Option<&BandBatch>,
+        store: &ParamStore,
+    ) -> Result<Option<f64>> {
+        if self.noise.is_none() {
+            return Ok(None);
         }
+        let gaussians =
+            |b: &BandBatch| Ok::<_, candle_core::Error>(self.forward(b, 1, &mut ElboCtx::eval(0))?.0);
+        let held_out = held_out.map(|b| Ok::<_, candle_core::Error>((b, gaussians(b)?))).transpose()?;
+        let held_out = held_out.as_ref().map(|(b, g)| (*b, g));
+        fit_noise_correlation((windows, &gaussians(windows)?), held_out, self.carry.as_ref(), store)
+    }
+
+    fn fitted(&self) -> &'static [&'static str] {
+        fitted_names(self.carry.as_ref().and_then(Carry::autoregression).is_some(), self.noise.is_some())
     }
 
     /// With `level_bound`, the heads' variances start at what each band leaves to them in the first batch

@@ -112,6 +112,11 @@ pub struct TrainSummary {
     pub seconds: f64,
     /// Trainable parameters.
     pub parameters: usize,
+    /// The shrinkage towards independent noise that the fit after training chose for the model's noise
+    /// correlation (`mosyn_nn::NoiseCorrelation::fit`: 0 keeps the training windows' correlation, 1 drops it);
+    /// `None` for models without one. Written only when set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_shrinkage: Option<f64>,
 }
 
 /// Receives progress (the command line draws a progress bar from it); every method has a no-op default.

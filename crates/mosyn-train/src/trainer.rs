@@ -8,7 +8,10 @@ use std::time::Instant;
 
 use candle_core::{DType, Device};
 use mosyn_bands::BandSpec;
-use mosyn_elbo::{BandElbo, BandedWindows, ElboCtx, FIT_WINDOWS, ModelConfig, ParamStore, SeededRng};
+use mosyn_elbo::{
+    BandBatch, BandElbo, BandedWindows, ElboCtx, FIT_AFTER_WINDOWS, FIT_WINDOWS, ModelConfig, ParamStore,
+    SeededRng,
+};
 use ndarray::Array2;
 
 use crate::baseline::gaussian_baseline;
@@ -428,6 +431,27 @@ impl<M: BandElbo> Trainer<M> {
         } else if let Some(w) = &self.best_weights {
             self.store.restore(w)?;
         }
+        // What the model fits with its trained weights, kept with them.
+        let mut noise_shrinkage = None;
+        if !self.model.fitted().is_empty() {
+            let n = self.data.train.len();
+            let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_AFTER_WINDOWS).max(1)).collect();
+            let valid = &self.data.valid;
+            let step = valid.len().div_ceil(FIT_AFTER_WINDOWS).max(1);
+            let views: Vec<_> = valid.iter().step_by(step).map(|w| w.view()).collect();
+            let held_out = match views.is_empty() {
+                true => None,
+                false => {
+                    let (spec, fps) = (&self.data.spec, self.data.fps);
+                    Some(BandBatch::from_windows(&views, spec, fps, self.dtype(), &self.device)?)
+                }
+            };
+            let batch = self.banded.batch(&spread)?;
+            noise_shrinkage = self.model.fit_after_training(&batch, held_out.as_ref(), &self.store)?;
+            if let (Some(_), Some(dir)) = (noise_shrinkage, &self.run_dir) {
+                save_weights_atomic(&self.store, &dir.join("model.safetensors"))?;
+            }
+        }
         let step = (self.data.train.len() / SUMMARY_TRAIN_WINDOWS).max(1);
         let train_windows: Vec<Array2<f64>> =
             self.data.train.iter().step_by(step).take(SUMMARY_TRAIN_WINDOWS).cloned().collect();
@@ -441,6 +465,7 @@ impl<M: BandElbo> Trainer<M> {
             nonfinite_steps: self.state.nonfinite_total,
             seconds: started.elapsed().as_secs_f64(),
             parameters: self.store.count(),
+            noise_shrinkage,
         };
         if let Some(dir) = &self.run_dir {
             let path = dir.join("summary.json");

@@ -74,6 +74,35 @@ fn lagged_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
     Ok(())
 }
 
+/// A noise correlation fitted after training (`noise_correlation`): the fit sets the factor, the contract holds
+/// with it (the draws consistent with their means), the one-band sequence ELBO (a full Gaussian per frame)
+/// equals the band ELBO (the diagonal one and the correlation's change), and the gradient of the band ELBO is
+/// right with it and reaches neither it nor the autoregression.
+fn correlated_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
+    for bands in [1usize, 3] {
+        let b = batch(4, 12, usize::MAX, bands, DType::F64);
+        let (m, store) = model::<M>(cfg, &b, 1, DType::F64)?;
+        m.fit_to_windows(&b, &store)?;
+        assert!(m.fit_after_training(&b, Some(&b), &store)?.is_some(), "{}: nothing fitted", M::NAME);
+        let factor = store.get("decoder.noise_correlation").expect("the factor").as_tensor().clone();
+        assert_eq!(factor.dims(), [b.dims(), b.dims()], "{}", M::NAME);
+        let below = factor.get(1)?.get(0)?.to_scalar::<f64>()?;
+        assert!(below != 0.0 && factor.get(0)?.get(1)?.to_scalar::<f64>()? == 0.0, "{}: {factor}", M::NAME);
+        check_contract(&m, &b)?;
+        if bands == 1 {
+            check_one_band_sequence_elbo(&m, &b)?;
+        }
+    }
+    let b = batch(2, 8, 6, 2, DType::F64);
+    let (m, store) = model::<M>(cfg, &b, 5, DType::F64)?;
+    m.fit_to_windows(&b, &store)?;
+    assert_eq!(m.fit_after_training(&b, None, &store)?, Some(0.0), "no held-out windows: not shrunk");
+    assert!(M::fitted(&m).contains(&"decoder.noise_correlation"));
+    let checked = check_gradient(&m, &store, &b, 1e-6)?;
+    assert!(checked >= 30, "{}: {checked} entries", M::NAME);
+    Ok(())
+}
+
 /// Whether the default model's generation returns its ancestral draws (checked by `check_contract` when it does).
 fn has_draws<M: BandElbo>() -> Result<bool> {
     let b = batch(2, 6, usize::MAX, 3, DType::F32);
@@ -133,6 +162,7 @@ fn the_vrnn_conforms() -> Result<()> {
     conforms::<Vrnn>(&tiny, 30)?;
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..tiny.clone() })?;
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
+    correlated_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, noise_correlation: true, ..tiny.clone() })?;
     let carried = VrnnConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Vrnn>(&carried, 30)?;
     conforms::<Vrnn>(&VrnnConfig { carry: false, ..carried.clone() }, 30)?;
@@ -152,6 +182,11 @@ fn the_storn_conforms() -> Result<()> {
     conforms::<Storn>(&tiny, 30)?;
     lagged_conforms::<Storn>(&StornConfig { autoregression: 3, ..tiny.clone() })?;
     lagged_conforms::<Storn>(&StornConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
+    correlated_conforms::<Storn>(&StornConfig {
+        autoregression: 3,
+        noise_correlation: true,
+        ..tiny.clone()
+    })?;
     let carried = StornConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Storn>(&carried, 30)?;
     conforms::<Storn>(&StornConfig { carry: false, ..carried.clone() }, 30)?;

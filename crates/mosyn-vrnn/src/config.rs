@@ -84,6 +84,13 @@ pub struct VrnnConfig {
     /// field.
     #[serde(default)]
     pub noisy_recurrence: bool,
+    /// The base band's per-frame noise is correlated across its channels as what the trained model leaves of
+    /// the training windows is (`mosyn_nn::NoiseCorrelation`, fitted after training, not trained): its frames
+    /// are `N(mean, S R S)` in the likelihoods and the draws, where the heads' independent noise makes a body's
+    /// joints tremble each on its own (docs/training.md, "Correlated noise"). Off in every preset and in configs
+    /// without the field; written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub noise_correlation: bool,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -114,6 +121,7 @@ impl Default for VrnnConfig {
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
             noisy_recurrence: true,
+            noise_correlation: false,
         }
     }
 }

@@ -404,8 +404,9 @@ fn train<M: Registered>(a: &Args, mut c: RunConfig) -> Result<()> {
         "threads": std::env::var("RAYON_NUM_THREADS").ok(),
     });
     write_text_atomic(&a.out.join("resources.json"), &serde_json::to_string_pretty(&resources)?)?;
+    let shrunk = s.noise_shrinkage.map_or(String::new(), |a| format!("; noise correlation shrunk by {a}"));
     crate::emit(&format!(
-        "{} steps, {} epochs ({}), {:.1} s; train band ELBO {:.4}, sequence ELBO {:.4}; {valid} (nats per frame-dimension)\n",
+        "{} steps, {} epochs ({}), {:.1} s; train band ELBO {:.4}, sequence ELBO {:.4}; {valid} (nats per frame-dimension){shrunk}\n",
         s.steps, s.epochs, s.stopped, s.seconds, s.train.band_elbo, s.train.sequence_elbo
     ))
 }

@@ -586,6 +586,9 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 if let Some(l) = field("level") {
                     parts.push(format!("level {l} (the earlier form)"));
                 }
+                if m.get("noise_correlation").and_then(serde_json::Value::as_bool) == Some(true) {
+                    parts.push("the base band's noise correlated across its channels".into());
+                }
                 let carried = m.get("carry").and_then(serde_json::Value::as_bool) == Some(true);
                 if r.model.feeds_back_draws() && field("autoregression").is_none() && carried {
                     parts.push("learned carry".into());
