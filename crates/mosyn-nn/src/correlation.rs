@@ -38,14 +38,16 @@ impl NoiseCorrelation {
         let rows: Vec<Vec<f64>> = l.to_dtype(DType::F64)?.to_vec2()?;
         let d = rows.len();
         let flat: Vec<f64> = rows.into_iter().flatten().collect();
-        let identity = (0..d * d).all(|i| flat[i] == if i / d == i % d { 1.0 } else { 0.0 });
+        let upper = (0..d * d).any(|k| k % d > k / d && flat[k] != 0.0);
+        if flat.len() != d * d || upper || flat.iter().any(|v| !v.is_finite()) {
+            candle_core::bail!("a noise correlation's factor must be a finite {d} x {d} lower triangle");
+        }
+        let identity = (0..d * d).all(|k| flat[k] == if k / d == k % d { 1.0 } else { 0.0 });
         if identity || flat.iter().all(|&v| v == 0.0) {
             return Ok(None);
         }
-        if flat.len() != d * d || (0..d).any(|i| flat[i * d + i] <= 0.0 || !flat[i * d + i].is_finite()) {
-            candle_core::bail!(
-                "a noise correlation's factor must be a {d} x {d} lower triangle with a positive diagonal"
-            );
+        if (0..d).any(|i| flat[i * d + i] <= 0.0) {
+            candle_core::bail!("a noise correlation's factor must have a positive diagonal");
         }
         Ok(Some(NoiseCorrelation::from_lower(flat, d)))
     }
@@ -54,9 +56,8 @@ impl NoiseCorrelation {
     /// standardised residuals, about 0 by construction: their second moments are used as they are), shrunk
     /// towards the identity, `(1 - a) R + a I`, by the `a` of [`SHRINKAGE`] under which the rows of `held_out`
     /// (other data's standardised residuals) are likeliest; without them, not shrunk. Returns the factor and
-    /// `a`. A correlation fitted to the training windows alone can be sharper than other data bear (the
-    /// quick experiment's banded STORN: the base band's test likelihood fell by 540-3400 nats a window with
-    /// it unshrunk).
+    /// `a`. The held-out rows guard against a correlation sharper than other data bear, as far as they are like
+    /// that data (docs/training.md, "Correlated noise").
     pub fn fit(e: &Tensor, held_out: Option<&Tensor>) -> Result<(Tensor, f64)> {
         let r = Self::correlation(e)?;
         let d = e.dim(1)?;
@@ -103,11 +104,6 @@ impl NoiseCorrelation {
                 (c[i][j] + if i == j { RIDGE } else { 0.0 }) / (sd[i] * sd[j])
             })
             .collect())
-    }
-
-    /// The number of channels.
-    pub fn dims(&self) -> usize {
-        self.d
     }
 
     /// Independent standard normal noise `eps` (`(..., D)`) made correlated: `L eps` per row.
@@ -228,6 +224,11 @@ mod tests {
         }
         let c = NoiseCorrelation::from_factor(&lt).unwrap().expect("not the identity");
         assert!(NoiseCorrelation::from_factor(&Tensor::eye(3, DType::F64, &dev).unwrap()).unwrap().is_none());
+        // A factor that is not a lower triangle, or not finite, is refused in one line.
+        let upper = Tensor::new(&[[1.0f64, 0.5], [0.0, 1.0]], &dev).unwrap();
+        assert!(NoiseCorrelation::from_factor(&upper).unwrap_err().to_string().contains("lower triangle"));
+        let nan = Tensor::new(&[[1.0f64, 0.0], [f64::NAN, 1.0]], &dev).unwrap();
+        assert!(NoiseCorrelation::from_factor(&nan).is_err());
         // Correlated draws have the correlation.
         let drawn = c.correlate(&eps).unwrap();
         let (refit, a) = NoiseCorrelation::fit(&drawn, Some(&e)).unwrap();
@@ -246,7 +247,7 @@ mod tests {
         let full: Vec<f64> = c.combined_log_density(&x, &zeros, &ones, &zeros).unwrap().to_vec1().unwrap();
         let rows: Vec<Vec<f64>> = x.to_vec2().unwrap();
         for (i, v) in rows.iter().enumerate() {
-            // Direct: solve R y = v by Cramer-free Cholesky of r, log det from it.
+            // The full Gaussian's log-density directly, from the Cholesky factor of R.
             let l = cholesky(&r, 3).unwrap();
             let mut y = v.clone();
             for a in 0..3 {
