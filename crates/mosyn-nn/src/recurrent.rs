@@ -777,19 +777,19 @@ pub fn noise_correlation_factor(dims: usize, vb: candle_nn::VarBuilder<'_>) -> R
     vb.pp("decoder").get_with_hints((dims, dims), "noise_correlation", candle_nn::Init::Const(0.0))
 }
 
-/// Fits the [`NOISE_CORRELATION`] factor in `store` to what a trained model (residual with `carry`) leaves of
-/// its base band in `train` (a batch and the model's Gaussians for it), shrunk by what it leaves in `held_out`
-/// ([`NoiseCorrelation::fit`]): the standardised residuals of every frame that has every lag the carry reads.
-/// Returns the shrinkage, `None` when the store has no factor.
+/// Fits the [`NOISE_CORRELATION`] factor in `store` to what a trained model (residual with `carry`, its
+/// Gaussians for a batch `gaussians` gives) leaves of its base band in `train`, shrunk by what it leaves in
+/// `held_out` ([`NoiseCorrelation::fit`]): the standardised residuals of every frame that has every lag the
+/// carry reads. Returns the shrinkage; `None`, and nothing run, when the store has no factor.
 pub fn fit_noise_correlation(
-    train: (&BandBatch, &FrameGaussians),
-    held_out: Option<(&BandBatch, &FrameGaussians)>,
+    gaussians: impl Fn(&BandBatch) -> Result<FrameGaussians>,
+    (train, held_out): (&BandBatch, Option<&BandBatch>),
     carry: Option<&Carry>,
     store: &mosyn_elbo::ParamStore,
 ) -> Result<Option<f64>> {
     let Some(var) = store.get(NOISE_CORRELATION) else { return Ok(None) };
-    let residuals = |(batch, g): (&BandBatch, &FrameGaussians)| -> Result<Tensor> {
-        let (mean, v) = g.mean_var()?;
+    let residuals = |batch: &BandBatch| -> Result<Tensor> {
+        let (mean, v) = gaussians(batch)?.mean_var()?;
         let xs = band_major(batch, 1)?;
         let (_, t, n, d) = xs.dims4()?;
         let skip = (1 + carry.map_or(0, Carry::history)).min(t.saturating_sub(1));

@@ -276,14 +276,8 @@ impl BandElbo for Storn {
         held_out: Option<&BandBatch>,
         store: &ParamStore,
     ) -> Result<Option<f64>> {
-        if self.noise.is_none() {
-            return Ok(None);
-        }
-        let gaussians =
-            |b: &BandBatch| Ok::<_, candle_core::Error>(self.forward(b, 1, &mut ElboCtx::eval(0))?.0);
-        let held_out = held_out.map(|b| Ok::<_, candle_core::Error>((b, gaussians(b)?))).transpose()?;
-        let held_out = held_out.as_ref().map(|(b, g)| (*b, g));
-        fit_noise_correlation((windows, &gaussians(windows)?), held_out, self.carry.as_ref(), store)
+        let gaussians = |b: &BandBatch| Ok(self.forward(b, 1, &mut ElboCtx::eval(0))?.0);
+        fit_noise_correlation(gaussians, (windows, held_out), self.carry.as_ref(), store)
     }
 
     fn fitted(&self) -> &'static [&'static str] {
