@@ -371,8 +371,7 @@ impl<M: BandElbo> Trainer<M> {
             // initialisation from the first batch of epoch 0 (the same batch a resume would see).
             let n = self.data.train.len();
             if !self.model.fitted().is_empty() {
-                let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_WINDOWS).max(1)).collect();
-                self.model.fit_to_windows(&self.banded.batch(&spread)?, &self.store)?;
+                self.model.fit_to_windows(&self.banded.batch(&spread(n, FIT_WINDOWS))?, &self.store)?;
             }
             let mut order: Vec<usize> = (0..n).collect();
             SeededRng::derive(self.config.seed, "batches/0").shuffle(&mut order);
@@ -434,19 +433,14 @@ impl<M: BandElbo> Trainer<M> {
         // What the model fits with its trained weights, kept with them.
         let mut noise_shrinkage = None;
         if !self.model.fitted().is_empty() {
-            let n = self.data.train.len();
-            let spread: Vec<usize> = (0..n).step_by(n.div_ceil(FIT_AFTER_WINDOWS).max(1)).collect();
+            let batch = self.banded.batch(&spread(self.data.train.len(), FIT_AFTER_WINDOWS))?;
             let valid = &self.data.valid;
-            let step = valid.len().div_ceil(FIT_AFTER_WINDOWS).max(1);
-            let views: Vec<_> = valid.iter().step_by(step).map(|w| w.view()).collect();
-            let held_out = match views.is_empty() {
-                true => None,
-                false => {
-                    let (spec, fps) = (&self.data.spec, self.data.fps);
-                    Some(BandBatch::from_windows(&views, spec, fps, self.dtype(), &self.device)?)
-                }
-            };
-            let batch = self.banded.batch(&spread)?;
+            let views: Vec<_> =
+                spread(valid.len(), FIT_AFTER_WINDOWS).into_iter().map(|i| valid[i].view()).collect();
+            let (spec, fps) = (&self.data.spec, self.data.fps);
+            let held_out = (!views.is_empty())
+                .then(|| BandBatch::from_windows(&views, spec, fps, self.dtype(), &self.device))
+                .transpose()?;
             noise_shrinkage = self.model.fit_after_training(&batch, held_out.as_ref(), &self.store)?;
             if let (Some(_), Some(dir)) = (noise_shrinkage, &self.run_dir) {
                 save_weights_atomic(&self.store, &dir.join("model.safetensors"))?;
@@ -476,4 +470,9 @@ impl<M: BandElbo> Trainer<M> {
         }
         Ok(summary)
     }
+}
+
+/// At most `most` of `n` windows' indices, evenly spread over them.
+fn spread(n: usize, most: usize) -> Vec<usize> {
+    (0..n).step_by(n.div_ceil(most).max(1)).collect()
 }
