@@ -42,7 +42,8 @@ pub struct Args {
     /// from nothing starts from a first frame with no past, whose Gaussians training made wide (a window's
     /// first frames have none of the take before them), and a fitted recursion carries that start for a
     /// hundred frames and more, while the data's windows are cut from the middle of takes (docs/training.md,
-    /// "Innovations"). 0: none. The latent ODE's samples are not burnt in.
+    /// "Innovations"). 0: none (the first frames are then the start, not what the model settles into). The
+    /// latent ODE's samples are not burnt in.
     #[arg(long, default_value_t = DEFAULT_BURN_IN)]
     pub burn_in: usize,
     /// Also write an animated stick figure of every written sample (`sample_NNN.gif`, front and side views).
@@ -67,8 +68,9 @@ pub enum Latents {
     Aggregate,
 }
 
-/// `--burn-in`'s default: none (a run with an innovations factor wants about 128 frames, 4 s at 30 frames/s).
-pub const DEFAULT_BURN_IN: usize = 0;
+/// `--burn-in`'s default: 128 frames (4 s at 30 frames/s), after which a banded VRNN with its innovations
+/// factor has settled (docs/training.md, "Innovations"); the draws of the other recurrent models settle sooner.
+pub const DEFAULT_BURN_IN: usize = 128;
 
 /// The most training windows encoded for `--latents aggregate`.
 pub const AGGREGATE_WINDOWS: usize = 2048;
@@ -334,10 +336,11 @@ fn measure(
             let parents = data.layout.parents().unwrap_or_default();
             match BodyJoints::from_names(&names, parents, heading.joint, heading.up) {
                 Some(joints) => {
-                    // How far joints bend: over the recorded training takes (their mirror images, if the
-                    // run was trained on them too, would widen a joint's range by its counterpart's).
-                    let train: Vec<Array2<f64>> =
-                        data.train.iter().filter(|t| !t.mirrored).map(|t| t.x.clone()).collect();
+                    // How far joints bend: over the takes the run learned from, with their mirror images
+                    // when it trained on them. A mirrored take is a recorded pose of the other side (the CMU
+                    // soccer takes swing the left arm across the body to 151 degrees at the shoulder, the right
+                    // one to 122), which a model trained on it draws on both sides.
+                    let train: Vec<Array2<f64>> = data.train.iter().map(|t| t.x.clone()).collect();
                     let poses = positions(&skeleton_takes(data, fps, &train)?).unwrap_or_default();
                     let scale = BodyScale::of(&joints, &views(&ref_pos), &views(&poses));
                     let pos = |xs: &[Array2<f64>]| -> Result<Option<Vec<Array3<f64>>>> {
