@@ -48,8 +48,9 @@ pub struct StornConfig {
     /// With `autoregression`: what the motion's recursion leaves of the base band (its innovations, smooth where
     /// the base band is the motion low-passed) follows its own fitted autoregression of this many lags, a second
     /// factor of the base band's recursion (`mosyn_nn::Autoregression::with_innovations`), so that the base band
-    /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"; sample with `mosyn sample
-    /// --burn-in`). 0 (none) in every preset and in configs without the field. Written only when on.
+    /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"). Used with bands only (with
+    /// one band the base band is the motion, whose innovations are nearly white). 0 (none) in every preset (with
+    /// it STORN's draws run away) and in configs without the field. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub innovation_lags: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
@@ -81,7 +82,7 @@ pub struct StornConfig {
     pub texture_input_noise: Option<f64>,
     /// The base band's per-frame noise is correlated across its channels as what the trained model leaves of
     /// the training windows is (`mosyn_nn::NoiseCorrelation`, fitted after training, not trained; as the VRNN's
-    /// `noise_correlation`, docs/training.md, "Correlated noise"). Off in every preset and in configs without
+    /// `noise_correlation`, docs/training.md, "Correlated noise"). On in every preset; off in configs without
     /// the field; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub noise_correlation: bool,
@@ -114,7 +115,7 @@ impl Default for StornConfig {
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: None,
-            noise_correlation: false,
+            noise_correlation: true,
         }
     }
 }
@@ -197,11 +198,13 @@ mod tests {
         for name in ["small", "dvae", "large"] {
             let p = StornConfig::preset(name).unwrap();
             assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
+            assert_eq!((p.innovation_lags, p.noise_correlation), (0, true), "{name}");
             assert!(p.validate().is_ok(), "{name}");
         }
         let before: StornConfig =
             serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
         assert_eq!((before.autoregression, before.level_bound, before.level), (0, 0.0, 0.0));
+        assert!(!before.noise_correlation);
         let written = serde_json::to_string(&before).unwrap();
         assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
         let on = StornConfig::default();

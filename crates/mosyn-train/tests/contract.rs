@@ -195,6 +195,23 @@ fn the_storn_conforms() -> Result<()> {
     conforms::<Storn>(&StornConfig { residual: false, ..carried }, 30)
 }
 
+/// The innovations factor is the base band's smoothing's: a one-band model has none, whatever its config says;
+/// a banded one has it.
+#[test]
+fn innovations_come_with_bands_only() -> Result<()> {
+    fn check<M: BandElbo>(cfg: &M::Config) -> Result<()> {
+        for (bands, has) in [(1usize, false), (3, true)] {
+            let b = batch(2, 8, usize::MAX, bands, DType::F64);
+            let (_, store) = model::<M>(cfg, &b, 1, DType::F64)?;
+            let found = store.get("decoder.innovation_autoregression").is_some();
+            assert_eq!(found, has, "{} with {bands} bands", M::NAME);
+        }
+        Ok(())
+    }
+    check::<Vrnn>(&VrnnConfig::default())?;
+    check::<Storn>(&StornConfig { innovation_lags: 2, ..StornConfig::default() })
+}
+
 /// A run folder written before the residual decoder (or its learned carry) existed has no `residual` (`carry`)
 /// field: it must load as the model it was trained as (off), while every preset has both on.
 #[test]

@@ -48,8 +48,10 @@ pub struct VrnnConfig {
     /// With `autoregression`: what the motion's recursion leaves of the base band (its innovations, smooth where
     /// the base band is the motion low-passed) follows its own fitted autoregression of this many lags, a second
     /// factor of the base band's recursion (`mosyn_nn::Autoregression::with_innovations`), so that the base band
-    /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"; sample with `mosyn sample
-    /// --burn-in`). 0 (none) in every preset and in configs without the field. Written only when on.
+    /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"). Used with bands only: with
+    /// one band the base band is the motion itself, whose innovations are nearly white, and the factor made the
+    /// draws fold their limbs in long samples. 2 in every preset; 0 (none) in configs without the field. Written
+    /// only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub innovation_lags: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
@@ -87,7 +89,7 @@ pub struct VrnnConfig {
     /// The base band's per-frame noise is correlated across its channels as what the trained model leaves of
     /// the training windows is (`mosyn_nn::NoiseCorrelation`, fitted after training, not trained): its frames
     /// are `N(mean, S R S)` in the likelihoods and the draws, where the heads' independent noise makes a body's
-    /// joints tremble each on its own (docs/training.md, "Correlated noise"). Off in every preset and in configs
+    /// joints tremble each on its own (docs/training.md, "Correlated noise"). On in every preset; off in configs
     /// without the field; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub noise_correlation: bool,
@@ -115,13 +117,13 @@ impl Default for VrnnConfig {
             carry: true,
             velocity: false,
             autoregression: 8,
-            innovation_lags: 0,
+            innovation_lags: 2,
             level_bound: 3.0,
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: Some(0.0),
             noisy_recurrence: true,
-            noise_correlation: false,
+            noise_correlation: true,
         }
     }
 }
@@ -202,19 +204,22 @@ mod tests {
         assert!(bad.validate().unwrap_err().contains("texture_input_noise"));
     }
 
-    /// The autoregression's fields: on in every preset and written; a config without them (a run made before
-    /// they were the default) reads as off, the carry, and writes back without them; bad values refused by name;
+    /// The autoregression's fields (with its innovations and the correlated noise): on in every preset and
+    /// written; a config without them (a run made before they were the default) reads as off, the carry, and
+    /// writes back without them; bad values refused by name;
     /// a config of the earlier level form reads as it was written.
     #[test]
     fn the_autoregression_is_on_in_the_presets_off_in_earlier_configs_and_checked() {
         for name in ["small", "dvae", "large"] {
             let p = VrnnConfig::preset(name).unwrap();
             assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
+            assert_eq!((p.innovation_lags, p.noise_correlation), (2, true), "{name}");
             assert!(p.validate().is_ok(), "{name}");
         }
         let before: VrnnConfig =
             serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
         assert_eq!((before.autoregression, before.level_bound, before.level), (0, 0.0, 0.0));
+        assert_eq!((before.innovation_lags, before.noise_correlation), (0, false));
         let written = serde_json::to_string(&before).unwrap();
         assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
         let on = VrnnConfig::default();

@@ -361,8 +361,10 @@ impl BandElbo for Vrnn {
             carry: cfg
                 .residual
                 .then(|| {
+                    // The innovations factor is the base band's smoothing's: with one band it is left out.
+                    let innovation_lags = if k > 1 { cfg.innovation_lags } else { 0 };
                     Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
-                        .with_innovations(cfg.innovation_lags, vb.pp("decoder"))?
+                        .with_innovations(innovation_lags, vb.pp("decoder"))?
                         .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,

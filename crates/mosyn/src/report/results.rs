@@ -578,7 +578,7 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                     parts.push(format!("autoregression {p}"));
                 }
                 if let (Some(q), Some(_)) = (field("innovation_lags"), field("autoregression")) {
-                    parts.push(format!("its innovations' autoregression {q}"));
+                    parts.push(format!("its innovations' autoregression {q} (with bands)"));
                 }
                 if let Some(l) = field("level_bound") {
                     parts.push(format!("level bound {l}"));
