@@ -82,7 +82,8 @@ pub struct StornConfig {
     pub texture_input_noise: Option<f64>,
     /// The base band's per-frame noise is correlated across its channels as what the trained model leaves of
     /// the training windows is (`mosyn_nn::NoiseCorrelation`, fitted after training, not trained; as the VRNN's
-    /// `noise_correlation`, docs/training.md, "Correlated noise"). On in every preset; off in configs without
+    /// `noise_correlation`, docs/training.md, "Correlated noise"). Off in every preset (at the `standard`
+    /// experiment's sizes it made the banded STORN's draws tremble more on every seed) and in configs without
     /// the field; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub noise_correlation: bool,
@@ -115,7 +116,7 @@ impl Default for StornConfig {
             level: 0.0,
             input_noise: 0.5,
             texture_input_noise: None,
-            noise_correlation: true,
+            noise_correlation: false,
         }
     }
 }
@@ -198,13 +199,12 @@ mod tests {
         for name in ["small", "dvae", "large"] {
             let p = StornConfig::preset(name).unwrap();
             assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
-            assert_eq!((p.innovation_lags, p.noise_correlation), (0, true), "{name}");
+            assert_eq!((p.innovation_lags, p.noise_correlation), (0, false), "{name}");
             assert!(p.validate().is_ok(), "{name}");
         }
         let before: StornConfig =
             serde_json::from_str(r#"{"input_noise": 0.5, "residual": true, "carry": true}"#).unwrap();
         assert_eq!((before.autoregression, before.level_bound, before.level), (0, 0.0, 0.0));
-        assert!(!before.noise_correlation);
         let written = serde_json::to_string(&before).unwrap();
         assert!(!written.contains("autoregression") && !written.contains("level"), "{written}");
         let on = StornConfig::default();

@@ -439,7 +439,8 @@ fn benchmark_reproduces_the_protocol_and_scores_a_run() {
         assert_eq!(joints(b), joints(w), "frame {f}: the burnt-in sample is the longer one's last frames");
     }
     let burn = |d: &Path| json(&d.join("motion_stats.json"))["burn_in"].clone();
-    assert_eq!((burn(&burnt), burn(&limited)), (20.into(), serde_json::Value::Null));
+    // The default burn-in (`DEFAULT_BURN_IN`, 128 frames) is recorded too.
+    assert_eq!((burn(&burnt), burn(&limited)), (20.into(), 128.into()));
     let r = mosyn(&["sample", s(&run), "--carry-limit", "1.5", "--out", s(&dir("bench-run-bad"))]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("carry limit") && err.trim().lines().count() == 1, "{err}");
