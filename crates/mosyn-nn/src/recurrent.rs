@@ -122,6 +122,14 @@ pub fn check_carry_fields(
     Ok(())
 }
 
+/// The innovations factor's lags a model of `bands` bands uses for its config's `innovation_lags`: those lags
+/// with bands, none with one. The factor undoes the smoothing that makes a base band's innovations smooth; a lone
+/// band is the motion itself, whose innovations are nearly white (with the factor the one-band VRNN's long draws
+/// bent limbs past the data's range in 29-48% of their last frames).
+pub fn innovation_lags_for(bands: usize, innovation_lags: usize) -> usize {
+    if bands > 1 { innovation_lags } else { 0 }
+}
+
 impl Carry {
     /// The carry of `k` bands of `d` dimensions (`learned`: with the weight `carry`, zeros at first; `velocity`:
     /// with the velocity carry `velocity`, zeros at first; `autoregression` > 0: instead of both, an

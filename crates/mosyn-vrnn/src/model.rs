@@ -18,7 +18,7 @@ use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
     fit_carry_autoregression, fit_noise_correlation, fitted_names, gaussian_head, init_decoder_variances,
-    log_weights, noise_correlation_factor, noisy_frames,
+    innovation_lags_for, log_weights, noise_correlation_factor, noisy_frames,
 };
 use mosyn_nn::{Activation, BandLinear, BandMlp, NoiseCorrelation, gru_update};
 
@@ -361,10 +361,8 @@ impl BandElbo for Vrnn {
             carry: cfg
                 .residual
                 .then(|| {
-                    // The innovations factor is the base band's smoothing's: with one band it is left out.
-                    let innovation_lags = if k > 1 { cfg.innovation_lags } else { 0 };
                     Carry::new(k, dims, cfg.carry, cfg.velocity, cfg.autoregression, vb.pp("decoder"))?
-                        .with_innovations(innovation_lags, vb.pp("decoder"))?
+                        .with_innovations(innovation_lags_for(k, cfg.innovation_lags), vb.pp("decoder"))?
                         .with_level(level, form, vb.pp("decoder"))
                 })
                 .transpose()?,
