@@ -359,14 +359,6 @@ pub fn gaussian_head(raw: &Tensor, floor: f64) -> Result<(Tensor, Tensor)> {
     Ok((raw.narrow(axis, 0, w)?, floored_variance(&raw.narrow(axis, w, w)?, floor)?))
 }
 
-/// A draw from the Gaussians of a head's raw output `(..., 2D)` (see [`gaussian_head`]): `(..., D)`. Ancestral
-/// sampling feeds these draws back as the next frame's input.
-pub fn draw(raw: &Tensor, floor: f64, rng: &mut SeededRng) -> Result<Tensor> {
-    let (mean, var) = gaussian_head(raw, floor)?;
-    let eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
-    mean + (var.sqrt()? * eps)?
-}
-
 /// The per-band scales of [`noisy_frames`] for `k` bands: `base` for the base band (band 0, the motion itself
 /// with one band), `texture` for the texture bands (`None`: `base` too).
 pub fn noise_scales(k: usize, base: f64, texture: Option<f64>) -> Vec<f64> {
@@ -659,20 +651,17 @@ impl Ancestral {
             Some(c) => c.head(&raw)?,
             None => raw,
         };
-        let mut x = match &self.correlation {
-            None => draw(&raw, self.floor, rng)?,
-            Some(c) => {
-                let (mean, var) = gaussian_head(&raw, self.floor)?;
-                let eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
-                let k = eps.dim(0)?;
-                let base = c.correlate(&eps.narrow(0, 0, 1)?)?;
-                let eps = if k > 1 { Tensor::cat(&[&base, &eps.narrow(0, 1, k - 1)?], 0)? } else { base };
-                (mean + (var.sqrt()? * eps)?)?
-            }
-        };
-        let k = x.dim(0)?;
+        // One draw from the heads' Gaussians, the base band's noise correlated where there is a correlation, the
+        // textures at their means when asked.
+        let (mean, var) = gaussian_head(&raw, self.floor)?;
+        let mut eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
+        let k = eps.dim(0)?;
+        if let Some(c) = &self.correlation {
+            let base = c.correlate(&eps.narrow(0, 0, 1)?)?;
+            eps = if k > 1 { Tensor::cat(&[&base, &eps.narrow(0, 1, k - 1)?], 0)? } else { base };
+        }
+        let mut x = (&mean + (var.sqrt()? * eps)?)?;
         if self.texture_means && k > 1 {
-            let (mean, _) = gaussian_head(&raw, self.floor)?;
             x = Tensor::cat(&[&x.narrow(0, 0, 1)?, &mean.narrow(0, 1, k - 1)?], 0)?;
         }
         if let Some(c) = &self.carry {
