@@ -211,8 +211,8 @@ pub trait BandElbo: Sized {
 
     /// The names of the tensors in the store that are fitted ([`BandElbo::fit_to_windows`]) or fixed, not
     /// trained: no gradient reaches them. A model that names none is given no windows to fit. The default: none.
-    fn fitted(&self) -> &'static [&'static str] {
-        &[]
+    fn fitted(&self) -> Vec<&'static str> {
+        Vec::new()
     }
 
     /// The posterior means of every latent for `batch`, per band: `(K, M, L)`, where `M` counts the latent vectors

@@ -582,6 +582,9 @@ pub struct Ancestral {
     innovations: Vec<Tensor>,
     /// The base band's noise correlation ([`FrameGaussians::correlation`]); `None`: independent.
     correlation: Option<NoiseCorrelation>,
+    /// The largest variance of each band's and dimension's draws (`(K, 1, D)`, [`variance_cap`]); `None`: the
+    /// heads' variances as they are.
+    cap: Option<Tensor>,
 }
 
 impl Ancestral {
@@ -602,7 +605,14 @@ impl Ancestral {
             texture_means: false,
             innovations: Vec::new(),
             correlation: None,
+            cap: None,
         })
+    }
+
+    /// This record drawing each band's and dimension's noise with at most the variance `cap` (`(K, 1, D)`,
+    /// [`variance_cap`]; `None`: the heads' variances as they are).
+    pub fn capped(self, cap: Option<Tensor>) -> Self {
+        Ancestral { cap, ..self }
     }
 
     /// This record drawing the base band's noise correlated by `correlation` (`None`: independent).
@@ -653,7 +663,10 @@ impl Ancestral {
         };
         // One draw from the heads' Gaussians, the base band's noise correlated where there is a correlation, the
         // textures at their means when asked.
-        let (mean, var) = gaussian_head(&raw, self.floor)?;
+        let (mean, mut var) = gaussian_head(&raw, self.floor)?;
+        if let Some(cap) = &self.cap {
+            var = var.broadcast_minimum(cap)?;
+        }
         let mut eps = rng.normal_tensor(mean.shape(), mean.dtype(), mean.device())?;
         let k = eps.dim(0)?;
         if let Some(c) = &self.correlation {
@@ -707,7 +720,13 @@ impl Ancestral {
         };
         // (K, N, D) per frame -> (N, K, F, D).
         let draws = Tensor::stack(&self.draws, 2)?.permute((1, 0, 2, 3))?.contiguous()?;
-        Ok(BandGaussians { draws: Some(draws), ..g.into_band_gaussians()? })
+        let g = g.into_band_gaussians()?;
+        // The variances the draws were drawn with.
+        let var = match &self.cap {
+            Some(cap) => g.var.broadcast_minimum(&cap.unsqueeze(0)?)?,
+            None => g.var,
+        };
+        Ok(BandGaussians { draws: Some(draws), var, ..g })
     }
 }
 
@@ -751,17 +770,13 @@ fn offset_means(raw: &Tensor, offset: &Tensor) -> Result<Tensor> {
 }
 
 /// The fitted, not trained, tensors of a recurrent model ([`mosyn_elbo::BandElbo::fitted`]) with an
-/// autoregressive carry and with a noise correlation.
-pub fn fitted_names(autoregression: bool, noise: bool) -> &'static [&'static str] {
-    const AR: [&str; 3] =
-        ["decoder.autoregression", "decoder.innovation_autoregression", "decoder.level_scale"];
-    const BOTH: [&str; 4] = [AR[0], AR[1], AR[2], NOISE_CORRELATION];
-    match (autoregression, noise) {
-        (true, false) => &AR,
-        (true, true) => &BOTH,
-        (false, true) => &[NOISE_CORRELATION],
-        (false, false) => &[],
-    }
+/// autoregressive carry, with a noise correlation and with a variance cap.
+pub fn fitted_names(autoregression: bool, noise: bool, cap: bool) -> Vec<&'static str> {
+    let ar = ["decoder.autoregression", "decoder.innovation_autoregression", "decoder.level_scale"];
+    let mut names = if autoregression { ar.to_vec() } else { Vec::new() };
+    names.extend(noise.then_some(NOISE_CORRELATION));
+    names.extend(cap.then_some(VARIANCE_CAP));
+    names
 }
 
 /// The name of a recurrent model's base-band noise correlation factor in its store ([`noise_correlation_factor`]).
@@ -797,6 +812,51 @@ pub fn fit_noise_correlation(
     let (factor, shrinkage) = NoiseCorrelation::fit(&residuals(train)?, held_out.as_ref())?;
     var.set(&factor.to_dtype(var.dtype())?)?;
     Ok(Some(shrinkage))
+}
+
+/// The name of a recurrent model's variance cap in its store ([`variance_cap_tensor`]).
+pub const VARIANCE_CAP: &str = "decoder.variance_cap";
+
+/// The variance cap of a model of `k` bands of `dims` dimensions (`(K, 1, D)`), a tensor of the store under `vb`
+/// (named [`VARIANCE_CAP`] when `vb` is the model's root), zeros until fitted ([`fit_variance_cap`]): zeros cap
+/// nothing.
+pub fn variance_cap_tensor(k: usize, dims: usize, vb: candle_nn::VarBuilder<'_>) -> Result<Tensor> {
+    vb.pp("decoder").get_with_hints((k, 1, dims), "variance_cap", candle_nn::Init::Const(0.0))
+}
+
+/// The cap a stored [`variance_cap_tensor`] sets for the draws ([`Ancestral::capped`]): `None` for zeros (a model
+/// whose cap was never fitted); an error unless every entry is finite and positive.
+pub fn variance_cap(t: &Tensor) -> Result<Option<Tensor>> {
+    let v = t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
+    if v.iter().all(|&x| x == 0.0) {
+        return Ok(None);
+    }
+    if v.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+        candle_core::bail!("a variance cap must be finite and positive in every band and dimension");
+    }
+    Ok(Some(t.clone()))
+}
+
+/// Fits the [`VARIANCE_CAP`] in `store` to a trained model (residual with `carry`, its Gaussians for a batch
+/// `gaussians` gives): per band and dimension, the mean of the variances its heads give the frames of `train`
+/// that have every lag the carry reads, teacher-forced on the data. Fed back its own draws, a head meets states
+/// that teacher forcing never showed it, and there its variance can burst: the banded STORN's left-leg channels
+/// at 1,000-6,000 times their median for some 60 frames, whose draws then flail, and with an innovations factor
+/// the recursion integrates the bursts until the draws run away (docs/training.md, "The variance cap"). Capped,
+/// a draw is never noisier than the head makes an average training frame. Does nothing when the store has no
+/// cap.
+pub fn fit_variance_cap(
+    gaussians: impl Fn(&BandBatch) -> Result<FrameGaussians>,
+    train: &BandBatch,
+    carry: Option<&Carry>,
+    store: &mosyn_elbo::ParamStore,
+) -> Result<()> {
+    let Some(cap) = store.get(VARIANCE_CAP) else { return Ok(()) };
+    let (_, v) = gaussians(train)?.mean_var()?;
+    let t = v.dim(1)?;
+    let skip = (1 + carry.map_or(0, Carry::history)).min(t.saturating_sub(1));
+    let mean = v.narrow(1, skip, t - skip)?.mean(1)?.mean_keepdim(1)?;
+    cap.set(&mean.to_dtype(cap.dtype())?)
 }
 
 /// [`init_head_variances`] for the decoder `name` (`decoder`: its last layer is `decoder.l{n - 1}` in `store`,

@@ -87,6 +87,14 @@ pub struct StornConfig {
     /// the field; written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub noise_correlation: bool,
+    /// Generation only: each band's draws have at most, per dimension, the mean variance the trained heads give
+    /// the training windows' frames (`mosyn_nn::recurrent::fit_variance_cap`, fitted after training, not
+    /// trained; training, the likelihoods and the means are as without it). Fed back its own draws, a head meets
+    /// states teacher forcing never showed it, where its variance can burst for many frames and the draws flail
+    /// (docs/training.md, "The variance cap"). On in every preset; off in configs without the field; written only
+    /// when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub variance_cap: bool,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -117,6 +125,7 @@ impl Default for StornConfig {
             input_noise: 0.5,
             texture_input_noise: None,
             noise_correlation: false,
+            variance_cap: true,
         }
     }
 }

@@ -23,8 +23,9 @@ use mosyn_elbo::{
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, fit_noise_correlation, fitted_names, gaussian_head, init_decoder_variances,
-    innovation_lags_for, log_weights, noise_correlation_factor, noisy_frames, previous_frames,
+    fit_carry_autoregression, fit_noise_correlation, fit_variance_cap, fitted_names, gaussian_head,
+    init_decoder_variances, innovation_lags_for, log_weights, noise_correlation_factor, noisy_frames,
+    previous_frames, variance_cap, variance_cap_tensor,
 };
 use mosyn_nn::{BandGruCell, BandLinear, BandMlp, NoiseCorrelation, band_gru_scan, band_gru_scan_gates};
 
@@ -49,6 +50,9 @@ pub struct Storn {
     carry: Option<Carry>,
     /// With `noise_correlation`: the base band's noise correlation factor (zeros until fitted after training).
     noise: Option<Tensor>,
+    /// With `variance_cap`: each band's and dimension's largest variance of the draws (zeros until fitted after
+    /// training).
+    cap: Option<Tensor>,
 }
 
 /// The posterior of a batch and its draw, band-major `(K, T, N, Z)`, and the noise that made the draw.
@@ -191,6 +195,7 @@ impl Storn {
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
             .texture_means(texture_means)
             .correlated(self.correlation()?)
+            .capped(self.cap.as_ref().map_or(Ok(None), variance_cap)?)
             .observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
@@ -237,6 +242,7 @@ impl BandElbo for Storn {
                 })
                 .transpose()?,
             noise: cfg.noise_correlation.then(|| noise_correlation_factor(dims, vb.clone())).transpose()?,
+            cap: cfg.variance_cap.then(|| variance_cap_tensor(k, dims, vb.clone())).transpose()?,
         })
     }
 
@@ -268,8 +274,9 @@ impl BandElbo for Storn {
         fit_carry_autoregression(self.carry.as_ref(), windows, store, "decoder.autoregression")
     }
 
-    /// With `noise_correlation`, the base band's noise correlation is fitted to what the trained model leaves
-    /// of the training windows ([`fit_noise_correlation`]).
+    /// With `variance_cap`, the draws' variance cap is fitted to the training windows ([`fit_variance_cap`]); with
+    /// `noise_correlation`, the base band's noise correlation to what the trained model leaves of them
+    /// ([`fit_noise_correlation`]).
     fn fit_after_training(
         &self,
         windows: &BandBatch,
@@ -277,11 +284,13 @@ impl BandElbo for Storn {
         store: &ParamStore,
     ) -> Result<Option<f64>> {
         let gaussians = |b: &BandBatch| Ok(self.forward(b, 1, &mut ElboCtx::eval(0))?.0);
+        fit_variance_cap(gaussians, windows, self.carry.as_ref(), store)?;
         fit_noise_correlation(gaussians, (windows, held_out), self.carry.as_ref(), store)
     }
 
-    fn fitted(&self) -> &'static [&'static str] {
-        fitted_names(self.carry.as_ref().and_then(Carry::autoregression).is_some(), self.noise.is_some())
+    fn fitted(&self) -> Vec<&'static str> {
+        let autoregression = self.carry.as_ref().and_then(Carry::autoregression).is_some();
+        fitted_names(autoregression, self.noise.is_some(), self.cap.is_some())
     }
 
     /// With `level_bound`, the heads' variances start at what each band leaves to them in the first batch

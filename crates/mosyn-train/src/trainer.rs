@@ -155,7 +155,7 @@ impl<M: BandElbo> Trainer<M> {
             &run_dir.join("checkpoint"),
             &mut t.store,
             &mut t.optimizer,
-            t.model.fitted(),
+            &t.model.fitted(),
             &t.device,
         )?;
         // The counters must describe a run of this data and batch size: every batch is one step, every step not
@@ -442,7 +442,7 @@ impl<M: BandElbo> Trainer<M> {
                 .then(|| BandBatch::from_windows(&views, spec, fps, self.dtype(), &self.device))
                 .transpose()?;
             noise_shrinkage = self.model.fit_after_training(&batch, held_out.as_ref(), &self.store)?;
-            if let (Some(_), Some(dir)) = (noise_shrinkage, &self.run_dir) {
+            if let Some(dir) = &self.run_dir {
                 save_weights_atomic(&self.store, &dir.join("model.safetensors"))?;
             }
         }

@@ -17,8 +17,9 @@ use mosyn_elbo::{BandBatch, BandElbo, BandGaussians, ElboCtx, ElboTerms, ModelCo
 use mosyn_nn::kernels::band_elbo_op;
 use mosyn_nn::recurrent::{
     Ancestral, Carry, FrameGaussians, LevelForm, band_major, data_and_noisy_frames, elbo_terms,
-    fit_carry_autoregression, fit_noise_correlation, fitted_names, gaussian_head, init_decoder_variances,
-    innovation_lags_for, log_weights, noise_correlation_factor, noisy_frames,
+    fit_carry_autoregression, fit_noise_correlation, fit_variance_cap, fitted_names, gaussian_head,
+    init_decoder_variances, innovation_lags_for, log_weights, noise_correlation_factor, noisy_frames,
+    variance_cap, variance_cap_tensor,
 };
 use mosyn_nn::{Activation, BandLinear, BandMlp, NoiseCorrelation, gru_update};
 
@@ -61,6 +62,9 @@ pub struct Vrnn {
     carry: Option<Carry>,
     /// With `noise_correlation`: the base band's noise correlation factor (zeros until fitted after training).
     noise: Option<Tensor>,
+    /// With `variance_cap`: each band's and dimension's largest variance of the draws (zeros until fitted after
+    /// training).
+    cap: Option<Tensor>,
 }
 
 /// What filtering a sequence through the posterior recurrence leaves, band-major `(K, T, N, ·)`.
@@ -315,6 +319,7 @@ impl Vrnn {
         let mut record = Ancestral::new(frames, self.cfg.var_floor, self.carry.as_ref(), limit)?
             .texture_means(texture_means)
             .correlated(self.correlation()?)
+            .capped(self.cap.as_ref().map_or(Ok(None), variance_cap)?)
             .observed(observed)?;
         let (k, n, _) = h.dims3()?;
         for _ in 0..frames {
@@ -367,6 +372,7 @@ impl BandElbo for Vrnn {
                 })
                 .transpose()?,
             noise: cfg.noise_correlation.then(|| noise_correlation_factor(dims, vb.clone())).transpose()?,
+            cap: cfg.variance_cap.then(|| variance_cap_tensor(k, dims, vb.clone())).transpose()?,
         })
     }
 
@@ -398,8 +404,9 @@ impl BandElbo for Vrnn {
         fit_carry_autoregression(self.carry.as_ref(), windows, store, "decoder.autoregression")
     }
 
-    /// With `noise_correlation`, the base band's noise correlation is fitted to what the trained model leaves
-    /// of the training windows ([`fit_noise_correlation`]).
+    /// With `variance_cap`, the draws' variance cap is fitted to the training windows ([`fit_variance_cap`]); with
+    /// `noise_correlation`, the base band's noise correlation to what the trained model leaves of them
+    /// ([`fit_noise_correlation`]).
     fn fit_after_training(
         &self,
         windows: &BandBatch,
@@ -407,11 +414,13 @@ impl BandElbo for Vrnn {
         store: &ParamStore,
     ) -> Result<Option<f64>> {
         let gaussians = |b: &BandBatch| Ok(self.forward(b, 1, &mut ElboCtx::eval(0))?.0);
+        fit_variance_cap(gaussians, windows, self.carry.as_ref(), store)?;
         fit_noise_correlation(gaussians, (windows, held_out), self.carry.as_ref(), store)
     }
 
-    fn fitted(&self) -> &'static [&'static str] {
-        fitted_names(self.carry.as_ref().and_then(Carry::autoregression).is_some(), self.noise.is_some())
+    fn fitted(&self) -> Vec<&'static str> {
+        let autoregression = self.carry.as_ref().and_then(Carry::autoregression).is_some();
+        fitted_names(autoregression, self.noise.is_some(), self.cap.is_some())
     }
 
     /// With `level_bound`, the texture heads' variances start at what each texture holds in the first batch
