@@ -1088,6 +1088,37 @@ mod tests {
         Ok(())
     }
 
+    /// With a variance cap, each band's and dimension's draws spread by the smaller of the head's variance and
+    /// the cap, and the Gaussians given back carry the variances the draws were drawn with; a cap of zeros (never
+    /// fitted) caps nothing, and one that is not positive everywhere is refused.
+    #[test]
+    fn capped_draws_spread_by_at_most_the_cap() -> Result<()> {
+        let dev = Device::Cpu;
+        let n = 20_000;
+        // Two bands of two channels, mean 0 and head variance 4 everywhere (softplus^-1(4) = ln(e^4 - 1)).
+        let raw_var = (4.0f64.exp() - 1.0).ln();
+        let head =
+            Tensor::new(&[0.0f64, 0.0, raw_var, raw_var], &dev)?.broadcast_as((2, n, 4))?.contiguous()?;
+        let cap = Tensor::new(&[[[1.0f64, 9.0]], [[0.25, 4.0]]], &dev)?; // (K, 1, D)
+        let cap = variance_cap(&cap)?.expect("a cap");
+        let mut record = Ancestral::new(1, 0.0, None, None)?.capped(Some(cap));
+        let x = record.push(head, &Tensor::zeros((2, n, 2), DType::F64, &dev)?, &mut SeededRng::new(3))?;
+        for (band, want) in [(0usize, [1.0, 4.0]), (1, [0.25, 4.0])] {
+            let v: Vec<Vec<f64>> = x.get(band)?.to_vec2()?;
+            for (d, w) in want.iter().enumerate() {
+                let got = v.iter().map(|r| r[d] * r[d]).sum::<f64>() / n as f64;
+                assert!((got / w - 1.0).abs() < 0.05, "band {band}, dimension {d}: variance {got}, want {w}");
+            }
+        }
+        let g = record.finish()?; // (N, K, F, D)
+        let var: Vec<f64> = g.var.get(0)?.flatten_all()?.to_vec1()?;
+        assert_eq!(var, [1.0, 4.0, 0.25, 4.0]);
+        assert!(variance_cap(&Tensor::zeros((2, 1, 2), DType::F64, &dev)?)?.is_none());
+        let bad = Tensor::new(&[[[1.0f64, 0.0]]], &dev)?;
+        assert!(variance_cap(&bad).is_err());
+        Ok(())
+    }
+
     /// An autoregressive carry: teacher forcing predicts each frame from the data's frames before it (the
     /// window's first frame repeated before it), and ancestral draws continue the observed frames through it.
     #[test]

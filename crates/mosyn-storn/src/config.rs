@@ -49,8 +49,9 @@ pub struct StornConfig {
     /// the base band is the motion low-passed) follows its own fitted autoregression of this many lags, a second
     /// factor of the base band's recursion (`mosyn_nn::Autoregression::with_innovations`), so that the base band
     /// is drawn as smoothly as the data move in it (docs/training.md, "Innovations"). Used with bands only (with
-    /// one band the base band is the motion, whose innovations are nearly white). 0 (none) in every preset (with
-    /// it STORN's draws run away) and in configs without the field. Written only when on.
+    /// one band the base band is the motion, whose innovations are nearly white). 2 in every preset, with the
+    /// variance cap (`variance_cap`: without it the draws run away, the factor's gain at low frequencies
+    /// integrating the heads' bursts of variance); 0 (none) in configs without the field. Written only when on.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub innovation_lags: usize,
     /// With `autoregression`: the decoder's means set a level the frames settle at, bounded by this many of
@@ -119,7 +120,7 @@ impl Default for StornConfig {
             carry: true,
             velocity: false,
             autoregression: 8,
-            innovation_lags: 0,
+            innovation_lags: 2,
             level_bound: 3.0,
             level: 0.0,
             input_noise: 0.5,
@@ -208,7 +209,7 @@ mod tests {
         for name in ["small", "dvae", "large"] {
             let p = StornConfig::preset(name).unwrap();
             assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
-            assert_eq!((p.innovation_lags, p.noise_correlation), (0, false), "{name}");
+            assert_eq!((p.innovation_lags, p.noise_correlation, p.variance_cap), (2, false, true), "{name}");
             assert!(p.validate().is_ok(), "{name}");
         }
         let before: StornConfig =
@@ -220,7 +221,8 @@ mod tests {
         let back: StornConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
         assert_eq!((back.autoregression, back.level_bound, back.level), (8, 3.0, 0.0));
         assert_eq!((before.innovation_lags, back.innovation_lags), (0, on.innovation_lags));
-        assert!(!written.contains("innovation"), "{written}");
+        assert!(!written.contains("innovation") && !written.contains("variance_cap"), "{written}");
+        assert!(!before.variance_cap && back.variance_cap);
         let earlier: StornConfig =
             serde_json::from_str(r#"{"residual": true, "autoregression": 8, "level": 3.0}"#).unwrap();
         assert!(earlier.validate().is_ok());

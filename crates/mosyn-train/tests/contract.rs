@@ -10,6 +10,7 @@ use mosyn_data::embedded::embedded_windows;
 use mosyn_elbo::conformance::{check_contract, check_gradient, check_one_band_sequence_elbo};
 use mosyn_elbo::{BandBatch, BandElbo, ParamStore};
 use mosyn_latent_ode::{LatentOde, LatentOdeConfig, OdeMethod};
+use mosyn_nn::recurrent::VARIANCE_CAP;
 use mosyn_storn::{Storn, StornConfig};
 use mosyn_vrnn::{Vrnn, VrnnConfig};
 
@@ -103,6 +104,36 @@ fn correlated_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
     Ok(())
 }
 
+/// A variance cap fitted after training (`variance_cap`, on in the presets): the fit sets every band's and
+/// dimension's cap to a positive value, the contract holds with it, the draws' variances (generation and
+/// prediction) never exceed it, and no gradient reaches it.
+fn capped_conforms<M: BandElbo>(cfg: &M::Config) -> Result<()> {
+    let b = batch(4, 12, usize::MAX, 3, DType::F64);
+    let (m, store) = model::<M>(cfg, &b, 1, DType::F64)?;
+    m.fit_to_windows(&b, &store)?;
+    assert!(M::fitted(&m).contains(&VARIANCE_CAP), "{}", M::NAME);
+    let zeros = store.get(VARIANCE_CAP).expect("the cap").as_tensor().clone();
+    assert_eq!(zeros.dims(), [3, 1, b.dims()], "{}", M::NAME);
+    assert_eq!(zeros.abs()?.max_all()?.to_scalar::<f64>()?, 0.0, "zeros until fitted");
+    m.fit_after_training(&b, Some(&b), &store)?;
+    let cap = store.get(VARIANCE_CAP).expect("the cap").as_tensor().clone();
+    assert!(cap.min_all()?.to_scalar::<f64>()? > 0.0, "{}: not fitted: {cap}", M::NAME);
+    check_contract(&m, &b)?;
+    let limit = cap.unsqueeze(0)?; // (1, K, 1, D) against (N, K, F, D)
+    let mut ctx = mosyn_elbo::ElboCtx::eval(3);
+    for g in [m.generate(3, 20, b.fps, &mut ctx)?, m.predict(&b, 6, 2, &mut ctx)?] {
+        let over = g.var.broadcast_sub(&limit)?.max_all()?.to_scalar::<f64>()?;
+        assert!(over <= 0.0, "{}: a draw's variance {over} over its cap", M::NAME);
+    }
+    let b = batch(2, 8, 6, 2, DType::F64);
+    let (m, store) = model::<M>(cfg, &b, 5, DType::F64)?;
+    m.fit_to_windows(&b, &store)?;
+    m.fit_after_training(&b, None, &store)?;
+    let checked = check_gradient(&m, &store, &b, 1e-6)?;
+    assert!(checked >= 30, "{}: {checked} entries", M::NAME);
+    Ok(())
+}
+
 /// Whether the default model's generation returns its ancestral draws (checked by `check_contract` when it does).
 fn has_draws<M: BandElbo>() -> Result<bool> {
     let b = batch(2, 6, usize::MAX, 3, DType::F32);
@@ -163,6 +194,7 @@ fn the_vrnn_conforms() -> Result<()> {
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, ..tiny.clone() })?;
     lagged_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
     correlated_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, noise_correlation: true, ..tiny.clone() })?;
+    capped_conforms::<Vrnn>(&VrnnConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
     let carried = VrnnConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Vrnn>(&carried, 30)?;
     conforms::<Vrnn>(&VrnnConfig { carry: false, ..carried.clone() }, 30)?;
@@ -187,6 +219,7 @@ fn the_storn_conforms() -> Result<()> {
         noise_correlation: true,
         ..tiny.clone()
     })?;
+    capped_conforms::<Storn>(&StornConfig { autoregression: 3, innovation_lags: 2, ..tiny.clone() })?;
     let carried = StornConfig { autoregression: 0, level_bound: 0.0, ..tiny };
     conforms::<Storn>(&carried, 30)?;
     conforms::<Storn>(&StornConfig { carry: false, ..carried.clone() }, 30)?;

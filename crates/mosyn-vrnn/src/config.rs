@@ -222,7 +222,7 @@ mod tests {
         for name in ["small", "dvae", "large"] {
             let p = VrnnConfig::preset(name).unwrap();
             assert_eq!((p.autoregression, p.level_bound, p.level), (8, 3.0, 0.0), "{name}");
-            assert_eq!((p.innovation_lags, p.noise_correlation), (2, true), "{name}");
+            assert_eq!((p.innovation_lags, p.noise_correlation, p.variance_cap), (2, true, true), "{name}");
             assert!(p.validate().is_ok(), "{name}");
         }
         let before: VrnnConfig =
@@ -235,7 +235,8 @@ mod tests {
         let back: VrnnConfig = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
         assert_eq!((back.autoregression, back.level_bound, back.level), (8, 3.0, 0.0));
         assert_eq!((before.innovation_lags, back.innovation_lags), (0, on.innovation_lags));
-        assert!(!written.contains("innovation"), "{written}");
+        assert!(!written.contains("innovation") && !written.contains("variance_cap"), "{written}");
+        assert!(!before.variance_cap && back.variance_cap);
         let earlier: VrnnConfig =
             serde_json::from_str(r#"{"residual": true, "autoregression": 8, "level": 3.0}"#).unwrap();
         assert!(earlier.validate().is_ok());
