@@ -840,11 +840,11 @@ pub fn variance_cap(t: &Tensor) -> Result<Option<Tensor>> {
 /// Fits the [`VARIANCE_CAP`] in `store` to a trained model (residual with `carry`, its Gaussians for a batch
 /// `gaussians` gives): per band and dimension, the mean of the variances its heads give the frames of `train`
 /// that have every lag the carry reads, teacher-forced on the data. Fed back its own draws, a head meets states
-/// that teacher forcing never showed it, and there its variance can burst: the banded STORN's left-leg channels
-/// at 1,000-6,000 times their median for some 60 frames, whose draws then flail, and with an innovations factor
-/// the recursion integrates the bursts until the draws run away (docs/training.md, "The variance cap"). Capped,
-/// a draw is never noisier than the head makes an average training frame. Does nothing when the store has no
-/// cap.
+/// that teacher forcing never showed it, and there its variance can burst: the one-band STORN's left foot's
+/// channels at up to 6,000 times their median for some 60 frames, a leg that flails; with an innovations factor
+/// the banded STORN's recursion integrated what its heads drew until the draws ran away (docs/training.md, "The
+/// variance cap"). Capped, a draw is never noisier than the head makes an average training frame. Does nothing
+/// when the store has no cap.
 pub fn fit_variance_cap(
     gaussians: impl Fn(&BandBatch) -> Result<FrameGaussians>,
     train: &BandBatch,

@@ -589,6 +589,10 @@ pub fn results(exp: &ExperimentRecord, runs: &[RunFiles]) -> Result<Results> {
                 if m.get("noise_correlation").and_then(serde_json::Value::as_bool) == Some(true) {
                     parts.push("the base band's noise correlated across its channels".into());
                 }
+                if m.get("variance_cap").and_then(serde_json::Value::as_bool) == Some(true) {
+                    parts
+                        .push("draws at most as variable as the heads make an average training frame".into());
+                }
                 let carried = m.get("carry").and_then(serde_json::Value::as_bool) == Some(true);
                 if r.model.feeds_back_draws() && field("autoregression").is_none() && carried {
                     parts.push("learned carry".into());
