@@ -195,11 +195,12 @@ pub trait BandElbo: Sized {
     }
 
     /// Parts of the model fitted to the data once after training, with the trained weights (the correlation of
-    /// what they leave of the data), from `windows`: at most [`FIT_AFTER_WINDOWS`] training windows spread evenly
-    /// over the training set, and as many validation windows, `held_out` (`None` without a validation split),
-    /// for what a fit must choose on data it was not fitted to. Runs on the best validation weights, which are
-    /// then the model; named in [`BandElbo::fitted`]. Returns what it chose (a shrinkage), `None` where it set
-    /// nothing. The default does nothing.
+    /// what they leave of the data, the draws' variance cap), from `windows`: at most [`FIT_AFTER_WINDOWS`]
+    /// training windows spread evenly over the training set, and as many validation windows, `held_out` (`None`
+    /// without a validation split), for what a fit must choose on data it was not fitted to. Runs on the best
+    /// validation weights, which are then the model (the trainer saves them again after it); named in
+    /// [`BandElbo::fitted`]. Returns the shrinkage a fit chose, `None` where none chose one. The default does
+    /// nothing.
     fn fit_after_training(
         &self,
         _windows: &BandBatch,
