@@ -6,6 +6,8 @@
 //! right joint speeds. Every figure here is measured the same way on generated sequences and on the test data,
 //! with the floor and the body's size taken from the test data ([`BodyScale`]).
 
+use std::collections::BTreeMap;
+
 use mosyn_data::Vertical;
 use mosyn_data::rotation::{dot3, norm3};
 use ndarray::{Array2, ArrayView3};
@@ -40,6 +42,8 @@ pub struct BodyJoints {
     pub arms: Vec<usize>,
     /// The legs' joints (thighs to toes), for the legs' own jitter.
     pub legs: Vec<usize>,
+    /// Every joint's name (empty where not known): [`BodyStats::odd_bends_by_joint`] names the joints by them.
+    pub names: Vec<String>,
 }
 
 /// Parts of joint names (any case) that make a joint an arm's: CMU `lhumerus` .. `lthumb`, BVH `UpperArm_L`,
@@ -66,7 +70,8 @@ impl BodyJoints {
             (0..lower.len()).filter(|&j| words.iter().any(|w| lower[j].contains(w))).collect()
         };
         let (arms, legs) = (with(&ARM_WORDS), with(&LEG_WORDS));
-        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up, parents, arms, legs })
+        let names = names.to_vec();
+        (!feet.is_empty()).then_some(BodyJoints { root, head, feet, up, parents, arms, legs, names })
     }
 
     /// The angle (degrees) at frame `f` between joint `j`'s bone (from its parent) and its parent's bone, or
@@ -182,6 +187,12 @@ pub struct BodyStats {
     /// ([`BodyScale::bend`]): limbs folded as the data's never are.
     #[serde(default)]
     pub odd_bend_share: f64,
+    /// Where the odd bends are: per joint whose bend it is (the parent of the bone that bends away from it: an
+    /// upper arm raised past the data's reach counts at the shoulder, `lhumerus`), the share of frames bent
+    /// past its range. A frame can count at several joints. `None` in files written before the field and
+    /// where joints have no names.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub odd_bends_by_joint: Option<BTreeMap<String, f64>>,
     /// Jitter: the energy of the root-relative joints' frame-to-frame acceleration over that of their velocity.
     /// Steps that are white noise read 2; smooth motion reads far less (a body that trembles while it moves).
     /// Files written before the field read 0.
@@ -204,6 +215,8 @@ impl BodyStats {
         let (mut frames, mut lean, mut fallen, mut below, mut foot_h) = (0usize, 0.0, 0usize, 0usize, 0.0);
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
         let mut odd = 0usize;
+        // Per bend (indexed as `BodyScale::bend`), the frames bent past its range.
+        let mut odd_at = vec![0usize; scale.bend.len()];
         // Per joint, the velocity and acceleration energies (the jitters are ratios of their sums).
         let mut per_joint: Vec<(f64, f64)> = Vec::new();
         for p in seqs {
@@ -220,11 +233,14 @@ impl BodyStats {
                 below += usize::from(low < -BELOW_FLOOR);
                 foot_h += low;
                 frames += 1;
-                let odd_bend = scale.bend.iter().enumerate().any(|(j, range)| {
-                    range
+                let mut odd_bend = false;
+                for (j, range) in scale.bend.iter().enumerate() {
+                    let past = range
                         .zip(joints.bend(p, f, j, MIN_BONE * h))
-                        .is_some_and(|([lo, hi], a)| a < lo - ODD_BEND_DEGREES || a > hi + ODD_BEND_DEGREES)
-                });
+                        .is_some_and(|([lo, hi], a)| a < lo - ODD_BEND_DEGREES || a > hi + ODD_BEND_DEGREES);
+                    odd_at[j] += usize::from(past);
+                    odd_bend |= past;
+                }
                 odd += usize::from(odd_bend);
                 if f == 0 {
                     continue;
@@ -262,6 +278,17 @@ impl BodyStats {
             if v > 0.0 { a / v } else { 0.0 }
         };
         let limb = |js: &[usize]| (!js.is_empty()).then(|| jitter_of(&mut js.iter().copied()));
+        // A bend is the angle at the parent joint, between its bone and its child's.
+        let named = |j: usize| joints.parents.get(j).copied().flatten().and_then(|q| joints.names.get(q));
+        let odd_bends_by_joint = (!joints.names.is_empty()).then(|| {
+            let mut by = BTreeMap::new();
+            for (j, &c) in odd_at.iter().enumerate().filter(|&(_, &c)| c > 0) {
+                if let Some(name) = named(j) {
+                    *by.entry(name.clone()).or_insert(0.0) += c as f64 / n;
+                }
+            }
+            by
+        });
         BodyStats {
             frames,
             lean_mean: lean / n,
@@ -271,6 +298,7 @@ impl BodyStats {
             foot_slide: if planted > 0 { slide / planted as f64 } else { 0.0 },
             still_share: still as f64 / moved.max(1) as f64,
             odd_bend_share: odd as f64 / n,
+            odd_bends_by_joint,
             jitter: jitter_of(&mut (0..per_joint.len())),
             arm_jitter: limb(&joints.arms),
             leg_jitter: limb(&joints.legs),
@@ -307,6 +335,7 @@ mod tests {
             parents: vec![None, Some(0), Some(0)],
             arms: vec![1],
             legs: vec![2],
+            names: Vec::new(),
         }
     }
 
@@ -433,6 +462,7 @@ mod tests {
             parents: vec![None, Some(0), Some(1), Some(2)],
             arms: vec![2, 3],
             legs: Vec::new(),
+            names: ["neck", "shoulder", "elbow", "hand"].map(String::from).to_vec(),
         };
         let truth = arm(&[0.0, 30.0, 60.0]);
         let scale = BodyScale::of(&j, &[truth.view()], &[truth.view()]);
@@ -442,8 +472,13 @@ mod tests {
         assert!(lo.abs() < 1e-9 && (hi - 60.0).abs() < 1e-9, "{lo} {hi}");
         assert!((scale.bend[2].unwrap()[0] - 90.0).abs() < 1e-9);
         assert_eq!(scale.bend[1], None);
-        let s = |deg: &[f64]| BodyStats::of(&j, &scale, &[arm(deg).view()], 30.0).odd_bend_share;
-        assert_eq!(s(&[0.0, 45.0, 65.0]), 0.0, "within the range and its margin");
-        assert_eq!(s(&[0.0, 120.0, 170.0, 30.0]), 0.5);
+        let s = |deg: &[f64]| BodyStats::of(&j, &scale, &[arm(deg).view()], 30.0);
+        let within = s(&[0.0, 45.0, 65.0]);
+        assert_eq!(within.odd_bend_share, 0.0, "within the range and its margin");
+        assert_eq!(within.odd_bends_by_joint, Some(BTreeMap::new()));
+        let past = s(&[0.0, 120.0, 170.0, 30.0]);
+        assert_eq!(past.odd_bend_share, 0.5);
+        // Bent at the elbow (the forearm against the upper arm), in 2 of the 4 frames.
+        assert_eq!(past.odd_bends_by_joint, Some(BTreeMap::from([("elbow".to_string(), 0.5)])));
     }
 }

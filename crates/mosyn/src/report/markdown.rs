@@ -383,6 +383,44 @@ fn body_table(out: &mut String, res: &Results) {
         }
     }
     out.push('\n');
+    odd_bends_by_joint(out, rows);
+}
+
+/// Where the odd bends of the judged 128-frame samples are: for every row whose files name them, the joints
+/// bent past the training takes' range in at least 0.1% of frames, the most first.
+fn odd_bends_by_joint(out: &mut String, rows: &[Row]) {
+    let lines: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            let by = &r.judged(Length::Medium).body.odd_bends_by_joint;
+            if by.is_empty() {
+                return None;
+            }
+            let mut joints: Vec<(&String, f64)> =
+                by.iter().map(|(j, s)| (j, s.mean)).filter(|(_, m)| *m >= 0.001).collect();
+            joints.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
+            let shown: Vec<String> = joints.iter().map(|(j, m)| format!("{j} {:.1}%", 100.0 * m)).collect();
+            Some(format!(
+                "- {}: {}",
+                r.name(),
+                if shown.is_empty() { "none".into() } else { shown.join(", ") }
+            ))
+        })
+        .collect();
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "Where the odd bends are (128 frames, mean over seeds): the joints whose bend passes the training takes' \
+         range by 10 degrees, each named by the joint the bend is at (an upper arm raised past the data's reach \
+         counts at the shoulder, `humerus`; a forearm folded too far at the elbow, `radius`), with their share \
+         of frames, those of 0.1% or more:\n"
+    );
+    for l in lines {
+        let _ = writeln!(out, "{l}");
+    }
+    out.push('\n');
 }
 
 /// The speed, variance and band energies of the joints' root-relative positions against the test windows',

@@ -79,12 +79,28 @@ pub struct BodyCompared {
     pub still_share: Compared,
     /// Share of frames with a limb bent past the training takes' bends.
     pub odd_bend_share: Compared,
+    /// Where the samples' odd bends are: per joint whose bend it is, its share of frames over the seeds whose
+    /// files name them (a seed without a joint's odd bends counts 0); empty for runs measured before it.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub odd_bends_by_joint: BTreeMap<String, Stat>,
     /// Acceleration energy over velocity energy.
     pub jitter: Compared,
     /// The same of the arms' joints alone.
     pub arm_jitter: Compared,
     /// The same of the legs' joints alone.
     pub leg_jitter: Compared,
+}
+
+/// Per key, the statistic of its values over `maps` (one per seed), a key missing from a map counting 0.
+fn by_joint<'a>(maps: impl Iterator<Item = &'a BTreeMap<String, f64>>) -> BTreeMap<String, Stat> {
+    let maps: Vec<&BTreeMap<String, f64>> = maps.collect();
+    let keys: BTreeSet<&String> = maps.iter().flat_map(|m| m.keys()).collect();
+    keys.into_iter()
+        .filter_map(|k| {
+            let v = maps.iter().map(|m| m.get(k).copied().unwrap_or(0.0)).collect();
+            Some((k.clone(), Stat::of(v)?))
+        })
+        .collect()
 }
 
 /// How one kind of generated frames moves against the test windows, over seeds.
@@ -181,6 +197,9 @@ impl Movement {
                 foot_slide: body(&|b| Some(b.foot_slide)),
                 still_share: body(&|b| Some(b.still_share)),
                 odd_bend_share: body(&|b| Some(b.odd_bend_share)),
+                odd_bends_by_joint: by_joint(
+                    bodies.iter().filter_map(|b| b.of(kind)?.odd_bends_by_joint.as_ref()),
+                ),
                 jitter: body(&|b| Some(b.jitter)),
                 arm_jitter: body(&|b| b.arm_jitter),
                 leg_jitter: body(&|b| b.leg_jitter),
