@@ -215,8 +215,9 @@ impl BodyStats {
         let (mut frames, mut lean, mut fallen, mut below, mut foot_h) = (0usize, 0.0, 0usize, 0usize, 0.0);
         let (mut slide, mut planted, mut still, mut moved) = (0.0, 0usize, 0usize, 0usize);
         let mut odd = 0usize;
-        // Per bend (indexed as `BodyScale::bend`), the frames bent past its range.
-        let mut odd_at = vec![0usize; scale.bend.len()];
+        // Per joint a bend is at (a bend `j` of `BodyScale::bend` is at `j`'s parent), the frames bent past a
+        // range there, and the last frame counted (a joint with several children counts a frame once).
+        let mut odd_at = vec![(0usize, usize::MAX); joints.parents.len()];
         // Per joint, the velocity and acceleration energies (the jitters are ratios of their sums).
         let mut per_joint: Vec<(f64, f64)> = Vec::new();
         for p in seqs {
@@ -238,7 +239,10 @@ impl BodyStats {
                     let past = range
                         .zip(joints.bend(p, f, j, MIN_BONE * h))
                         .is_some_and(|([lo, hi], a)| a < lo - ODD_BEND_DEGREES || a > hi + ODD_BEND_DEGREES);
-                    odd_at[j] += usize::from(past);
+                    let at = joints.parents.get(j).copied().flatten().and_then(|q| odd_at.get_mut(q));
+                    if let Some(at) = at.filter(|at| past && at.1 != frames) {
+                        *at = (at.0 + 1, frames);
+                    }
                     odd_bend |= past;
                 }
                 odd += usize::from(odd_bend);
@@ -278,16 +282,13 @@ impl BodyStats {
             if v > 0.0 { a / v } else { 0.0 }
         };
         let limb = |js: &[usize]| (!js.is_empty()).then(|| jitter_of(&mut js.iter().copied()));
-        // A bend is the angle at the parent joint, between its bone and its child's.
-        let named = |j: usize| joints.parents.get(j).copied().flatten().and_then(|q| joints.names.get(q));
         let odd_bends_by_joint = (!joints.names.is_empty()).then(|| {
-            let mut by = BTreeMap::new();
-            for (j, &c) in odd_at.iter().enumerate().filter(|&(_, &c)| c > 0) {
-                if let Some(name) = named(j) {
-                    *by.entry(name.clone()).or_insert(0.0) += c as f64 / n;
-                }
-            }
-            by
+            odd_at
+                .iter()
+                .zip(&joints.names)
+                .filter(|((count, _), _)| *count > 0)
+                .map(|((count, _), name)| (name.clone(), *count as f64 / n))
+                .collect()
         });
         BodyStats {
             frames,
@@ -480,5 +481,37 @@ mod tests {
         assert_eq!(past.odd_bend_share, 0.5);
         // Bent at the elbow (the forearm against the upper arm), in 2 of the 4 frames.
         assert_eq!(past.odd_bends_by_joint, Some(BTreeMap::from([("elbow".to_string(), 0.5)])));
+    }
+
+    /// A joint with two children bent past their ranges in the same frame counts that frame once.
+    #[test]
+    fn a_frame_counts_once_at_a_joint() {
+        // 0 pelvis, 1 chest above it, 2 and 3 its two arms: straight up in the data, out sideways in the sample.
+        let j = BodyJoints {
+            root: 0,
+            head: 1,
+            feet: vec![0],
+            up: Vertical::Y_UP,
+            parents: vec![None, Some(0), Some(1), Some(1)],
+            arms: vec![2, 3],
+            legs: Vec::new(),
+            names: ["pelvis", "chest", "left", "right"].map(String::from).to_vec(),
+        };
+        let pose = |out: f64| {
+            let mut p = Array3::zeros((3, 4, 3));
+            for f in 0..3 {
+                p[[f, 1, 1]] = 1.0;
+                p[[f, 2, 0]] = -out;
+                p[[f, 3, 0]] = out;
+                p[[f, 2, 1]] = 1.0 + 1.0 - out;
+                p[[f, 3, 1]] = 1.0 + 1.0 - out;
+            }
+            p
+        };
+        let truth = pose(0.0);
+        let scale = BodyScale::of(&j, &[truth.view()], &[truth.view()]);
+        let s = BodyStats::of(&j, &scale, &[pose(1.0).view()], 30.0);
+        assert_eq!(s.odd_bend_share, 1.0);
+        assert_eq!(s.odd_bends_by_joint, Some(BTreeMap::from([("chest".to_string(), 1.0)])));
     }
 }
